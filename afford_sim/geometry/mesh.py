@@ -136,7 +136,7 @@ def triangle_areas(vertices: Points3, faces: NDArray[np.int64]) -> Array:
 
 
 def triangle_normals(vertices: Points3, faces: NDArray[np.int64]) -> Points3:
-    """Unit normals of triangles by the right-hand rule (zero for degenerate triangles).
+    """Compute unit normals of triangles by the right-hand rule (zero where degenerate).
 
     Parameters
     ----------

@@ -10,7 +10,7 @@ import numpy as np
 
 from afford_sim._typing import Array, Rotation
 
-__all__ = ["matrix_to_quat", "quat_to_matrix", "rotation_angle", "yaw_matrix", "yaw_matrices"]
+__all__ = ["matrix_to_quat", "quat_to_matrix", "rotation_angle", "yaw_matrices", "yaw_matrix"]
 
 
 def yaw_matrix(theta_rad: float) -> Rotation:

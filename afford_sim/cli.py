@@ -1,0 +1,398 @@
+"""Command-line interface: ``afford-sim train | detect | demo``.
+
+The only module that prints. User errors (any :class:`~afford_sim.errors.AffordSimError`) end
+with one line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from afford_sim._version import __version__
+from afford_sim.errors import AffordSimError, InputFileError
+
+__all__ = ["main"]
+
+log = logging.getLogger(__name__)
+
+_DEFAULT_SEED = 0
+
+
+def _progress(
+    total: int, desc: str, quiet: bool
+) -> tuple[Callable[[int], None], Callable[[], None]]:
+    """Return ``(update, close)`` of a tqdm bar on stderr (no-ops when quiet)."""
+    if quiet:
+        return (lambda n: None), (lambda: None)
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="pt", file=sys.stderr, dynamic_ncols=True)
+    return bar.update, bar.close
+
+
+def _read_pose(path: str) -> np.ndarray:
+    """Read a 4x4 ``T_scene_object`` from JSON (bare matrix or under a key)."""
+    from afford_sim._checks import check_pose
+    from afford_sim.io._files import require_file
+
+    p = require_file(path)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise InputFileError(
+            f"{p}: not valid JSON ({err}); write the pose as "
+            '{"T_scene_object": [[r00, r01, r02, tx], ..., [0, 0, 0, 1]]}',
+            path=str(p),
+        ) from err
+    if isinstance(doc, dict):
+        for key in ("T_scene_object", "pose"):
+            if key in doc:
+                doc = doc[key]
+                break
+    try:
+        return check_pose(doc, f"{p} (T_scene_object)")
+    except AffordSimError as err:
+        raise InputFileError(f"{p}: {err}", path=str(p)) from err
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from afford_sim.descriptors.tensor import (
+        TensorConfig,
+        compute_interaction_tensor,
+        place_on_anchor,
+    )
+    from afford_sim.io import file_sha256, load_points
+    from afford_sim.io.tensor_file import write_tensor
+
+    _check_output(args.output, ".npz", args.force)
+    rng = np.random.default_rng(args.seed)
+    t0 = time.perf_counter()
+    query = load_points(args.object, n_samples=args.object_points, rng=rng, min_points=4)
+    scene = load_points(args.scene, n_samples=args.scene_points, rng=rng, min_points=4)
+    config = TensorConfig(clip_scale=args.clip_scale, lift_m=args.lift)
+    if args.pose is not None:
+        T_scene_object = _read_pose(args.pose)
+        if args.anchor is not None:
+            anchor = np.array(args.anchor, dtype=np.float64)
+        else:
+            from afford_sim.geometry.transforms import transform_points
+
+            anchor = transform_points(T_scene_object, query.points).mean(axis=0)
+    else:
+        anchor = np.array(args.anchor, dtype=np.float64)
+        T_scene_object = place_on_anchor(query.points, anchor, config.lift_m)
+    name = args.name or Path(args.object).stem
+    if not args.quiet:
+        print(
+            f"training {args.affordance}-{name}: {len(query):,} query points, "
+            f"{len(scene):,} scene points",
+            file=sys.stderr,
+        )
+    tensor = compute_interaction_tensor(
+        query.points,
+        scene.points,
+        T_scene_object,
+        anchor,
+        affordance=args.affordance,
+        object_name=name,
+        config=config,
+        rng=rng,
+    )
+    tensor.meta.update(
+        {
+            "seed": args.seed,
+            "afford_sim_version": __version__,
+            "sources": {
+                "object": {"path": str(args.object), "sha256": file_sha256(args.object)},
+                "scene": {"path": str(args.scene), "sha256": file_sha256(args.scene)},
+            },
+            "placement": {
+                "mode": "pose" if args.pose else "anchor",
+                "anchor_requested": [float(x) for x in anchor],
+                "T_scene_object": T_scene_object.tolist(),
+            },
+        }
+    )
+    tensor.meta["params"].update(
+        {"n_object_points": args.object_points, "n_scene_points": args.scene_points}
+    )
+    write_tensor(args.output, tensor)
+    stats = tensor.meta["stats"]
+    print(
+        f"wrote {args.output}: {stats['n_field_points']:,} bisector points, "
+        f"{len(tensor.keypoints['uniform'].weights)} keypoints x {tensor.n_orientations} "
+        f"orientations, trained in {time.perf_counter() - t0:.1f} s"
+    )
+    return 0
+
+
+def _check_output(path: str, suffix: str, force: bool = True) -> None:
+    p = Path(path)
+    if p.suffix.lower() != suffix:
+        raise InputFileError(f"{p}: output must end in {suffix}", path=str(p))
+    if p.is_dir():
+        raise InputFileError(f"{p}: is a folder; give a file name ending in {suffix}", path=str(p))
+    if not p.parent.exists():
+        raise InputFileError(
+            f"{p}: folder {p.parent} does not exist; create it first", path=str(p)
+        )
+    if p.exists() and not force:
+        raise InputFileError(
+            f"{p}: exists; pass --force to overwrite it or choose another name", path=str(p)
+        )
+
+
+def _load_scene(path: str, dense_points: int, rng: np.random.Generator) -> tuple[Any, Any, str]:
+    """Return (nn_points, test_candidates, kind) for a scene file."""
+    from afford_sim.geometry.mesh import TriangleMesh
+    from afford_sim.geometry.sampling import sample_surface
+    from afford_sim.io import read_geometry
+
+    geometry = read_geometry(path)
+    if isinstance(geometry, TriangleMesh):
+        if len(geometry.faces) == 0:
+            return geometry.vertices, geometry.vertices, "points"
+        dense = sample_surface(geometry, dense_points, rng).points
+        return dense, geometry.vertices, "mesh"
+    if len(geometry) < 2:
+        raise InputFileError(
+            f"{path}: expected a scene cloud of at least 2 points, found {len(geometry)}",
+            path=str(path),
+        )
+    return geometry.points, geometry.points, "points"
+
+
+def _cmd_detect(args: argparse.Namespace) -> int:
+    from afford_sim.descriptors.detection import (
+        DetectionConfig,
+        detect_affordance,
+        select_test_points,
+    )
+    from afford_sim.geometry.neighbours import SceneIndex
+    from afford_sim.io import file_sha256
+    from afford_sim.io.detections_file import write_detections
+    from afford_sim.io.tensor_file import read_tensor
+
+    _check_output(args.output, ".json")
+    config = DetectionConfig(
+        threshold=args.threshold,
+        score=args.score,
+        mode=args.mode,
+        sampler=args.sampler,
+        method=args.method,
+    )
+    tensor = read_tensor(args.descriptor)
+    rng = np.random.default_rng(args.seed)
+    t0 = time.perf_counter()
+    nn_points, candidates, kind = _load_scene(args.scene, args.dense_points, rng)
+    scene = SceneIndex(nn_points)
+    t_prep = time.perf_counter() - t0
+    fraction = None if args.points is not None else args.sample
+    idx = select_test_points(len(candidates), fraction=fraction, count=args.points, rng=rng)
+    test_points = candidates[idx]
+    label = f"{tensor.affordance}-{tensor.object_name}"
+    update, close = _progress(len(test_points), label, args.quiet)
+    try:
+        result = detect_affordance(scene, test_points, tensor, config, progress=update)
+    finally:
+        close()
+    meta = {
+        "afford_sim_version": __version__,
+        "scene": {"path": str(args.scene), "sha256": file_sha256(args.scene), "kind": kind},
+        "descriptor": {"path": str(args.descriptor), "sha256": file_sha256(args.descriptor)},
+        "n_scene_points": len(nn_points),
+        "n_test_points": len(test_points),
+        "seed": args.seed,
+        "params": {
+            "threshold": config.threshold,
+            "alpha": config.alpha,
+            "score": config.score,
+            "mode": config.mode,
+            "sampler": config.sampler,
+            "method": config.method,
+            "crop_radius_m": tensor.crop_radius_m,
+            "dense_points": args.dense_points if kind == "mesh" else None,
+        },
+        "timings_s": {"preprocess": t_prep, "detect": result.stats["score_time_s"]},
+        "units": "m",
+        "pose_convention": "T_world_object, 4x4 row-major, column vectors",
+    }
+    write_detections(args.output, result.detections, meta)
+    rate = result.stats["test_points_per_s"]
+    print(
+        f"wrote {args.output}: {len(result.detections)} detections of "
+        f"{tensor.affordance}-{tensor.object_name} at {len(test_points):,} test points "
+        f"({rate:,.0f} test points/s; scene prepared in {t_prep:.1f} s)"
+    )
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from afford_sim.demo_run import run_demo
+
+    def say(text: str) -> None:
+        if not args.quiet:
+            print(text, file=sys.stderr)
+
+    summary = run_demo(
+        out=Path(args.out),
+        seed=args.seed,
+        force=args.force,
+        say=say,
+        progress=lambda total, desc: _progress(total, desc, args.quiet),
+    )
+    t = summary["timings_s"]
+    print(f"afford-sim demo: Place-bowl in the built-in room (seed {summary['seed']})")
+    print(f"  {'region':<26}{'test points':>12}{'detected':>10}")
+    for name, row in summary["regions"].items():
+        print(f"  {name:<26}{row['test_points']:>12}{row['detected']:>10}")
+    print(
+        f"  {summary['n_detections']} detections at {summary['n_test_points']} test points; "
+        f"train {t['train']:.1f} s, scene {t['prepare_scene']:.1f} s, detect {t['detect']:.1f} s "
+        f"({summary['test_points_per_s']:.0f} test points/s)"
+    )
+    print(f"  files: {', '.join(summary['files'])} in {summary['out']}/")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, found {text!r}") from err
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, found {value}")
+    return value
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], found {text!r}") from err
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a fraction in (0, 1], found {value}")
+    return value
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="afford-sim",
+        description="Interaction-tensor affordance detection: what can I do here?",
+    )
+    parser.add_argument("--version", action="version", version=f"afford-sim {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    tr = sub.add_parser(
+        "train",
+        help="train one interaction tensor from one example interaction",
+        description="Train an interaction tensor (iT) from one example: a query object placed "
+        "on/under/at a scene object. Files: PLY, PCD, OBJ, STL, NPZ (metres, z up).",
+    )
+    tr.add_argument("--affordance", required=True, help="affordance name, e.g. Place, Fill, Hang")
+    tr.add_argument("--object", required=True, metavar="OBJ", help="query object mesh or cloud")
+    tr.add_argument("--scene", required=True, metavar="SCENE", help="scene object mesh or cloud")
+    place = tr.add_mutually_exclusive_group(required=True)
+    place.add_argument(
+        "--anchor",
+        nargs=3,
+        type=float,
+        metavar=("X", "Y", "Z"),
+        help="scene point (m) under the query's bottom-mid; the object is lifted by --lift",
+    )
+    place.add_argument("--pose", metavar="P.json", help="4x4 T_scene_object of the example")
+    tr.add_argument(
+        "--pose-anchor",
+        nargs=3,
+        type=float,
+        metavar=("X", "Y", "Z"),
+        dest="anchor_with_pose",
+        help="with --pose: the anchor (default: scene point nearest the placed object's centroid)",
+    )
+    tr.add_argument("-o", "--output", required=True, metavar="D.npz", help="descriptor file")
+    tr.add_argument("--name", help="object name stored in the descriptor (default: file stem)")
+    tr.add_argument("--seed", type=int, default=_DEFAULT_SEED, help="random seed (default 0)")
+    tr.add_argument("--object-points", type=_positive_int, default=100_000, metavar="N",
+                    help="points sampled on a query mesh (default 100000)")
+    tr.add_argument("--scene-points", type=_positive_int, default=300_000, metavar="N",
+                    help="points sampled on a scene mesh (default 300000)")
+    tr.add_argument("--clip-scale", type=float, default=2.0,
+                    help="bisector clipping radius factor s (default 2.0)")
+    tr.add_argument("--lift", type=float, default=0.003, help="lift above the anchor, m (0.003)")
+    tr.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    tr.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    tr.set_defaults(func=_cmd_train)
+
+    de = sub.add_parser(
+        "detect",
+        help="detect a trained affordance in a scene",
+        description="Detect an affordance in a scene cloud or mesh. Mesh scenes: test points "
+        "are the vertices and nearest neighbours are searched in a dense surface sample.",
+    )
+    de.add_argument("scene", metavar="SCENE", help="scene point cloud or mesh")
+    de.add_argument("--descriptor", required=True, metavar="D.npz", help="trained descriptor")
+    amount = de.add_mutually_exclusive_group()
+    amount.add_argument("--sample", type=_fraction, default=0.01, metavar="FRACTION",
+                        help="fraction of scene points to test (default 0.01, as the authors)")
+    amount.add_argument("--points", type=_positive_int, metavar="N", help="number of test points")
+    de.add_argument("--threshold", type=float, default=0.5, help="score threshold (default 0.5)")
+    de.add_argument("--mode", choices=("best", "all"), default="best",
+                    help="best orientation per point, or all orientations above threshold")
+    de.add_argument("--score", choices=("code", "paper"), default="code",
+                    help="score formula: the authors' code (default) or the paper's Eq. 1")
+    de.add_argument("--sampler", choices=("uniform", "weighted"), default="uniform",
+                    help="keypoint set (default uniform, as the authors' test)")
+    de.add_argument("--method", choices=("fast", "reference"), default="fast",
+                    help="nearest-neighbour path (same scores)")
+    de.add_argument("--dense-points", type=_positive_int, default=2_000_000, metavar="N",
+                    help="surface samples of a mesh scene for nearest neighbours (2000000)")
+    de.add_argument("--seed", type=int, default=_DEFAULT_SEED, help="random seed (default 0)")
+    de.add_argument("-o", "--output", required=True, metavar="DET.json", help="detections file")
+    de.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    de.set_defaults(func=_cmd_detect)
+
+    dm = sub.add_parser(
+        "demo",
+        help="run the built-in example end to end",
+        description="Train Place-bowl on a table top, detect it in a built-in room, and write "
+        "the descriptor, the scene and the detections into --out.",
+    )
+    dm.add_argument("--out", default="afford-sim-out", help="output folder (./afford-sim-out)")
+    dm.add_argument("--seed", type=int, default=_DEFAULT_SEED, help="random seed (default 0)")
+    dm.add_argument("--force", action="store_true", help="overwrite files the demo did not write")
+    dm.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    dm.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI; return the exit code (0 success, 2 bad input)."""
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "anchor_with_pose", None) is not None:
+        if args.pose is None:
+            parser.error("--pose-anchor needs --pose")
+        args.anchor = args.anchor_with_pose
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        code: int = args.func(args)
+        return code
+    except AffordSimError as err:
+        print(f"afford-sim: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("afford-sim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

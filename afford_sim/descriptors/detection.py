@@ -1,0 +1,338 @@
+"""Single-affordance detection: where and how a trained iT fits in an unseen scene.
+
+Spec: ``shared/docs/it-method.md`` §2. For each test point ``p``: crop the scene to the sphere of
+radius ``0.5 diag(Q)`` about ``p``; place the descriptor's keypoints with the anchor on ``p`` in
+each of the 8 yaw orientations; find each keypoint's nearest crop point; compare the test vectors
+with the provenance vectors (:mod:`afford_sim.descriptors.scoring`); score every
+(orientation) and accept scores ``>= threshold``.
+
+Deviations from the authors' code, on purpose:
+
+- Every row is scored. The original CUDA launch leaves the last 128 rows of each 2048-row batch
+  unscored (about 6 % of rows; orientations 3 and 7 of a single descriptor can never reach 1);
+  we do not reproduce that bug (§2.5).
+- Test points at the origin and test points with tiny crops are scored like any other (the
+  original skips them without advancing its loop, §10.2). An empty crop scores 0.
+- ``threshold`` is inclusive in both modes (the original's all-orientations mode is strict).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from afford_sim._checks import check_points
+from afford_sim._typing import Array, Indices, Points3, Pose, Vector3
+from afford_sim.descriptors.keypoints import SAMPLERS
+from afford_sim.descriptors.scoring import SCORE_KINDS, entry_terms, normaliser
+from afford_sim.descriptors.tensor import InteractionTensor
+from afford_sim.errors import ConfigError
+from afford_sim.geometry.neighbours import SceneIndex
+
+__all__ = [
+    "METHODS",
+    "MODES",
+    "Detection",
+    "DetectionConfig",
+    "DetectionResult",
+    "detect_affordance",
+    "score_test_points",
+    "select_test_points",
+]
+
+MODES = ("best", "all")
+"""Acceptance modes: best orientation per test point, or every orientation above threshold."""
+METHODS = ("fast", "reference")
+"""Nearest-neighbour paths: batched global KD-tree, or crop + KD-tree per test point."""
+
+
+@dataclass(frozen=True)
+class DetectionConfig:
+    """Parameters of single-affordance detection.
+
+    Attributes
+    ----------
+    threshold : float
+        Acceptance threshold ``tau`` on the normalised score (0.5, the authors' PredictionT).
+    alpha : float
+        Base tolerance ``alpha`` of the code's score, ``sigma = alpha (1 + w)`` (0.4).
+    score : {"code", "paper"}
+        Score formula (see :mod:`afford_sim.descriptors.scoring`).
+    mode : {"best", "all"}
+        ``"best"``: one detection per test point at its best orientation (the authors' Debug >= 1);
+        ``"all"``: one per accepted (test point, orientation) (Debug 0).
+    sampler : {"uniform", "weighted"}
+        Which keypoint set to score with; the authors' single-affordance test uses uniform.
+    method : {"fast", "reference"}
+        Nearest-neighbour path; both give the same scores.
+    batch_size : int
+        Test points per batched query of the fast path.
+    """
+
+    threshold: float = 0.5
+    alpha: float = 0.4
+    score: str = "code"
+    mode: str = "best"
+    sampler: str = "uniform"
+    method: str = "fast"
+    batch_size: int = 32
+
+    def __post_init__(self) -> None:
+        for name, value, allowed in (
+            ("score", self.score, SCORE_KINDS),
+            ("mode", self.mode, MODES),
+            ("sampler", self.sampler, SAMPLERS),
+            ("method", self.method, METHODS),
+        ):
+            if value not in allowed:
+                raise ConfigError(f"{name}: expected one of {allowed}, found {value!r}")
+        if not 0.0 <= self.threshold <= 1.0:
+            raise ConfigError(f"threshold: expected a value in [0, 1], found {self.threshold}")
+        if not self.alpha > 0:
+            raise ConfigError(f"alpha: expected > 0, found {self.alpha}; the authors use 0.4")
+        if self.batch_size < 1:
+            raise ConfigError(f"batch_size: expected a positive integer, found {self.batch_size}")
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One accepted affordance location and pose.
+
+    Attributes
+    ----------
+    affordance : str
+        Affordance name.
+    object_name : str
+        Query object name.
+    point : (3,) float64
+        Scene test point the descriptor's anchor was put on, world frame, metres.
+    orientation : int
+        Orientation index ``o``.
+    yaw_rad : float
+        Yaw ``o * 2 pi / n_orientations`` about the descriptor's up axis, radians.
+    score : float
+        Normalised score in [0, 1].
+    T_world_object : (4, 4) float64
+        Pose of the query object.
+    """
+
+    affordance: str
+    object_name: str
+    point: Vector3
+    orientation: int
+    yaw_rad: float
+    score: float
+    T_world_object: Pose
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict in the detections-file schema (see README)."""
+        return {
+            "affordance": self.affordance,
+            "object": self.object_name,
+            "point": [float(x) for x in self.point],
+            "orientation": int(self.orientation),
+            "yaw": float(self.yaw_rad),
+            "score": float(self.score),
+            "pose": [[float(x) for x in row] for row in self.T_world_object],
+        }
+
+
+@dataclass(frozen=True)
+class DetectionResult:
+    """Scores of every test point and the accepted detections.
+
+    Attributes
+    ----------
+    test_points : (n, 3) float64
+        Test points, world frame, metres.
+    scores : (n, n_orientations) float64
+        Score of every test point and orientation.
+    detections : list of Detection
+        Accepted detections, sorted by descending score.
+    stats : dict
+        Timings (seconds) and counts.
+    """
+
+    test_points: Points3
+    scores: Array
+    detections: list[Detection]
+    stats: dict[str, float] = field(default_factory=dict)
+
+
+def select_test_points(
+    n_candidates: int,
+    *,
+    fraction: float | None = None,
+    count: int | None = None,
+    rng: np.random.Generator | None = None,
+) -> Indices:
+    """Draw test-point indices uniformly without replacement.
+
+    Parameters
+    ----------
+    n_candidates : int
+        Number of candidate scene points.
+    fraction : float, optional
+        Fraction of candidates to test, in (0, 1] (the authors test 1 %: 0.01).
+    count : int, optional
+        Number of candidates to test (capped at ``n_candidates``). Give one of the two.
+    rng : numpy.random.Generator, optional
+        Source of randomness; ``None`` means ``default_rng()``.
+
+    Returns
+    -------
+    indices : (m,) intp
+        Candidate indices in random order.
+
+    Raises
+    ------
+    ConfigError
+        If both or neither of ``fraction`` and ``count`` are given, or they are out of range.
+    """
+    rng = np.random.default_rng() if rng is None else rng
+    if (fraction is None) == (count is None):
+        raise ConfigError("give exactly one of fraction (e.g. 0.01) or count (e.g. 500)")
+    if fraction is not None:
+        if not 0.0 < fraction <= 1.0:
+            raise ConfigError(f"fraction: expected a value in (0, 1], found {fraction}")
+        m = max(1, int(np.floor(fraction * n_candidates)))
+    else:
+        assert count is not None
+        if count < 1:
+            raise ConfigError(f"count: expected a positive number of test points, found {count}")
+        m = count
+    m = min(m, n_candidates)
+    return np.asarray(rng.choice(n_candidates, size=m, replace=False), dtype=np.intp)
+
+
+def _rows(tensor: InteractionTensor, sampler: str) -> tuple[Array, Array, Array]:
+    """World-oriented keypoint offsets, rotated vectors and weights, row = o * n + i."""
+    ks = tensor.keypoints[sampler]
+    rot = tensor.orientation_rotations()
+    offsets = np.einsum("oij,nj->oni", rot, ks.points).reshape(-1, 3)
+    vectors = np.einsum("oij,nj->oni", rot, ks.vectors).reshape(-1, 3)
+    weights = np.tile(ks.weights, tensor.n_orientations)
+    return offsets, vectors, weights
+
+
+def score_test_points(
+    scene: SceneIndex,
+    test_points: Points3,
+    tensor: InteractionTensor,
+    config: DetectionConfig | None = None,
+    *,
+    progress: Callable[[int], None] | None = None,
+) -> Array:
+    """Score every orientation of a descriptor at every test point.
+
+    Parameters
+    ----------
+    scene : SceneIndex
+        Scene cloud for nearest-neighbour searches, world frame.
+    test_points : (n, 3) float64
+        Test points, world frame, metres.
+    tensor : InteractionTensor
+        Trained descriptor.
+    config : DetectionConfig, optional
+        Detection parameters.
+    progress : callable, optional
+        Called with the number of test points finished since the last call.
+
+    Returns
+    -------
+    scores : (n, n_orientations) float64
+        Normalised scores in [0, 1].
+    """
+    config = DetectionConfig() if config is None else config
+    pts = check_points(test_points, "test_points")
+    offsets, vectors, weights = _rows(tensor, config.sampler)
+    n_kp = len(tensor.keypoints[config.sampler].weights)
+    norm = normaliser(weights[:n_kp], kind=config.score)
+    radius = tensor.crop_radius_m
+    scores = np.zeros((len(pts), tensor.n_orientations))
+    step = config.batch_size if config.method == "fast" else 1
+    for start in range(0, len(pts), step):
+        batch = pts[start : start + step]
+        placed = batch[:, None, :] + offsets[None, :, :]
+        if config.method == "fast":
+            nearest, valid = scene.nearest_in_crops(placed, batch, radius)
+        else:
+            near, ok = scene.nearest_in_crop_reference(placed[0], batch[0], radius)
+            nearest, valid = near[None], ok[None]
+        terms = entry_terms(
+            nearest - placed, vectors, weights, alpha=config.alpha, kind=config.score
+        )
+        terms = np.where(valid, terms, 0.0)
+        if norm > 0:
+            per_o = terms.reshape(len(batch), tensor.n_orientations, n_kp).sum(axis=2) / norm
+            scores[start : start + len(batch)] = per_o
+        if progress is not None:
+            progress(len(batch))
+    return scores
+
+
+def detect_affordance(
+    scene: SceneIndex,
+    test_points: Points3,
+    tensor: InteractionTensor,
+    config: DetectionConfig | None = None,
+    *,
+    progress: Callable[[int], None] | None = None,
+) -> DetectionResult:
+    """Detect one affordance at the given test points.
+
+    Parameters
+    ----------
+    scene : SceneIndex
+        Scene cloud for nearest-neighbour searches, world frame.
+    test_points : (n, 3) float64
+        Test points, world frame, metres.
+    tensor : InteractionTensor
+        Trained descriptor.
+    config : DetectionConfig, optional
+        Detection parameters.
+    progress : callable, optional
+        Called with the number of test points finished since the last call.
+
+    Returns
+    -------
+    result : DetectionResult
+        Scores of every test point and orientation and the accepted detections with poses.
+    """
+    config = DetectionConfig() if config is None else config
+    pts = check_points(test_points, "test_points")
+    t0 = time.perf_counter()
+    scores = score_test_points(scene, pts, tensor, config, progress=progress)
+    elapsed = time.perf_counter() - t0
+    if config.mode == "best":
+        best = scores.argmax(axis=1)
+        rows = np.flatnonzero(scores[np.arange(len(pts)), best] >= config.threshold)
+        pairs = [(int(i), int(best[i])) for i in rows]
+    else:
+        ii, oo = np.nonzero(scores >= config.threshold)
+        pairs = [(int(i), int(o)) for i, o in zip(ii, oo, strict=True)]
+    yaws = tensor.yaws_rad
+    detections = [
+        Detection(
+            affordance=tensor.affordance,
+            object_name=tensor.object_name,
+            point=pts[i].copy(),
+            orientation=o,
+            yaw_rad=float(yaws[o]),
+            score=float(scores[i, o]),
+            T_world_object=tensor.object_pose(pts[i], o),
+        )
+        for i, o in pairs
+    ]
+    detections.sort(key=lambda d: -d.score)
+    stats = {
+        "n_test_points": float(len(pts)),
+        "n_detections": float(len(detections)),
+        "score_time_s": elapsed,
+        "test_points_per_s": len(pts) / elapsed if elapsed > 0 else float("inf"),
+    }
+    return DetectionResult(test_points=pts, scores=scores, detections=detections, stats=stats)
