@@ -14,6 +14,8 @@ Deviations from the authors' code, on purpose:
 - Test points at the origin and test points with tiny crops are scored like any other (the
   original skips them without advancing its loop, §10.2). An empty crop scores 0.
 - ``threshold`` is inclusive in both modes (the original's all-orientations mode is strict).
+- Accepted placements also pass a free-space check by default (our addition, see
+  :mod:`afford_sim.descriptors.free_space`); ``free_space=False`` turns it off.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import numpy as np
 
 from afford_sim._checks import check_points
 from afford_sim._typing import Array, Indices, Points3, Pose, Vector3
+from afford_sim.descriptors.free_space import count_blocking_points
 from afford_sim.descriptors.keypoints import SAMPLERS
 from afford_sim.descriptors.scoring import SCORE_KINDS, entry_terms, normaliser
 from afford_sim.descriptors.tensor import InteractionTensor
@@ -71,6 +74,10 @@ class DetectionConfig:
         Nearest-neighbour path; both give the same scores.
     batch_size : int
         Test points per batched query of the fast path.
+    free_space : bool
+        Reject accepted placements whose object would cut through scene points (our addition).
+    free_space_min_points : int
+        Scene points inside the object's surface voxels that reject a placement (3).
     """
 
     threshold: float = 0.5
@@ -80,6 +87,8 @@ class DetectionConfig:
     sampler: str = "uniform"
     method: str = "fast"
     batch_size: int = 32
+    free_space: bool = True
+    free_space_min_points: int = 3
 
     def __post_init__(self) -> None:
         for name, value, allowed in (
@@ -275,6 +284,29 @@ def score_test_points(
     return scores
 
 
+def _free_pairs(
+    scene: SceneIndex,
+    pts: Points3,
+    tensor: InteractionTensor,
+    pairs: list[tuple[int, int]],
+    min_points: int,
+) -> list[tuple[int, int]]:
+    """Keep the (test point, orientation) pairs that pass the free-space check."""
+    rotations = tensor.orientation_rotations()
+    reach = tensor.object_reach_m
+    kept = []
+    crops: dict[int, Points3] = {}
+    for i, o in pairs:
+        if i not in crops:
+            crops[i] = scene.points[scene.crop_indices(pts[i], reach)]
+        n = count_blocking_points(
+            tensor.blocked_voxels, crops[i], pts[i], rotations[o], tensor.voxel_m
+        )
+        if n < min_points:
+            kept.append((i, o))
+    return kept
+
+
 def detect_affordance(
     scene: SceneIndex,
     test_points: Points3,
@@ -315,6 +347,9 @@ def detect_affordance(
     else:
         ii, oo = np.nonzero(scores >= config.threshold)
         pairs = [(int(i), int(o)) for i, o in zip(ii, oo, strict=True)]
+    n_scored = len(pairs)
+    if config.free_space and len(tensor.blocked_voxels):
+        pairs = _free_pairs(scene, pts, tensor, pairs, config.free_space_min_points)
     yaws = tensor.yaws_rad
     detections = [
         Detection(
@@ -332,6 +367,7 @@ def detect_affordance(
     stats = {
         "n_test_points": float(len(pts)),
         "n_detections": float(len(detections)),
+        "n_rejected_free_space": float(n_scored - len(pairs)),
         "score_time_s": elapsed,
         "test_points_per_s": len(pts) / elapsed if elapsed > 0 else float("inf"),
     }

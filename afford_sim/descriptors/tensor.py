@@ -20,11 +20,13 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from afford_sim._checks import check_points, check_pose, check_shape
 from afford_sim._typing import Array, Indices, Points3, Pose, Rotation, Vector3
 from afford_sim.descriptors.bisector import compute_bisector
+from afford_sim.descriptors.free_space import FreeSpaceConfig, blocked_voxels
 from afford_sim.descriptors.keypoints import SAMPLERS, keypoint_weights, sample_keypoints
 from afford_sim.descriptors.provenance import compute_provenance_vectors, place_filter_mask
 from afford_sim.errors import ConfigError
@@ -62,6 +64,8 @@ class TensorConfig:
     lift_m : float
         Height the query's bottom-mid is lifted above the anchor by :func:`place_on_anchor`,
         metres (0.003).
+    free_space : FreeSpaceConfig
+        Voxels of the free-space check (our addition, :mod:`afford_sim.descriptors.free_space`).
     """
 
     n_keypoints: int = 512
@@ -69,6 +73,7 @@ class TensorConfig:
     clip_scale: float = 2.0
     place_filter: bool | None = None
     lift_m: float = 0.003
+    free_space: FreeSpaceConfig = field(default_factory=FreeSpaceConfig)
 
     def __post_init__(self) -> None:
         if self.n_keypoints < 1:
@@ -128,6 +133,11 @@ class InteractionTensor:
         Bounding-box diagonal of the placed query cloud, metres; the test crop radius is half.
     n_orientations : int
         Number of yaw orientations.
+    blocked_voxels : (m, 3) int64
+        Voxels of the object's surface away from the example's contact, anchor frame, in units
+        of ``voxel_m`` (free-space check).
+    voxel_m : float
+        Edge of those voxels, metres.
     R_world_descriptor : (3, 3) float64
         Orientation of the descriptor frame in the world it is used in; identity for z-up scenes.
         :meth:`transformed` changes it so that a descriptor can follow a moved scene.
@@ -143,6 +153,8 @@ class InteractionTensor:
     T_anchor_object: Pose
     anchor_scene: Vector3
     query_diagonal_m: float
+    blocked_voxels: NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, 3), np.int64))
+    voxel_m: float = 0.005
     n_orientations: int = 8
     R_world_descriptor: Rotation = field(default_factory=lambda: np.eye(3))
     meta: dict[str, Any] = field(default_factory=dict)
@@ -151,6 +163,14 @@ class InteractionTensor:
     def crop_radius_m(self) -> float:
         """Radius of the scene crop about a test point, metres (half the query diagonal)."""
         return 0.5 * self.query_diagonal_m
+
+    @property
+    def object_reach_m(self) -> float:
+        """Distance from the anchor to the farthest blocked voxel corner, metres."""
+        if len(self.blocked_voxels) == 0:
+            return 0.0
+        corners = np.abs(self.blocked_voxels.astype(np.float64)) + 1.0
+        return float(np.linalg.norm(corners * self.voxel_m, axis=1).max())
 
     @property
     def yaws_rad(self) -> Array:
@@ -292,6 +312,7 @@ def compute_interaction_tensor(
     for name in SAMPLERS:
         idx = sample_keypoints(mags, config.n_keypoints, name, rng)
         samples[name] = KeypointSet(points_anchor[idx], vectors[idx], weights[idx], idx)
+    blocked = blocked_voxels(q - a, scene - a, config.free_space)
     elapsed = time.perf_counter() - t0
     meta = {
         "format_version": FORMAT_VERSION,
@@ -305,6 +326,8 @@ def compute_interaction_tensor(
             "clip_scale": config.clip_scale,
             "place_filter": bool(use_filter),
             "lift_m": config.lift_m,
+            "free_space_voxel_m": config.free_space.voxel_m,
+            "free_space_contact_dilation": config.free_space.contact_dilation,
         },
         "stats": {
             "n_query_points": len(q_obj),
@@ -327,6 +350,8 @@ def compute_interaction_tensor(
         T_anchor_object=compose(translation(-a), T_so),
         anchor_scene=a.copy(),
         query_diagonal_m=diag,
+        blocked_voxels=blocked,
+        voxel_m=config.free_space.voxel_m,
         n_orientations=config.n_orientations,
         meta=meta,
     )

@@ -14,6 +14,8 @@ key                            shape        content
 ``R_world_descriptor``         (3, 3)       orientation of the descriptor frame (identity: z up)
 ``query_diagonal_m``           ()           query bbox diagonal
 ``n_orientations``             () int64     yaw orientations
+``blocked_voxels``             (m, 3) int64 free-space voxels of the object (our addition)
+``voxel_m``                    ()           their edge
 ``<sampler>_points``           (n, 3)       keypoints, sampler in ``weighted``, ``uniform``
 ``<sampler>_vectors``          (n, 3)       their provenance vectors (unrotated)
 ``<sampler>_weights``          (n,)         their weights in [0, 1]
@@ -80,6 +82,8 @@ def write_tensor(path: PathLike, tensor: InteractionTensor) -> None:
         "R_world_descriptor": tensor.R_world_descriptor,
         "query_diagonal_m": np.float64(tensor.query_diagonal_m),
         "n_orientations": np.int64(tensor.n_orientations),
+        "blocked_voxels": tensor.blocked_voxels.astype(np.int64),
+        "voxel_m": np.float64(tensor.voxel_m),
     }
     for name, ks in tensor.keypoints.items():
         arrays[f"{name}_points"] = ks.points
@@ -181,6 +185,8 @@ def read_tensor(path: PathLike) -> InteractionTensor:
             anchor_scene=_get(data, "anchor_scene", p, (3,)).astype(np.float64),
             query_diagonal_m=float(_get(data, "query_diagonal_m", p, ())),
             n_orientations=int(_get(data, "n_orientations", p, ())),
+            blocked_voxels=_get(data, "blocked_voxels", p, (None, 3)).astype(np.int64),
+            voxel_m=float(_get(data, "voxel_m", p, ())),
             R_world_descriptor=_get(data, "R_world_descriptor", p, (3, 3)).astype(np.float64),
             meta=meta,
         )
