@@ -371,6 +371,13 @@ def _build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--force", action="store_true", help="overwrite files the demo did not write")
     dm.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     dm.set_defaults(func=_cmd_demo)
+
+    import importlib
+
+    from afford_sim.commands import COMMAND_MODULES
+
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"afford_sim.commands.{name}").register(sub)
     return parser
 
 

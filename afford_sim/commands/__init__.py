@@ -1,0 +1,8 @@
+"""CLI subcommands beyond train/detect/demo, one module each.
+
+Each module defines ``register(subparsers)`` that adds its parser and sets ``func`` to a handler
+``(args) -> int``. Like :mod:`afford_sim.cli`, these modules are allowed to print.
+"""
+
+COMMAND_MODULES: tuple[str, ...] = ()
+"""Modules (under ``afford_sim.commands``) whose ``register`` the CLI calls, in help order."""
