@@ -189,6 +189,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         mode=args.mode,
         sampler=args.sampler,
         method=args.method,
+        free_space=not args.no_free_space,
     )
     tensor = read_tensor(args.descriptor)
     rng = np.random.default_rng(args.seed)
@@ -219,6 +220,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
             "mode": config.mode,
             "sampler": config.sampler,
             "method": config.method,
+            "free_space": config.free_space,
             "crop_radius_m": tensor.crop_radius_m,
             "dense_points": args.dense_points if kind == "mesh" else None,
         },
@@ -353,6 +355,8 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="keypoint set (default uniform, as the authors' test)")
     de.add_argument("--method", choices=("fast", "reference"), default="fast",
                     help="nearest-neighbour path (same scores)")
+    de.add_argument("--no-free-space", action="store_true",
+                    help="accept by score alone, as the authors (skip the free-space check)")
     de.add_argument("--dense-points", type=_positive_int, default=2_000_000, metavar="N",
                     help="surface samples of a mesh scene for nearest neighbours (2000000)")
     de.add_argument("--seed", type=int, default=_DEFAULT_SEED, help="random seed (default 0)")

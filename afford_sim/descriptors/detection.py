@@ -20,8 +20,10 @@ Deviations from the authors' code, on purpose:
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -73,7 +75,7 @@ class DetectionConfig:
     method : {"fast", "reference"}
         Nearest-neighbour path; both give the same scores.
     batch_size : int
-        Test points per batched query of the fast path.
+        Test points per task of the fast path's thread pool.
     free_space : bool
         Reject accepted placements whose object would cut through scene points (our addition).
     free_space_min_points : int
@@ -86,7 +88,7 @@ class DetectionConfig:
     mode: str = "best"
     sampler: str = "uniform"
     method: str = "fast"
-    batch_size: int = 32
+    batch_size: int = 8
     free_space: bool = True
     free_space_min_points: int = 3
 
@@ -263,12 +265,12 @@ def score_test_points(
     norm = normaliser(weights[:n_kp], kind=config.score)
     radius = tensor.crop_radius_m
     scores = np.zeros((len(pts), tensor.n_orientations))
-    step = config.batch_size if config.method == "fast" else 1
-    for start in range(0, len(pts), step):
+
+    def run(start: int) -> None:
         batch = pts[start : start + step]
         placed = batch[:, None, :] + offsets[None, :, :]
         if config.method == "fast":
-            nearest, valid = scene.nearest_in_crops(placed, batch, radius)
+            nearest, valid = scene.nearest_in_crops(placed, batch, radius, workers=1)
         else:
             near, ok = scene.nearest_in_crop_reference(placed[0], batch[0], radius)
             nearest, valid = near[None], ok[None]
@@ -281,6 +283,16 @@ def score_test_points(
             scores[start : start + len(batch)] = per_o
         if progress is not None:
             progress(len(batch))
+
+    if config.method == "fast":
+        # Batches run in a thread pool: the KD-tree work releases the GIL.
+        step = config.batch_size
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            list(pool.map(run, range(0, len(pts), step)))
+    else:
+        step = 1
+        for start in range(len(pts)):
+            run(start)
     return scores
 
 

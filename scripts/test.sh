@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Install afford-sim with its test tools into .venv and run every check CI runs:
+# lint (ruff), types (mypy), the fast default suite, then the slow, real-data and
+# rendering tests. Real-data tests skip when ../shared/data/real/ is absent.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/system-deps.sh
+[ -d .venv ] || python3 -m venv .venv
+. .venv/bin/activate
+python -m pip install -q --upgrade pip
+# torch is the saliency extra; this pins the CPU build that lies on the machine's disk
+# (a plain `pip install torch` downloads a multi-GB CUDA build).
+python -m pip install -q torch==2.13.0
+python -m pip install -q -e '.[dev]'
+export MUJOCO_GL="${MUJOCO_GL:-egl}"
+ruff check afford_sim tests validation
+mypy afford_sim
+pytest -q
+pytest -q -m "slow or render"
