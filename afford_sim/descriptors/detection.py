@@ -79,7 +79,7 @@ class DetectionConfig:
     free_space : bool
         Reject accepted placements whose object would cut through scene points (our addition).
     free_space_min_points : int
-        Scene points inside the object's surface voxels that reject a placement (3).
+        Scene points inside the object's surface voxels that reject a placement (5).
     """
 
     threshold: float = 0.5
@@ -90,7 +90,7 @@ class DetectionConfig:
     method: str = "fast"
     batch_size: int = 8
     free_space: bool = True
-    free_space_min_points: int = 3
+    free_space_min_points: int = 5
 
     def __post_init__(self) -> None:
         for name, value, allowed in (

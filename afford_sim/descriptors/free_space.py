@@ -10,7 +10,7 @@ At training time the object's surface is voxelised in the anchor frame (cell ``v
 that the training scene object also occupies (the example's contact, e.g. the table under the
 bowl or the hook through a handle), dilated by ``contact_dilation`` cells, are allowed. The rest
 are *blocked*. A detection at test point ``p`` and orientation ``o`` is rejected when at least
-``min_points`` scene points fall into blocked cells of the object placed there. Scores are not
+``free_space_min_points`` scene points (5) fall into blocked cells of the object placed there. Scores are not
 changed; only the accepted set is. ``DetectionConfig(free_space=False)`` (CLI ``--no-free-space``)
 reproduces the authors' acceptance exactly.
 """
@@ -41,11 +41,12 @@ class FreeSpaceConfig:
         Voxel edge, metres (0.005).
     contact_dilation : int
         Cells of dilation (26-neighbourhood) around the training scene's cells that stay allowed,
-        so a support a few millimetres off still counts as contact (1).
+        so a support up to about a centimetre off (scan noise, uneven tops) still counts as
+        contact (2).
     """
 
     voxel_m: float = 0.005
-    contact_dilation: int = 1
+    contact_dilation: int = 2
 
     def __post_init__(self) -> None:
         if not self.voxel_m > 0:
