@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Install afford-sim with its test tools into .venv and run every check CI runs:
-# lint (ruff), types (mypy), the fast default suite, then the slow, real-data and
-# rendering tests. Real-data tests skip when ../shared/data/real/ is absent.
+# lint (ruff), types (mypy), the slow and rendering tests, then the fast default suite
+# (which includes the quick real-data tests). Real-data tests skip when ../shared/data/real/ is absent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/system-deps.sh
@@ -15,5 +15,7 @@ python -m pip install -q -e '.[dev]'
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 ruff check afford_sim tests validation
 mypy afford_sim
+# slow, real-data and rendering tests first (exit code 5 = none selected is not a failure),
+# then the fast default suite, whose summary line closes the run
+pytest -q -m "slow or render" || [ $? -eq 5 ]
 pytest -q
-pytest -q -m "slow or render"
