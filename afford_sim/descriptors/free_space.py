@@ -10,9 +10,9 @@ At training time the object's surface is voxelised in the anchor frame (cell ``v
 that the training scene object also occupies (the example's contact, e.g. the table under the
 bowl or the hook through a handle), dilated by ``contact_dilation`` cells, are allowed. The rest
 are *blocked*. A detection at test point ``p`` and orientation ``o`` is rejected when at least
-``free_space_min_points`` scene points (5) fall into blocked cells of the object placed there. Scores are not
-changed; only the accepted set is. ``DetectionConfig(free_space=False)`` (CLI ``--no-free-space``)
-reproduces the authors' acceptance exactly.
+``free_space_min_points`` scene points (5) fall into blocked cells of the object placed there.
+Scores are not changed; only the accepted set is. ``DetectionConfig(free_space=False)`` (CLI
+``--no-free-space``) reproduces the authors' acceptance exactly.
 """
 
 from __future__ import annotations

@@ -1,0 +1,309 @@
+"""Agglomeration of many interaction tensors into one grid-clustered descriptor (Algorithm 1).
+
+Spec: ``shared/docs/it-method.md`` §3 and §6. The keypoints of every affordance (anchor frame,
+orientation 0, weight-driven sampler by default, as ``agglo_clean.m``) are assigned to the nodes
+of a uniform grid of cell size ``e`` (nearest node, i.e. per-axis rounding). Each non-empty cell
+gets a centroid and keeps, per affordance, the one member closest to the centroid; every kept
+entry stores its keypoint, provenance vector, weight, affordance id and keypoint id. The cells
+are then replicated for the 8 orientations by rotating centroids and keypoints about the anchor
+(vectors stay unrotated and are rotated when scoring), which is the block layout of the
+published multi-affordance descriptor (§6): block ``o`` is ``R_z(theta_o)`` times block 0.
+
+Centroid rules: ``"all"`` (default, the authors' code): the mean of every keypoint in the cell;
+``"selected"`` (the paper's Algorithm 1): after selection, the mean of the kept entries. The
+``"all"`` descriptor variant (the paper's iT-All) keeps every member of a cell as an entry.
+
+Deviations, on purpose:
+
+- We grid the orientation-0 keypoints and replicate by rotation, rather than gridding all 8
+  rotated copies together as ``agglo_clean.m`` does. The descriptor is then exactly
+  rotation-equivariant and its layout is that of the published one; within a block, "one per
+  (affordance, orientation)" (code) and "one per affordance" (paper) coincide.
+- No descriptor is skipped for a small keypoint bounding box (``agglo_clean.m`` skips < 0.1 m,
+  which would drop small objects and shifts its affordance ids, §10.11).
+- Entry weights are the keypoints' own weights (normalised over each affordance's filtered
+  field), not re-normalised over the 512 samples, so that an agglomeration with one affordance
+  and cells small enough to hold one keypoint each scores exactly like the single-affordance
+  detector.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from afford_sim._typing import Array, Points3, Poses
+from afford_sim.descriptors.tensor import InteractionTensor
+from afford_sim.errors import ConfigError
+from afford_sim.geometry.rotations import yaw_matrices
+
+__all__ = [
+    "CENTROID_RULES",
+    "VARIANTS",
+    "AgglomeratedDescriptor",
+    "AgglomerationConfig",
+    "agglomerate",
+]
+
+CENTROID_RULES = ("all", "selected")
+"""Centroid of a cell: mean of all members (code) or of the kept entries (paper)."""
+VARIANTS = ("agglomerated", "all")
+"""Entries kept per cell: one per affordance, or every member (iT-All)."""
+
+
+@dataclass(frozen=True)
+class AgglomerationConfig:
+    """Parameters of agglomeration.
+
+    Attributes
+    ----------
+    cell_m : float
+        Grid cell size ``e``, metres (the code uses 0.01, the paper's best is 0.005).
+    centroid : {"all", "selected"}
+        Centroid rule (default ``"all"``, the authors' code).
+    variant : {"agglomerated", "all"}
+        One entry per affordance per cell, or every member (iT-All).
+    sampler : {"weighted", "uniform"}
+        Keypoint set of each iT to agglomerate (the code uses the weight-driven one).
+    """
+
+    cell_m: float = 0.01
+    centroid: str = "all"
+    variant: str = "agglomerated"
+    sampler: str = "weighted"
+
+    def __post_init__(self) -> None:
+        if not self.cell_m > 0:
+            raise ConfigError(f"cell_m: expected a positive size in metres, found {self.cell_m}")
+        if self.centroid not in CENTROID_RULES:
+            raise ConfigError(
+                f"centroid: expected one of {CENTROID_RULES}, found {self.centroid!r}"
+            )
+        if self.variant not in VARIANTS:
+            raise ConfigError(f"variant: expected one of {VARIANTS}, found {self.variant!r}")
+
+
+@dataclass(frozen=True)
+class AgglomeratedDescriptor:
+    """A multi-affordance descriptor: cells (per orientation block) and their entries.
+
+    Rows are orientation-major: cell row ``o * C + j`` is cell ``j`` of block ``o``, and its
+    entries are rows ``[start, start + count)`` of the entry arrays (all ``8 E`` long, block ``o``
+    at ``[o E, (o + 1) E)``).
+
+    Attributes
+    ----------
+    names : list of (str, str)
+        ``(affordance, object)`` of each affordance id ``a`` (0-based).
+    centroids : (8 C, 3) float64
+        Cell centroids, anchor frame, rotated with their block, metres.
+    counts : (8 C,) int64
+        Entries per cell.
+    starts : (8 C,) int64
+        First entry row of each cell (exclusive prefix sum of ``counts``).
+    points : (8 E, 3) float64
+        Each entry's keypoint, rotated with its block, metres.
+    vectors : (8 E, 3) float64
+        Provenance vectors, unrotated, metres.
+    weights : (8 E,) float64
+        Entry weights in [0, 1].
+    affordance_ids : (8 E,) int64
+        0-based affordance id of each entry.
+    orientations : (8 E,) int64
+        Orientation ``o`` of each entry.
+    keypoint_ids : (8 E,) int64
+        Index of the entry's keypoint in its iT's keypoint set.
+    T_anchor_object : (n_aff, 4, 4) float64
+        Each affordance's object pose at orientation 0.
+    query_diagonal_m : (n_aff,) float64
+        Each affordance's query bounding-box diagonal, metres.
+    blocked_voxels : list of (m, 3) int64
+        Each affordance's free-space voxels.
+    voxel_m : (n_aff,) float64
+        Their voxel edges, metres.
+    n_orientations : int
+        Orientation blocks.
+    meta : dict
+        Parameters and statistics (cell size, rules, keypoint reduction).
+    """
+
+    names: list[tuple[str, str]]
+    centroids: Points3
+    counts: NDArray[np.int64]
+    starts: NDArray[np.int64]
+    points: Points3
+    vectors: Points3
+    weights: Array
+    affordance_ids: NDArray[np.int64]
+    orientations: NDArray[np.int64]
+    keypoint_ids: NDArray[np.int64]
+    T_anchor_object: Poses
+    query_diagonal_m: Array
+    blocked_voxels: list[NDArray[np.int64]] = field(default_factory=list)
+    voxel_m: Array = field(default_factory=lambda: np.zeros(0))
+    n_orientations: int = 8
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_affordances(self) -> int:
+        """Number of affordances."""
+        return len(self.names)
+
+    @property
+    def n_cells(self) -> int:
+        """Cells per orientation block, ``C``."""
+        return len(self.counts) // self.n_orientations
+
+    @property
+    def crop_radius_m(self) -> float:
+        """Test crop radius: half the largest query diagonal, metres."""
+        return 0.5 * float(self.query_diagonal_m.max())
+
+    @property
+    def entry_cells(self) -> NDArray[np.int64]:
+        """(8 E,) int64 cell row of every entry."""
+        return np.repeat(np.arange(len(self.counts)), self.counts)
+
+    def group_weight_sums(self) -> Array:
+        """(n_aff, n_orientations) float64 sum of entry weights of each (affordance, o)."""
+        out = np.zeros((self.n_affordances, self.n_orientations))
+        np.add.at(out, (self.affordance_ids, self.orientations), self.weights)
+        return out
+
+    def entry_counts(self) -> NDArray[np.int64]:
+        """(n_orientations, n_aff) int64 entries per (orientation, affordance) (``point_count``)."""
+        out = np.zeros((self.n_orientations, self.n_affordances), dtype=np.int64)
+        np.add.at(out, (self.orientations, self.affordance_ids), 1)
+        return out
+
+    def object_pose(self, affordance_id: int, point: Array, orientation: int) -> Array:
+        """``T_world_object`` of affordance ``affordance_id`` with its anchor on ``point``."""
+        T = np.eye(4)
+        T[:3, :3] = yaw_matrices(self.n_orientations)[orientation]
+        T[:3, 3] = point
+        return np.asarray(T @ self.T_anchor_object[affordance_id])
+
+
+def _grid_nodes(points: Points3, cell_m: float) -> NDArray[np.int64]:
+    """Nearest grid node of each point (per-axis rounding from the per-axis minimum)."""
+    lo = points.min(axis=0)
+    span = np.floor((points.max(axis=0) - lo) / cell_m + 1e-9).astype(np.int64)
+    nodes = np.rint((points - lo) / cell_m).astype(np.int64)
+    return np.asarray(np.minimum(nodes, span), dtype=np.int64)
+
+
+def agglomerate(
+    tensors: Sequence[InteractionTensor], config: AgglomerationConfig | None = None
+) -> AgglomeratedDescriptor:
+    """Agglomerate interaction tensors into one multi-affordance descriptor.
+
+    Parameters
+    ----------
+    tensors : sequence of InteractionTensor
+        Trained single-affordance descriptors (z-up, ``R_world_descriptor`` identity).
+    config : AgglomerationConfig, optional
+        Cell size, centroid rule, variant and keypoint sampler.
+
+    Returns
+    -------
+    descriptor : AgglomeratedDescriptor
+        Cells and entries for every orientation.
+
+    Raises
+    ------
+    ConfigError
+        No tensors, or tensors with different orientation counts or a non-identity frame.
+    """
+    config = AgglomerationConfig() if config is None else config
+    if not tensors:
+        raise ConfigError("tensors: expected at least one interaction tensor, found none")
+    n_o = tensors[0].n_orientations
+    for t in tensors:
+        if t.n_orientations != n_o:
+            raise ConfigError(
+                f"{t.affordance}-{t.object_name}: has {t.n_orientations} orientations, others "
+                f"{n_o}; retrain with the same n_orientations"
+            )
+        if not np.allclose(t.R_world_descriptor, np.eye(3)):
+            raise ConfigError(
+                f"{t.affordance}-{t.object_name}: descriptor frame is rotated; agglomerate "
+                "z-up descriptors (before InteractionTensor.transformed)"
+            )
+    pts, vec, wts, aff, kid = [], [], [], [], []
+    for a, t in enumerate(tensors):
+        ks = t.keypoints[config.sampler]
+        pts.append(ks.points)
+        vec.append(ks.vectors)
+        wts.append(ks.weights)
+        aff.append(np.full(len(ks.weights), a, dtype=np.int64))
+        kid.append(np.arange(len(ks.weights), dtype=np.int64))
+    x = np.concatenate(pts)
+    v = np.concatenate(vec)
+    w = np.concatenate(wts)
+    a_id = np.concatenate(aff)
+    k_id = np.concatenate(kid)
+
+    nodes = _grid_nodes(x, config.cell_m)
+    _, cell_of, cell_sizes = np.unique(nodes, axis=0, return_inverse=True, return_counts=True)
+    cell_of = cell_of.ravel()
+    n_cells = len(cell_sizes)
+    centroid = np.zeros((n_cells, 3))
+    np.add.at(centroid, cell_of, x)
+    centroid /= cell_sizes[:, None]
+
+    if config.variant == "all":
+        keep = np.arange(len(x))
+    else:
+        dist = np.linalg.norm(x - centroid[cell_of], axis=1)
+        order = np.lexsort((np.arange(len(x)), dist, a_id, cell_of))
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = (cell_of[order][1:] != cell_of[order][:-1]) | (
+            a_id[order][1:] != a_id[order][:-1]
+        )
+        keep = order[first]
+    keep = keep[np.lexsort((a_id[keep], cell_of[keep]))]
+    kept_cells = cell_of[keep]
+    counts0 = np.bincount(kept_cells, minlength=n_cells).astype(np.int64)
+    if config.centroid == "selected":
+        centroid = np.zeros((n_cells, 3))
+        np.add.at(centroid, kept_cells, x[keep])
+        centroid /= counts0[:, None]
+
+    rot = yaw_matrices(n_o)
+    n_e = len(keep)
+    counts = np.tile(counts0, n_o)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    n_keypoints = len(x)
+    meta = {
+        "cell_m": config.cell_m,
+        "centroid": config.centroid,
+        "variant": config.variant,
+        "sampler": config.sampler,
+        "n_affordances": len(tensors),
+        "n_keypoints_in": n_keypoints * n_o,
+        "n_cells": n_cells * n_o,
+        "n_entries": n_e * n_o,
+        "reduction": (n_keypoints * n_o) / float(n_cells * n_o),
+    }
+    return AgglomeratedDescriptor(
+        names=[(t.affordance, t.object_name) for t in tensors],
+        centroids=np.concatenate([centroid @ r.T for r in rot]),
+        counts=counts,
+        starts=starts,
+        points=np.concatenate([x[keep] @ r.T for r in rot]),
+        vectors=np.tile(v[keep], (n_o, 1)),
+        weights=np.tile(w[keep], n_o),
+        affordance_ids=np.tile(a_id[keep], n_o),
+        orientations=np.repeat(np.arange(n_o, dtype=np.int64), n_e),
+        keypoint_ids=np.tile(k_id[keep], n_o),
+        T_anchor_object=np.stack([t.T_anchor_object for t in tensors]),
+        query_diagonal_m=np.array([t.query_diagonal_m for t in tensors]),
+        blocked_voxels=[t.blocked_voxels for t in tensors],
+        voxel_m=np.array([t.voxel_m for t in tensors]),
+        n_orientations=n_o,
+        meta=meta,
+    )

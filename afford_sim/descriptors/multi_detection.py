@@ -1,0 +1,232 @@
+"""Multi-affordance detection: every (affordance, orientation) scored in one pass per test point.
+
+Spec: ``shared/docs/it-method.md`` §4. The descriptor's cell centroids are placed with the anchor
+on the test point; each centroid's nearest crop point gives one test vector, compared with every
+entry of the cell (score formulas of :mod:`afford_sim.descriptors.scoring`); contributions are
+summed per (affordance, orientation) and divided by that group's weight sum, giving an
+``n_affordances x 8`` score matrix per test point. The crop radius is half the largest query
+diagonal. Accepted: per affordance the best orientation with score ``>= threshold`` (0.7 for plain
+agglomeration, the paper's human-study threshold), then the free-space check of
+:mod:`afford_sim.descriptors.free_space` (our addition; ``free_space=False`` turns it off).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from afford_sim._checks import check_points
+from afford_sim._typing import Array, Points3
+from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
+from afford_sim.descriptors.detection import METHODS, Detection, DetectionResult
+from afford_sim.descriptors.free_space import count_blocking_points
+from afford_sim.descriptors.scoring import SCORE_KINDS, entry_terms
+from afford_sim.errors import ConfigError
+from afford_sim.geometry.neighbours import SceneIndex
+from afford_sim.geometry.rotations import yaw_matrices
+
+__all__ = ["MultiDetectionConfig", "detect_affordances", "score_multi"]
+
+
+@dataclass(frozen=True)
+class MultiDetectionConfig:
+    """Parameters of multi-affordance detection.
+
+    Attributes
+    ----------
+    threshold : float
+        Acceptance threshold (0.7: the paper's threshold for plain agglomeration).
+    alpha : float
+        Base tolerance of the code's score (0.4).
+    score : {"code", "paper"}
+        Score formula.
+    method : {"fast", "reference"}
+        Nearest-neighbour path (same scores).
+    batch_size : int
+        Test points per task of the fast path's thread pool.
+    free_space : bool
+        Apply the free-space check to accepted placements.
+    free_space_min_points : int
+        Scene points inside the object's surface voxels that reject a placement.
+    """
+
+    threshold: float = 0.7
+    alpha: float = 0.4
+    score: str = "code"
+    method: str = "fast"
+    batch_size: int = 4
+    free_space: bool = True
+    free_space_min_points: int = 5
+
+    def __post_init__(self) -> None:
+        if self.score not in SCORE_KINDS:
+            raise ConfigError(f"score: expected one of {SCORE_KINDS}, found {self.score!r}")
+        if self.method not in METHODS:
+            raise ConfigError(f"method: expected one of {METHODS}, found {self.method!r}")
+        if not 0.0 <= self.threshold <= 1.0:
+            raise ConfigError(f"threshold: expected a value in [0, 1], found {self.threshold}")
+
+
+def _entry_tables(
+    desc: AgglomeratedDescriptor, kind: str
+) -> tuple[Array, Array, NDArray[np.int64], Array]:
+    """Rotated entry vectors, weights, group index and per-group normaliser."""
+    rot = yaw_matrices(desc.n_orientations)
+    v_rot = np.einsum("eij,ej->ei", rot[desc.orientations], desc.vectors)
+    group = desc.affordance_ids * desc.n_orientations + desc.orientations
+    n_groups = desc.n_affordances * desc.n_orientations
+    if kind == "code":
+        norm = np.bincount(group, weights=desc.weights, minlength=n_groups)
+    else:
+        inv = np.where(desc.weights > 0, 1.0 / np.where(desc.weights > 0, desc.weights, 1), 0)
+        norm = np.bincount(group, weights=inv, minlength=n_groups)
+    return v_rot, desc.weights, group.astype(np.int64), norm.astype(np.float64)
+
+
+def score_multi(
+    scene: SceneIndex,
+    test_points: Points3,
+    desc: AgglomeratedDescriptor,
+    config: MultiDetectionConfig | None = None,
+    *,
+    progress: Callable[[int], None] | None = None,
+) -> Array:
+    """Score every affordance and orientation at every test point.
+
+    Parameters
+    ----------
+    scene : SceneIndex
+        Scene cloud for nearest-neighbour searches, world frame (z up).
+    test_points : (n, 3) float64
+        Test points, world frame, metres.
+    desc : AgglomeratedDescriptor
+        Multi-affordance descriptor.
+    config : MultiDetectionConfig, optional
+        Detection parameters.
+    progress : callable, optional
+        Called with the number of test points finished since the last call.
+
+    Returns
+    -------
+    scores : (n, n_affordances, n_orientations) float64
+        Normalised scores in [0, 1].
+    """
+    config = MultiDetectionConfig() if config is None else config
+    pts = check_points(test_points, "test_points")
+    v_rot, weights, group, norm = _entry_tables(desc, config.score)
+    cells = desc.entry_cells
+    n_groups = len(norm)
+    safe_norm = np.where(norm > 0, norm, 1.0)
+    radius = desc.crop_radius_m
+    scores = np.zeros((len(pts), desc.n_affordances, desc.n_orientations))
+
+    def run(start: int) -> None:
+        batch = pts[start : start + step]
+        placed = batch[:, None, :] + desc.centroids[None]
+        if config.method == "fast":
+            nearest, valid = scene.nearest_in_crops(placed, batch, radius, workers=1)
+        else:
+            near, ok = scene.nearest_in_crop_reference(placed[0], batch[0], radius)
+            nearest, valid = near[None], ok[None]
+        t = (nearest - placed)[:, cells]
+        terms = entry_terms(t, v_rot, weights, alpha=config.alpha, kind=config.score)
+        terms = np.where(valid[:, cells], terms, 0.0)
+        for b in range(len(batch)):
+            s = np.bincount(group, weights=terms[b], minlength=n_groups) / safe_norm
+            scores[start + b] = np.where(norm > 0, s, 0.0).reshape(
+                desc.n_affordances, desc.n_orientations
+            )
+        if progress is not None:
+            progress(len(batch))
+
+    if config.method == "fast":
+        step = config.batch_size
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            list(pool.map(run, range(0, len(pts), step)))
+    else:
+        step = 1
+        for start in range(len(pts)):
+            run(start)
+    return scores
+
+
+def detect_affordances(
+    scene: SceneIndex,
+    test_points: Points3,
+    desc: AgglomeratedDescriptor,
+    config: MultiDetectionConfig | None = None,
+    *,
+    progress: Callable[[int], None] | None = None,
+) -> DetectionResult:
+    """Detect every affordance of a multi-affordance descriptor at the given test points.
+
+    Parameters
+    ----------
+    scene : SceneIndex
+        Scene cloud for nearest-neighbour searches, world frame (z up).
+    test_points : (n, 3) float64
+        Test points, world frame, metres.
+    desc : AgglomeratedDescriptor
+        Multi-affordance descriptor.
+    config : MultiDetectionConfig, optional
+        Detection parameters.
+    progress : callable, optional
+        Called with the number of test points finished since the last call.
+
+    Returns
+    -------
+    result : DetectionResult
+        ``scores`` is ``(n, n_affordances, n_orientations)``; detections are one per accepted
+        (test point, affordance) at its best orientation, sorted by descending score.
+    """
+    config = MultiDetectionConfig() if config is None else config
+    pts = check_points(test_points, "test_points")
+    t0 = time.perf_counter()
+    scores = score_multi(scene, pts, desc, config, progress=progress)
+    elapsed = time.perf_counter() - t0
+    best = scores.argmax(axis=2)
+    best_score = np.take_along_axis(scores, best[..., None], axis=2)[..., 0]
+    ii, aa = np.nonzero(best_score >= config.threshold)
+    rot = yaw_matrices(desc.n_orientations)
+    detections = []
+    n_rejected = 0
+    for i, a in zip(ii.tolist(), aa.tolist(), strict=True):
+        o = int(best[i, a])
+        if config.free_space and len(desc.blocked_voxels[a]):
+            vox = desc.voxel_m[a]
+            corners = (np.abs(desc.blocked_voxels[a]) + 1.0) * vox
+            reach = float(np.linalg.norm(corners, axis=1).max())
+            crop = scene.points[scene.crop_indices(pts[i], reach)]
+            if (
+                count_blocking_points(desc.blocked_voxels[a], crop, pts[i], rot[o], vox)
+                >= config.free_space_min_points
+            ):
+                n_rejected += 1
+                continue
+        affordance, obj = desc.names[a]
+        detections.append(
+            Detection(
+                affordance=affordance,
+                object_name=obj,
+                point=pts[i].copy(),
+                orientation=o,
+                yaw_rad=float(o * 2.0 * np.pi / desc.n_orientations),
+                score=float(scores[i, a, o]),
+                T_world_object=desc.object_pose(a, pts[i], o),
+            )
+        )
+    detections.sort(key=lambda d: -d.score)
+    stats = {
+        "n_test_points": float(len(pts)),
+        "n_detections": float(len(detections)),
+        "n_rejected_free_space": float(n_rejected),
+        "score_time_s": elapsed,
+        "test_points_per_s": len(pts) / elapsed if elapsed > 0 else float("inf"),
+    }
+    return DetectionResult(test_points=pts, scores=scores, detections=detections, stats=stats)
