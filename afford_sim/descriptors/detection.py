@@ -45,6 +45,7 @@ __all__ = [
     "DetectionConfig",
     "DetectionResult",
     "detect_affordance",
+    "map_placed_batches",
     "score_test_points",
     "select_test_points",
 ]
@@ -230,6 +231,64 @@ def _rows(tensor: InteractionTensor, sampler: str) -> tuple[Array, Array, Array]
     return offsets, vectors, weights
 
 
+def map_placed_batches(
+    scene: SceneIndex,
+    test_points: Points3,
+    offsets: Array,
+    radius_m: float,
+    handle: Callable[[int, Array, Array, Array], None],
+    *,
+    method: str = "fast",
+    batch_size: int = 8,
+    progress: Callable[[int], None] | None = None,
+) -> None:
+    """Place descriptor rows on test points and find their nearest crop points, batch by batch.
+
+    Parameters
+    ----------
+    scene : SceneIndex
+        Scene cloud, world frame.
+    test_points : (n, 3) float64
+        Test points, world frame, metres.
+    offsets : (r, 3) float64
+        Descriptor rows relative to the anchor, world-oriented, metres.
+    radius_m : float
+        Crop radius, metres.
+    handle : callable
+        ``handle(start, placed, nearest, valid)`` with ``placed, nearest`` of shape ``(b, r, 3)``
+        and ``valid`` ``(b, r)`` for test points ``start .. start + b``. The fast path calls it
+        from several threads, each on its own rows.
+    method : {"fast", "reference"}
+        ``"fast"``: batches of ``batch_size`` in a thread pool (the KD-tree work releases the
+        GIL); ``"reference"``: one test point at a time, crop then KD-tree.
+    batch_size : int
+        Test points per task of the fast path.
+    progress : callable, optional
+        Called with the number of test points finished since the last call.
+    """
+    step = batch_size if method == "fast" else 1
+
+    def run(start: int) -> None:
+        batch = test_points[start : start + step]
+        placed = batch[:, None, :] + offsets[None, :, :]
+        if method == "fast":
+            nearest, valid = scene.nearest_in_crops(placed, batch, radius_m, workers=1)
+        else:
+            near, ok = scene.nearest_in_crop_reference(placed[0], batch[0], radius_m)
+            nearest, valid = near[None], ok[None]
+        handle(start, placed, nearest, valid)
+        if progress is not None:
+            progress(len(batch))
+
+    starts = range(0, len(test_points), step)
+    if method == "fast":
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            list(pool.map(run, starts))
+    else:
+        for start in starts:
+            run(start)
+
+
 def score_test_points(
     scene: SceneIndex,
     test_points: Points3,
@@ -266,33 +325,19 @@ def score_test_points(
     radius = tensor.crop_radius_m
     scores = np.zeros((len(pts), tensor.n_orientations))
 
-    def run(start: int) -> None:
-        batch = pts[start : start + step]
-        placed = batch[:, None, :] + offsets[None, :, :]
-        if config.method == "fast":
-            nearest, valid = scene.nearest_in_crops(placed, batch, radius, workers=1)
-        else:
-            near, ok = scene.nearest_in_crop_reference(placed[0], batch[0], radius)
-            nearest, valid = near[None], ok[None]
+    def handle(start: int, placed: Array, nearest: Array, valid: Array) -> None:
         terms = entry_terms(
             nearest - placed, vectors, weights, alpha=config.alpha, kind=config.score
         )
         terms = np.where(valid, terms, 0.0)
         if norm > 0:
-            per_o = terms.reshape(len(batch), tensor.n_orientations, n_kp).sum(axis=2) / norm
-            scores[start : start + len(batch)] = per_o
-        if progress is not None:
-            progress(len(batch))
+            per_o = terms.reshape(len(placed), tensor.n_orientations, n_kp).sum(axis=2) / norm
+            scores[start : start + len(placed)] = per_o
 
-    if config.method == "fast":
-        # Batches run in a thread pool: the KD-tree work releases the GIL.
-        step = config.batch_size
-        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-            list(pool.map(run, range(0, len(pts), step)))
-    else:
-        step = 1
-        for start in range(len(pts)):
-            run(start)
+    map_placed_batches(
+        scene, pts, offsets, radius, handle,
+        method=config.method, batch_size=config.batch_size, progress=progress,
+    )  # fmt: skip
     return scores
 
 

@@ -12,10 +12,8 @@ agglomeration, the paper's human-study threshold), then the free-space check of
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +22,12 @@ from numpy.typing import NDArray
 from afford_sim._checks import check_points
 from afford_sim._typing import Array, Points3
 from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
-from afford_sim.descriptors.detection import METHODS, Detection, DetectionResult
+from afford_sim.descriptors.detection import (
+    METHODS,
+    Detection,
+    DetectionResult,
+    map_placed_batches,
+)
 from afford_sim.descriptors.free_space import count_blocking_points
 from afford_sim.descriptors.scoring import SCORE_KINDS, entry_terms
 from afford_sim.errors import ConfigError
@@ -126,33 +129,20 @@ def score_multi(
     radius = desc.crop_radius_m
     scores = np.zeros((len(pts), desc.n_affordances, desc.n_orientations))
 
-    def run(start: int) -> None:
-        batch = pts[start : start + step]
-        placed = batch[:, None, :] + desc.centroids[None]
-        if config.method == "fast":
-            nearest, valid = scene.nearest_in_crops(placed, batch, radius, workers=1)
-        else:
-            near, ok = scene.nearest_in_crop_reference(placed[0], batch[0], radius)
-            nearest, valid = near[None], ok[None]
+    def handle(start: int, placed: Array, nearest: Array, valid: Array) -> None:
         t = (nearest - placed)[:, cells]
         terms = entry_terms(t, v_rot, weights, alpha=config.alpha, kind=config.score)
         terms = np.where(valid[:, cells], terms, 0.0)
-        for b in range(len(batch)):
+        for b in range(len(placed)):
             s = np.bincount(group, weights=terms[b], minlength=n_groups) / safe_norm
             scores[start + b] = np.where(norm > 0, s, 0.0).reshape(
                 desc.n_affordances, desc.n_orientations
             )
-        if progress is not None:
-            progress(len(batch))
 
-    if config.method == "fast":
-        step = config.batch_size
-        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-            list(pool.map(run, range(0, len(pts), step)))
-    else:
-        step = 1
-        for start in range(len(pts)):
-            run(start)
+    map_placed_batches(
+        scene, pts, desc.centroids, radius, handle,
+        method=config.method, batch_size=config.batch_size, progress=progress,
+    )  # fmt: skip
     return scores
 
 
