@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from afford_sim._checks import check_points
 from afford_sim._typing import Array, Indices, Points3, Pose, Vector3
@@ -236,7 +237,7 @@ def map_placed_batches(
     test_points: Points3,
     offsets: Array,
     radius_m: float,
-    handle: Callable[[int, Array, Array, Array], None],
+    handle: Callable[[int, Array, Array, NDArray[np.bool_]], None],
     *,
     method: str = "fast",
     batch_size: int = 8,
@@ -325,7 +326,7 @@ def score_test_points(
     radius = tensor.crop_radius_m
     scores = np.zeros((len(pts), tensor.n_orientations))
 
-    def handle(start: int, placed: Array, nearest: Array, valid: Array) -> None:
+    def handle(start: int, placed: Array, nearest: Array, valid: NDArray[np.bool_]) -> None:
         terms = entry_terms(
             nearest - placed, vectors, weights, alpha=config.alpha, kind=config.score
         )

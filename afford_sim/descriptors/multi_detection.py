@@ -129,7 +129,7 @@ def score_multi(
     radius = desc.crop_radius_m
     scores = np.zeros((len(pts), desc.n_affordances, desc.n_orientations))
 
-    def handle(start: int, placed: Array, nearest: Array, valid: Array) -> None:
+    def handle(start: int, placed: Array, nearest: Array, valid: NDArray[np.bool_]) -> None:
         t = (nearest - placed)[:, cells]
         terms = entry_terms(t, v_rot, weights, alpha=config.alpha, kind=config.score)
         terms = np.where(valid[:, cells], terms, 0.0)
