@@ -172,26 +172,22 @@ def _load_scene(path: str, dense_points: int, rng: np.random.Generator) -> tuple
 
 
 def _cmd_detect(args: argparse.Namespace) -> int:
+    from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
     from afford_sim.descriptors.detection import (
         DetectionConfig,
         detect_affordance,
         select_test_points,
     )
+    from afford_sim.descriptors.multi_detection import MultiDetectionConfig, detect_affordances
     from afford_sim.geometry.neighbours import SceneIndex
     from afford_sim.io import file_sha256
+    from afford_sim.io.agglomerated_file import read_any_descriptor
     from afford_sim.io.detections_file import write_detections
-    from afford_sim.io.tensor_file import read_tensor
 
     _check_output(args.output, ".json")
-    config = DetectionConfig(
-        threshold=args.threshold,
-        score=args.score,
-        mode=args.mode,
-        sampler=args.sampler,
-        method=args.method,
-        free_space=not args.no_free_space,
-    )
-    tensor = read_tensor(args.descriptor)
+    descriptor = read_any_descriptor(args.descriptor)
+    multi = isinstance(descriptor, AgglomeratedDescriptor)
+    threshold = args.threshold if args.threshold is not None else (0.7 if multi else 0.5)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     nn_points, candidates, kind = _load_scene(args.scene, args.dense_points, rng)
@@ -200,12 +196,43 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     fraction = None if args.points is not None else args.sample
     idx = select_test_points(len(candidates), fraction=fraction, count=args.points, rng=rng)
     test_points = candidates[idx]
-    label = f"{tensor.affordance}-{tensor.object_name}"
-    update, close = _progress(len(test_points), label, args.quiet)
-    try:
-        result = detect_affordance(scene, test_points, tensor, config, progress=update)
-    finally:
-        close()
+    params: dict[str, Any] = {
+        "threshold": threshold,
+        "score": args.score,
+        "method": args.method,
+        "free_space": not args.no_free_space,
+        "crop_radius_m": descriptor.crop_radius_m,
+        "dense_points": args.dense_points if kind == "mesh" else None,
+    }
+    if multi:
+        assert isinstance(descriptor, AgglomeratedDescriptor)
+        mconfig = MultiDetectionConfig(
+            threshold=threshold, score=args.score, method=args.method,
+            free_space=not args.no_free_space,
+        )  # fmt: skip
+        label = f"{descriptor.n_affordances} affordances"
+        params.update({"descriptor_kind": "agglomerated", "alpha": mconfig.alpha})
+        update, close = _progress(len(test_points), label, args.quiet)
+        try:
+            result = detect_affordances(scene, test_points, descriptor, mconfig, progress=update)
+        finally:
+            close()
+    else:
+        assert not isinstance(descriptor, AgglomeratedDescriptor)
+        config = DetectionConfig(
+            threshold=threshold, score=args.score, mode=args.mode, sampler=args.sampler,
+            method=args.method, free_space=not args.no_free_space,
+        )  # fmt: skip
+        label = f"{descriptor.affordance}-{descriptor.object_name}"
+        params.update(
+            {"descriptor_kind": "single", "alpha": config.alpha, "mode": config.mode,
+             "sampler": config.sampler}
+        )  # fmt: skip
+        update, close = _progress(len(test_points), label, args.quiet)
+        try:
+            result = detect_affordance(scene, test_points, descriptor, config, progress=update)
+        finally:
+            close()
     meta = {
         "afford_sim_version": __version__,
         "scene": {"path": str(args.scene), "sha256": file_sha256(args.scene), "kind": kind},
@@ -213,17 +240,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         "n_scene_points": len(nn_points),
         "n_test_points": len(test_points),
         "seed": args.seed,
-        "params": {
-            "threshold": config.threshold,
-            "alpha": config.alpha,
-            "score": config.score,
-            "mode": config.mode,
-            "sampler": config.sampler,
-            "method": config.method,
-            "free_space": config.free_space,
-            "crop_radius_m": tensor.crop_radius_m,
-            "dense_points": args.dense_points if kind == "mesh" else None,
-        },
+        "params": params,
         "timings_s": {"preprocess": t_prep, "detect": result.stats["score_time_s"]},
         "units": "m",
         "pose_convention": "T_world_object, 4x4 row-major, column vectors",
@@ -231,9 +248,9 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     write_detections(args.output, result.detections, meta)
     rate = result.stats["test_points_per_s"]
     print(
-        f"wrote {args.output}: {len(result.detections)} detections of "
-        f"{tensor.affordance}-{tensor.object_name} at {len(test_points):,} test points "
-        f"({rate:,.0f} test points/s; scene prepared in {t_prep:.1f} s)"
+        f"wrote {args.output}: {len(result.detections)} detections of {label} at "
+        f"{len(test_points):,} test points ({rate:,.1f} test points/s; scene prepared in "
+        f"{t_prep:.1f} s)"
     )
     return 0
 
@@ -337,8 +354,9 @@ def _build_parser() -> argparse.ArgumentParser:
     de = sub.add_parser(
         "detect",
         help="detect a trained affordance in a scene",
-        description="Detect an affordance in a scene cloud or mesh. Mesh scenes: test points "
-        "are the vertices and nearest neighbours are searched in a dense surface sample.",
+        description="Detect the affordance of a single iT, or every affordance of an "
+        "agglomerated descriptor, in a scene cloud or mesh. Mesh scenes: test points are the "
+        "vertices and nearest neighbours are searched in a dense surface sample.",
     )
     de.add_argument("scene", metavar="SCENE", help="scene point cloud or mesh")
     de.add_argument("--descriptor", required=True, metavar="D.npz", help="trained descriptor")
@@ -346,9 +364,10 @@ def _build_parser() -> argparse.ArgumentParser:
     amount.add_argument("--sample", type=_fraction, default=0.01, metavar="FRACTION",
                         help="fraction of scene points to test (default 0.01, as the authors)")
     amount.add_argument("--points", type=_positive_int, metavar="N", help="number of test points")
-    de.add_argument("--threshold", type=float, default=0.5, help="score threshold (default 0.5)")
+    de.add_argument("--threshold", type=float, default=None,
+                    help="score threshold (default 0.5 for one iT, 0.7 for an agglomerated one)")
     de.add_argument("--mode", choices=("best", "all"), default="best",
-                    help="best orientation per point, or all orientations above threshold")
+                    help="single iT: best orientation per point, or all above threshold")
     de.add_argument("--score", choices=("code", "paper"), default="code",
                     help="score formula: the authors' code (default) or the paper's Eq. 1")
     de.add_argument("--sampler", choices=("uniform", "weighted"), default="uniform",

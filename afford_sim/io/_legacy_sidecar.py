@@ -1,0 +1,146 @@
+"""Our sidecar to the legacy format: what the published files do not hold.
+
+``New<id>_Approx_descriptor_8_poses.json`` is a JSON object (format version 1)::
+
+    {"format": "afford-sim legacy sidecar", "format_version": 1, "id": 992,
+     "names": [["Fill", "mug"], ...],              # must equal the csv rows
+     "T_anchor_object": [[[4x4]], ...],            # per affordance, orientation 0
+     "query_diagonal_m": [0.21, ...],              # per affordance, metres
+     "voxel_m": [0.005, ...],                      # free-space voxel edge per affordance (or [])
+     "blocked_voxels": [[[i, j, k], ...], ...],    # free-space voxels per affordance (or [])
+     "meta": {...},                                # the descriptor's metadata
+     "units": "m", "pose_convention": "..."}
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from afford_sim._checks import check_pose
+from afford_sim._typing import Array, Poses
+from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
+from afford_sim.errors import AffordSimError, FileFormatError
+
+__all__ = ["SIDECAR_FORMAT_VERSION", "Sidecar", "format_sidecar", "read_sidecar"]
+
+SIDECAR_FORMAT_VERSION = 1
+"""Version of the sidecar layout."""
+
+
+@dataclass(frozen=True)
+class Sidecar:
+    """The fields of a sidecar, checked.
+
+    Attributes
+    ----------
+    T_anchor_object : (n_aff, 4, 4) float64
+        Object pose of each affordance at orientation 0.
+    query_diagonal_m : (n_aff,) float64
+        Query bounding-box diagonals, metres.
+    blocked_voxels : list of (m, 3) int64
+        Free-space voxels of each affordance (empty list when none were stored).
+    voxel_m : (len(blocked_voxels),) float64
+        Their edges, metres.
+    meta : dict
+        The descriptor's metadata.
+    """
+
+    T_anchor_object: Poses
+    query_diagonal_m: Array
+    blocked_voxels: list[NDArray[np.int64]]
+    voxel_m: Array
+    meta: dict[str, Any]
+
+
+def _json_default(value: object) -> Any:
+    """Make numpy scalars and arrays in the metadata JSON-serialisable."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"metadata value {value!r} of type {type(value).__name__} is not JSON")
+
+
+def format_sidecar(desc: AgglomeratedDescriptor, descriptor_id: int) -> bytes:
+    """Return the sidecar JSON of ``desc`` (UTF-8)."""
+    doc = {
+        "format": "afford-sim legacy sidecar",
+        "format_version": SIDECAR_FORMAT_VERSION,
+        "id": int(descriptor_id),
+        "names": [[a, o] for a, o in desc.names],
+        "T_anchor_object": np.asarray(desc.T_anchor_object, dtype=np.float64).tolist(),
+        "query_diagonal_m": np.asarray(desc.query_diagonal_m, dtype=np.float64).tolist(),
+        "voxel_m": np.asarray(desc.voxel_m, dtype=np.float64).tolist(),
+        "blocked_voxels": [np.asarray(b, dtype=np.int64).tolist() for b in desc.blocked_voxels],
+        "meta": desc.meta,
+        "units": "m",
+        "pose_convention": "T_anchor_object, 4x4 row-major, column vectors",
+    }
+    return json.dumps(doc, allow_nan=False, default=_json_default).encode("utf-8")
+
+
+def read_sidecar(path: Path, names: list[tuple[str, str]]) -> Sidecar:
+    """Read and check a sidecar against the csv's affordance names.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The existing sidecar file.
+    names : list of (str, str)
+        ``(affordance, object)`` rows of ``tmp<id>.csv``.
+
+    Returns
+    -------
+    sidecar : Sidecar
+        Its checked fields.
+
+    Raises
+    ------
+    FileFormatError
+        Not JSON, another version, names that differ from the csv, or malformed poses,
+        diagonals or voxels.
+    """
+
+    def bad(what: str) -> FileFormatError:
+        return FileFormatError(
+            f"{path}: {what}; the sidecar does not belong to these descriptor files: export the "
+            "descriptor again, or delete the sidecar to import with identity poses",
+            path=str(path),
+        )
+
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise bad(f"not valid JSON ({err})") from err
+    if not isinstance(doc, dict) or doc.get("format_version") != SIDECAR_FORMAT_VERSION:
+        raise bad(f"expected a JSON object with format_version {SIDECAR_FORMAT_VERSION}")
+    raw_names = doc.get("names")
+    stored = [tuple(n) for n in raw_names] if isinstance(raw_names, list) else []
+    if stored != names:
+        raise bad(f"its names {stored[:3]}... differ from the csv rows {names[:3]}...")
+    n = len(names)
+    try:
+        poses = np.array(doc["T_anchor_object"], dtype=np.float64).reshape(n, 4, 4)
+        poses = np.stack([check_pose(T, f"T_anchor_object[{a}]") for a, T in enumerate(poses)])
+        diag = np.array(doc["query_diagonal_m"], dtype=np.float64).reshape(n)
+        voxel_m = np.array(doc.get("voxel_m", []), dtype=np.float64).reshape(-1)
+        blocked = [
+            np.array(b, dtype=np.int64).reshape(-1, 3) for b in doc.get("blocked_voxels", [])
+        ]
+    except (KeyError, TypeError, ValueError, AffordSimError) as err:
+        raise bad(f"poses, diagonals or voxels are missing or malformed ({err})") from err
+    if not np.all(np.isfinite(diag) & (diag > 0)):
+        raise bad(f"query_diagonal_m must be positive, found {diag.tolist()[:8]}")
+    if len(blocked) not in (0, n) or len(voxel_m) != len(blocked):
+        raise bad(
+            f"blocked_voxels ({len(blocked)}) and voxel_m ({len(voxel_m)}) must each have one "
+            f"item per affordance ({n}) or none"
+        )
+    meta = doc.get("meta", {})
+    return Sidecar(poses, diag, blocked, voxel_m, meta if isinstance(meta, dict) else {})

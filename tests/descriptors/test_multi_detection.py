@@ -1,0 +1,172 @@
+"""Multi-affordance detection: fast path = reference, detections, poses, invariances."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from afford_sim.descriptors.agglomeration import (
+    AgglomeratedDescriptor,
+    AgglomerationConfig,
+    agglomerate,
+)
+from afford_sim.descriptors.multi_detection import (
+    MultiDetectionConfig,
+    detect_affordances,
+    score_multi,
+)
+from afford_sim.descriptors.tensor import (
+    InteractionTensor,
+    TensorConfig,
+    compute_interaction_tensor,
+    place_on_anchor,
+)
+from afford_sim.errors import ConfigError
+from afford_sim.geometry.mesh import TriangleMesh
+from afford_sim.geometry.neighbours import SceneIndex
+from afford_sim.geometry.primitives import bowl_mesh, box_mesh
+from afford_sim.geometry.rotations import yaw_matrices
+from afford_sim.geometry.sampling import sample_surface
+
+TABLE = box_mesh([-0.3, -0.3, -0.04], [0.3, 0.3, 0.0])
+
+
+def _train(
+    query: TriangleMesh, n_query: int, obj: str, seed: int
+) -> tuple[InteractionTensor, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    q = sample_surface(query, n_query, rng).points
+    s = sample_surface(TABLE, 15_000, rng).points
+    anchor = np.zeros(3)
+    tensor = compute_interaction_tensor(
+        q, s, place_on_anchor(q, anchor), anchor, affordance="Place", object_name=obj,
+        config=TensorConfig(n_keypoints=64), rng=rng,
+    )  # fmt: skip
+    return tensor, s
+
+
+@pytest.fixture(scope="module")
+def trained() -> tuple[list[InteractionTensor], np.ndarray]:
+    """Place-bowl and Place-box on a table top (anchor at its centre) and the table's points."""
+    bowl, table_points = _train(bowl_mesh(), 5_000, "bowl", 1)
+    box, _ = _train(box_mesh([-0.04, -0.03, 0.0], [0.04, 0.03, 0.05]), 3_000, "box", 2)
+    return [bowl, box], table_points
+
+
+@pytest.fixture(scope="module")
+def desc(trained: tuple[list[InteractionTensor], np.ndarray]) -> AgglomeratedDescriptor:
+    return agglomerate(trained[0], AgglomerationConfig(cell_m=0.01))
+
+
+def _random_scene(seed: int) -> tuple[SceneIndex, np.ndarray]:
+    """A table-like slab with random boxes on it, and test points drawn from its points."""
+    rng = np.random.default_rng(seed)
+    meshes = [TABLE] + [
+        box_mesh(lo, lo + rng.uniform(0.03, 0.12, 3))
+        for lo in rng.uniform([-0.3, -0.3, 0.0], [0.2, 0.2, 0.0], size=(4, 3))
+    ]
+    pts = np.concatenate([sample_surface(m, 6_000, rng).points for m in meshes])
+    tops = pts[pts[:, 2] > -1e-6]
+    return SceneIndex(pts), tops[rng.choice(len(tops), 8, replace=False)]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fast_path_equals_reference(desc: AgglomeratedDescriptor, seed: int) -> None:
+    scene, test_points = _random_scene(seed)
+    fast = score_multi(scene, test_points, desc, MultiDetectionConfig(method="fast", batch_size=3))
+    ref = score_multi(scene, test_points, desc, MultiDetectionConfig(method="reference"))
+    assert fast.shape == (8, 2, 8)
+    np.testing.assert_allclose(fast, ref, atol=1e-12, rtol=0)
+    assert np.all((fast >= 0) & (fast <= 1 + 1e-12))
+    assert fast.max() > 0.05
+
+
+def test_paper_score_fast_equals_reference(desc: AgglomeratedDescriptor) -> None:
+    scene, test_points = _random_scene(3)
+    fast = score_multi(scene, test_points, desc, MultiDetectionConfig(score="paper"))
+    ref = score_multi(
+        scene, test_points, desc, MultiDetectionConfig(score="paper", method="reference")
+    )
+    np.testing.assert_allclose(fast, ref, atol=1e-12, rtol=0)
+
+
+def test_detections_carry_poses_best_orientation_and_threshold(
+    desc: AgglomeratedDescriptor, trained: tuple[list[InteractionTensor], np.ndarray]
+) -> None:
+    _, table_points = trained
+    rng = np.random.default_rng(4)
+    scene = SceneIndex(table_points)
+    near = table_points[np.linalg.norm(table_points[:, :2], axis=1) < 0.05]
+    test_points = near[rng.choice(len(near), 10, replace=False)]
+    config = MultiDetectionConfig(threshold=0.3, free_space=False)
+    result = detect_affordances(scene, test_points, desc, config)
+    assert result.scores.shape == (10, 2, 8)
+    assert result.detections, "the table top around the anchor must afford placing"
+    best = result.scores.max(axis=2)
+    expected = {(i, a) for i, a in zip(*np.nonzero(best >= 0.3), strict=True)}
+    found = set()
+    for det in result.detections:
+        i = int(np.flatnonzero((test_points == det.point).all(axis=1))[0])
+        a = desc.names.index((det.affordance, det.object_name))
+        found.add((i, a))
+        assert det.score >= config.threshold
+        assert det.orientation == int(result.scores[i, a].argmax())
+        assert det.score == result.scores[i, a, det.orientation]
+        assert det.yaw_rad == pytest.approx(det.orientation * np.pi / 4)
+        np.testing.assert_array_equal(
+            det.T_world_object, desc.object_pose(a, test_points[i], det.orientation)
+        )
+    assert found == expected  # one detection per accepted (test point, affordance)
+    scores = [d.score for d in result.detections]
+    assert scores == sorted(scores, reverse=True)
+    assert result.stats["n_detections"] == len(result.detections)
+    strict = detect_affordances(scene, test_points, desc, MultiDetectionConfig(threshold=1.0))
+    assert all(d.score >= 1.0 for d in strict.detections)
+
+
+def test_free_space_rejects_a_placement_inside_clutter(desc: AgglomeratedDescriptor) -> None:
+    rng = np.random.default_rng(6)
+    floor = sample_surface(TABLE, 15_000, rng).points
+    # a dense block of points where the bowl's body would be
+    block = rng.uniform([-0.06, -0.06, 0.005], [0.06, 0.06, 0.04], size=(4_000, 3))
+    scene = SceneIndex(np.concatenate([floor, block]))
+    test_points = np.zeros((1, 3))
+    off = detect_affordances(scene, test_points, desc, MultiDetectionConfig(0.0, free_space=False))
+    on = detect_affordances(scene, test_points, desc, MultiDetectionConfig(0.0, free_space=True))
+    assert len(off.detections) == 2
+    assert on.stats["n_rejected_free_space"] >= 1
+    assert len(on.detections) == 2 - on.stats["n_rejected_free_space"]
+
+
+def test_scores_are_invariant_to_translation(desc: AgglomeratedDescriptor) -> None:
+    scene, test_points = _random_scene(7)
+    shift = np.random.default_rng(7).uniform(-2.0, 2.0, 3)
+    moved = SceneIndex(scene.points + shift)
+    before = score_multi(scene, test_points, desc)
+    after = score_multi(moved, test_points + shift, desc)
+    np.testing.assert_allclose(after, before, atol=1e-9)
+
+
+def test_yawing_the_scene_45_degrees_shifts_the_orientation(desc: AgglomeratedDescriptor) -> None:
+    scene, test_points = _random_scene(8)
+    r = yaw_matrices(8)[1]
+    turned = SceneIndex(scene.points @ r.T)
+    before = score_multi(scene, test_points, desc)
+    after = score_multi(turned, test_points @ r.T, desc)
+    np.testing.assert_allclose(after, np.roll(before, 1, axis=2), atol=1e-9)
+
+
+def test_no_test_points(desc: AgglomeratedDescriptor) -> None:
+    scene, _ = _random_scene(0)
+    result = detect_affordances(scene, np.zeros((0, 3)), desc)
+    assert result.scores.shape == (0, 2, 8)
+    assert result.detections == []
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [({"score": "x"}, "score"), ({"method": "gpu"}, "method"), ({"threshold": 1.5}, "threshold")],
+)
+def test_config_rejects_bad_values(kwargs: dict[str, object], field: str) -> None:
+    with pytest.raises(ConfigError, match=field):
+        MultiDetectionConfig(**kwargs)  # type: ignore[arg-type]
