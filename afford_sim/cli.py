@@ -13,7 +13,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -151,24 +151,27 @@ def _check_output(path: str, suffix: str, force: bool = True) -> None:
         )
 
 
-def _load_scene(path: str, dense_points: int, rng: np.random.Generator) -> tuple[Any, Any, str]:
-    """Return (nn_points, test_candidates, kind) for a scene file."""
-    from afford_sim.geometry.mesh import TriangleMesh
+def _load_scene(
+    path: str, dense_points: int, rng: np.random.Generator
+) -> tuple[Any, Any, Any, str]:
+    """Return (nn_points, test_candidates, candidate_normals or None, kind) for a scene file."""
+    from afford_sim.geometry.mesh import TriangleMesh, vertex_normals
     from afford_sim.geometry.sampling import sample_surface
     from afford_sim.io import read_geometry
 
     geometry = read_geometry(path)
     if isinstance(geometry, TriangleMesh):
         if len(geometry.faces) == 0:
-            return geometry.vertices, geometry.vertices, "points"
+            return geometry.vertices, geometry.vertices, None, "points"
         dense = sample_surface(geometry, dense_points, rng).points
-        return dense, geometry.vertices, "mesh"
+        normals = vertex_normals(geometry.vertices, geometry.faces)
+        return dense, geometry.vertices, normals, "mesh"
     if len(geometry) < 2:
         raise InputFileError(
             f"{path}: expected a scene cloud of at least 2 points, found {len(geometry)}",
             path=str(path),
         )
-    return geometry.points, geometry.points, "points"
+    return geometry.points, geometry.points, geometry.normals, "points"
 
 
 def _cmd_detect(args: argparse.Namespace) -> int:
@@ -190,17 +193,19 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     threshold = args.threshold if args.threshold is not None else (0.7 if multi else 0.5)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    nn_points, candidates, kind = _load_scene(args.scene, args.dense_points, rng)
+    nn_points, candidates, cand_normals, kind = _load_scene(args.scene, args.dense_points, rng)
     scene = SceneIndex(nn_points)
     t_prep = time.perf_counter() - t0
     fraction = None if args.points is not None else args.sample
     idx = select_test_points(len(candidates), fraction=fraction, count=args.points, rng=rng)
     test_points = candidates[idx]
+    test_normals = None if cand_normals is None or args.no_normal_check else cand_normals[idx]
     params: dict[str, Any] = {
         "threshold": threshold,
         "score": args.score,
         "method": args.method,
         "free_space": not args.no_free_space,
+        "normal_check": test_normals is not None,
         "crop_radius_m": descriptor.crop_radius_m,
         "dense_points": args.dense_points if kind == "mesh" else None,
     }
@@ -230,7 +235,10 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         )  # fmt: skip
         update, close = _progress(len(test_points), label, args.quiet)
         try:
-            result = detect_affordance(scene, test_points, descriptor, config, progress=update)
+            result = detect_affordance(
+                scene, test_points, descriptor, config, test_normals=test_normals,
+                progress=update,
+            )  # fmt: skip
         finally:
             close()
     meta = {
@@ -303,13 +311,22 @@ def _fraction(text: str) -> float:
     return value
 
 
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are one line on stderr (exit code 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def _build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="afford-sim",
         description="Interaction-tensor affordance detection: what can I do here?",
     )
     parser.add_argument("--version", action="version", version=f"afford-sim {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub = parser.add_subparsers(
+        dest="command", metavar="COMMAND", required=True, parser_class=_Parser
+    )
 
     tr = sub.add_parser(
         "train",
@@ -376,6 +393,9 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="nearest-neighbour path (same scores)")
     de.add_argument("--no-free-space", action="store_true",
                     help="accept by score alone, as the authors (skip the free-space check)")
+    de.add_argument("--no-normal-check", action="store_true",
+                    help="single iT on a mesh: do not require the surface to face like the "
+                    "training anchor's")
     de.add_argument("--dense-points", type=_positive_int, default=2_000_000, metavar="N",
                     help="surface samples of a mesh scene for nearest neighbours (2000000)")
     de.add_argument("--seed", type=int, default=_DEFAULT_SEED, help="random seed (default 0)")

@@ -84,6 +84,7 @@ def run_demo(
         select_test_points,
     )
     from afford_sim.descriptors.tensor import compute_interaction_tensor, place_on_anchor
+    from afford_sim.geometry.mesh import triangle_normals
     from afford_sim.geometry.neighbours import SceneIndex
     from afford_sim.geometry.sampling import sample_surface
     from afford_sim.io import write_mesh
@@ -111,15 +112,21 @@ def run_demo(
     room = demo_room()
     write_mesh(out / "room.ply", room.mesh)
     t1 = time.perf_counter()
-    dense = sample_surface(room.mesh, 2_000_000, rng).points
+    sample = sample_surface(room.mesh, 2_000_000, rng)
+    dense = sample.points
     scene = SceneIndex(dense)
-    test_points = dense[select_test_points(len(dense), count=1500, rng=rng)]
+    chosen = select_test_points(len(dense), count=1500, rng=rng)
+    test_points = dense[chosen]
+    test_normals = triangle_normals(room.mesh.vertices, room.mesh.faces)[sample.face_index[chosen]]
     t_prep = time.perf_counter() - t1
 
     say("[3/3] detecting")
     update, close = progress(len(test_points), "Place-bowl")
     try:
-        result = detect_affordance(scene, test_points, tensor, DetectionConfig(), progress=update)
+        result = detect_affordance(
+            scene, test_points, tensor, DetectionConfig(), test_normals=test_normals,
+            progress=update,
+        )  # fmt: skip
     finally:
         close()
     regions = _regions(room, result.test_points)

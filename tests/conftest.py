@@ -2,9 +2,22 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from afford_sim.demo import demo_query_object, demo_training_table
+from afford_sim.descriptors.tensor import (
+    InteractionTensor,
+    compute_interaction_tensor,
+    place_on_anchor,
+)
+from afford_sim.geometry.mesh import TriangleMesh
+from afford_sim.geometry.primitives import box_mesh, merge_meshes
+from afford_sim.geometry.sampling import sample_surface
 
 REAL_DATA_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
 """The authors' real scans, in ``shared/data/real/`` beside the checkout (never copied in)."""
@@ -19,3 +32,144 @@ def real_data_dir() -> Path:
             "checkout (bowl.ply, kitchen5.ply, scene-stool.pcd)"
         )
     return REAL_DATA_DIR
+
+
+# --- shared engine fixtures (small, seeded) ------------------------------------------------------
+
+SMALL_QUERY_POINTS = 20_000
+"""Query (bowl) points of the shared trained example: 1/5 of the authors' 100k, ~5 s to train."""
+SMALL_SCENE_POINTS = 60_000
+"""Scene (table) points of the shared trained example: 1/5 of the authors' 300k."""
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A freshly seeded generator for each test."""
+    return np.random.default_rng(20240607)
+
+
+@dataclass(frozen=True)
+class TrainedExample:
+    """A trained iT with everything it was trained from.
+
+    Attributes
+    ----------
+    query_points_object : (n_q, 3) float64
+        Dense query cloud in the object frame, metres.
+    scene_points : (n_s, 3) float64
+        Dense training scene cloud (scene frame, z up), metres.
+    T_scene_object : (4, 4) float64
+        Pose of the query object in the example interaction.
+    tensor : InteractionTensor
+        The descriptor. Shared by many tests: never mutate it (or its ``meta``).
+    """
+
+    query_points_object: np.ndarray
+    scene_points: np.ndarray
+    T_scene_object: np.ndarray
+    tensor: InteractionTensor
+
+
+def train_example(
+    scene_mesh: TriangleMesh, n_query: int, n_scene: int, seed: int, anchor: tuple[float, ...]
+) -> TrainedExample:
+    """Train Place-bowl on ``scene_mesh`` with the bowl's bottom-mid on ``anchor`` (seeded)."""
+    rng = np.random.default_rng(seed)
+    query = sample_surface(demo_query_object(), n_query, rng).points
+    scene = sample_surface(scene_mesh, n_scene, rng).points
+    anchor_arr = np.asarray(anchor, dtype=np.float64)
+    T_scene_object = place_on_anchor(query, anchor_arr)
+    tensor = compute_interaction_tensor(
+        query, scene, T_scene_object, anchor_arr,
+        affordance="Place", object_name="bowl", rng=rng,
+    )  # fmt: skip
+    for arr in (query, scene, T_scene_object):
+        arr.setflags(write=False)
+    return TrainedExample(query, scene, T_scene_object, tensor)
+
+
+@pytest.fixture(scope="session")
+def train_place_example() -> Callable[..., TrainedExample]:
+    """The function :func:`train_example`, for tests that train their own example."""
+    return train_example
+
+
+@pytest.fixture(scope="session")
+def place_bowl() -> TrainedExample:
+    """Place-bowl trained on the demo's table top (anchor at its centre), 20k + 60k points."""
+    table = demo_training_table()
+    return train_example(table, SMALL_QUERY_POINTS, SMALL_SCENE_POINTS, 0, (0.0, 0.0, 0.0))
+
+
+@pytest.fixture(scope="session")
+def place_bowl_tensor(place_bowl: TrainedExample) -> InteractionTensor:
+    """The descriptor of :func:`place_bowl`."""
+    return place_bowl.tensor
+
+
+ROOM_POINTS_PER_M2 = 66_000
+"""Surface density of the test room, about that of the demo room (2M points on ~30 m²)."""
+OVERHANG_HEIGHT_M = 0.025
+"""Underside of the overhang board: lower than the 4.7 cm bowl."""
+
+
+@dataclass(frozen=True)
+class SmallRoom:
+    """A small room with known regions and a few test points in each.
+
+    Attributes
+    ----------
+    mesh : TriangleMesh
+        Floor (top z = 0), a wall (inner face x = 0.8), a table top (z = 0.5) and an overhang
+        board on posts (underside z = 0.025), world frame, metres.
+    points : (n, 3) float64
+        Seeded dense surface sample (~66k points per m²).
+    test_points : dict of str to (k, 3) float64
+        Sample points of each region: ``"floor"``, ``"table top"``, ``"board top"`` (free
+        horizontal surfaces), ``"wall"`` (vertical) and ``"under overhang"`` (floor under the
+        board).
+    """
+
+    mesh: TriangleMesh
+    points: np.ndarray
+    test_points: dict[str, np.ndarray]
+
+    @property
+    def free_regions(self) -> tuple[str, ...]:
+        return ("floor", "table top", "board top")
+
+
+def _nearest_sample(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    from scipy.spatial import cKDTree
+
+    _, idx = cKDTree(points).query(targets, k=1)
+    return points[idx]
+
+
+@pytest.fixture(scope="session")
+def small_room() -> SmallRoom:
+    """The room of :class:`SmallRoom`, sampled with a fixed seed."""
+    floor = box_mesh([-0.8, -0.6, -0.02], [0.8, 0.6, 0.0])
+    wall = box_mesh([0.8, -0.6, 0.0], [0.85, 0.6, 0.8])
+    table = box_mesh([-0.2, 0.1, 0.46], [0.3, 0.5, 0.5])
+    board = box_mesh([-0.7, -0.5, OVERHANG_HEIGHT_M], [-0.3, -0.1, OVERHANG_HEIGHT_M + 0.02])
+    posts = [
+        box_mesh([x, y, 0.0], [x + 0.02, y + 0.02, OVERHANG_HEIGHT_M])
+        for x in (-0.7, -0.32)
+        for y in (-0.5, -0.12)
+    ]
+    mesh = merge_meshes(floor, wall, table, board, *posts)
+    rng = np.random.default_rng(11)
+    points = sample_surface(mesh, int(ROOM_POINTS_PER_M2 * mesh.area), rng).points
+    targets = {
+        # free floor well away from the wall, the table and the board (> crop radius 0.1 m)
+        "floor": [(-0.15, -0.3, 0.0), (0.4, -0.3, 0.0), (0.5, 0.3, 0.0), (0.0, -0.45, 0.0)],
+        "table top": [(0.05, 0.3, 0.5), (0.0, 0.25, 0.5), (0.1, 0.35, 0.5)],
+        "board top": [(-0.5, -0.3, OVERHANG_HEIGHT_M + 0.02)],
+        "wall": [(0.8, 0.0, 0.3), (0.8, -0.3, 0.5), (0.8, 0.3, 0.2), (0.8, 0.1, 0.65)],
+        # floor under the board, at least 0.1 m inside its edges and away from its posts
+        "under overhang": [(-0.5, -0.3, 0.0), (-0.45, -0.25, 0.0), (-0.55, -0.35, 0.0)],
+    }
+    test_points = {k: _nearest_sample(points, np.array(v)) for k, v in targets.items()}
+    points.setflags(write=False)
+    return SmallRoom(mesh, points, test_points)

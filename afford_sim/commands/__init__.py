@@ -4,5 +4,7 @@ Each module defines ``register(subparsers)`` that adds its parser and sets ``fun
 ``(args) -> int``. Like :mod:`afford_sim.cli`, these modules are allowed to print.
 """
 
-COMMAND_MODULES: tuple[str, ...] = ("agglomerate", "legacy", "scene")
+COMMAND_MODULES: tuple[str, ...] = (
+    "catalogue", "build_descriptors", "agglomerate", "legacy", "scene",
+)
 """Modules (under ``afford_sim.commands``) whose ``register`` the CLI calls, in help order."""

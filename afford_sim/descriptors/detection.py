@@ -15,7 +15,11 @@ Deviations from the authors' code, on purpose:
   original skips them without advancing its loop, §10.2). An empty crop scores 0.
 - ``threshold`` is inclusive in both modes (the original's all-orientations mode is strict).
 - Accepted placements also pass a free-space check by default (our addition, see
-  :mod:`afford_sim.descriptors.free_space`); ``free_space=False`` turns it off.
+  :mod:`afford_sim.descriptors.free_space`); ``free_space=False`` turns it off. When the
+  caller knows the surface normals at the test points (meshes), the surface must also face like
+  the training anchor's (``normal_check``): surface samples carry no inside/outside, so without
+  normals the underside of a board thicker than the object looks like free space.
+- In ``"best"`` mode a test point keeps its best orientation that passes these checks.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from afford_sim._checks import check_points
+from afford_sim._checks import check_points, check_shape
 from afford_sim._typing import Array, Indices, Points3, Pose, Vector3
 from afford_sim.descriptors.free_space import count_blocking_points
 from afford_sim.descriptors.keypoints import SAMPLERS
@@ -82,6 +86,12 @@ class DetectionConfig:
         Reject accepted placements whose object would cut through scene points (our addition).
     free_space_min_points : int
         Scene points inside the object's surface voxels that reject a placement (5).
+    normal_check : bool
+        With test-point normals given, require the surface to face like the training anchor's
+        (our addition).
+    normal_min_cos : float
+        Smallest cosine between a test point's normal and the rotated anchor normal (0.5, i.e.
+        within 60 degrees).
     """
 
     threshold: float = 0.5
@@ -93,6 +103,8 @@ class DetectionConfig:
     batch_size: int = 8
     free_space: bool = True
     free_space_min_points: int = 5
+    normal_check: bool = True
+    normal_min_cos: float = 0.5
 
     def __post_init__(self) -> None:
         for name, value, allowed in (
@@ -342,27 +354,49 @@ def score_test_points(
     return scores
 
 
-def _free_pairs(
+def _accept(
     scene: SceneIndex,
     pts: Points3,
+    normals: Points3 | None,
     tensor: InteractionTensor,
-    pairs: list[tuple[int, int]],
-    min_points: int,
-) -> list[tuple[int, int]]:
-    """Keep the (test point, orientation) pairs that pass the free-space check."""
+    scores: Array,
+    config: DetectionConfig,
+) -> tuple[list[tuple[int, int]], dict[str, int]]:
+    """Choose the accepted (test point, orientation) pairs, checking best orientations first.
+
+    In ``"best"`` mode a test point keeps the highest-scoring orientation that passes the
+    normal and free-space checks (a rejected best orientation does not hide a valid second
+    one); in ``"all"`` mode every passing orientation is kept.
+    """
     rotations = tensor.orientation_rotations()
+    anchor_normals = rotations @ tensor.anchor_normal
+    use_free = config.free_space and len(tensor.blocked_voxels) > 0
     reach = tensor.object_reach_m
-    kept = []
-    crops: dict[int, Points3] = {}
-    for i, o in pairs:
-        if i not in crops:
-            crops[i] = scene.points[scene.crop_indices(pts[i], reach)]
-        n = count_blocking_points(
-            tensor.blocked_voxels, crops[i], pts[i], rotations[o], tensor.voxel_m
-        )
-        if n < min_points:
-            kept.append((i, o))
-    return kept
+    counts = {"rejected_free_space": 0, "rejected_normal": 0}
+    pairs: list[tuple[int, int]] = []
+    for i in np.flatnonzero((scores >= config.threshold).any(axis=1)):
+        crop: Points3 | None = None
+        for o in np.argsort(-scores[i], kind="stable"):
+            if scores[i, o] < config.threshold:
+                break
+            if normals is not None and config.normal_check:
+                n = normals[i]
+                if np.linalg.norm(n) > 0 and n @ anchor_normals[o] < config.normal_min_cos:
+                    counts["rejected_normal"] += 1
+                    continue
+            if use_free:
+                if crop is None:
+                    crop = scene.points[scene.crop_indices(pts[i], reach)]
+                blocking = count_blocking_points(
+                    tensor.blocked_voxels, crop, pts[i], rotations[o], tensor.voxel_m
+                )
+                if blocking >= config.free_space_min_points:
+                    counts["rejected_free_space"] += 1
+                    continue
+            pairs.append((int(i), int(o)))
+            if config.mode == "best":
+                break
+    return pairs, counts
 
 
 def detect_affordance(
@@ -371,6 +405,7 @@ def detect_affordance(
     tensor: InteractionTensor,
     config: DetectionConfig | None = None,
     *,
+    test_normals: Points3 | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> DetectionResult:
     """Detect one affordance at the given test points.
@@ -385,6 +420,11 @@ def detect_affordance(
         Trained descriptor.
     config : DetectionConfig, optional
         Detection parameters.
+    test_normals : (n, 3) float64, optional
+        Outward unit normals of the scene surface at the test points (e.g. the face normals of
+        a mesh); rows of zeros mean "unknown". When given, a placement is accepted only where
+        the surface faces like the training anchor's (``normal_min_cos``): a bowl is not placed
+        on the underside of a board.
     progress : callable, optional
         Called with the number of test points finished since the last call.
 
@@ -398,16 +438,8 @@ def detect_affordance(
     t0 = time.perf_counter()
     scores = score_test_points(scene, pts, tensor, config, progress=progress)
     elapsed = time.perf_counter() - t0
-    if config.mode == "best":
-        best = scores.argmax(axis=1)
-        rows = np.flatnonzero(scores[np.arange(len(pts)), best] >= config.threshold)
-        pairs = [(int(i), int(best[i])) for i in rows]
-    else:
-        ii, oo = np.nonzero(scores >= config.threshold)
-        pairs = [(int(i), int(o)) for i, o in zip(ii, oo, strict=True)]
-    n_scored = len(pairs)
-    if config.free_space and len(tensor.blocked_voxels):
-        pairs = _free_pairs(scene, pts, tensor, pairs, config.free_space_min_points)
+    normals = None if test_normals is None else check_shape(test_normals, (len(pts), 3), "normals")
+    pairs, rejected = _accept(scene, pts, normals, tensor, scores, config)
     yaws = tensor.yaws_rad
     detections = [
         Detection(
@@ -425,7 +457,8 @@ def detect_affordance(
     stats = {
         "n_test_points": float(len(pts)),
         "n_detections": float(len(detections)),
-        "n_rejected_free_space": float(n_scored - len(pairs)),
+        "n_rejected_free_space": float(rejected["rejected_free_space"]),
+        "n_rejected_normal": float(rejected["rejected_normal"]),
         "score_time_s": elapsed,
         "test_points_per_s": len(pts) / elapsed if elapsed > 0 else float("inf"),
     }

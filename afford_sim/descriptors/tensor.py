@@ -45,6 +45,9 @@ __all__ = [
 FORMAT_VERSION = 1
 """Version of the descriptor layout; bumped on any incompatible change of stored arrays."""
 
+_ANCHOR_NORMAL_KEYPOINTS = 32
+"""Keypoints nearest the anchor whose vectors estimate the anchor's surface normal."""
+
 
 @dataclass(frozen=True)
 class TensorConfig:
@@ -163,6 +166,23 @@ class InteractionTensor:
     def crop_radius_m(self) -> float:
         """Radius of the scene crop about a test point, metres (half the query diagonal)."""
         return 0.5 * self.query_diagonal_m
+
+    @property
+    def anchor_normal(self) -> Vector3:
+        """(3,) float64 unit normal of the scene surface at the anchor, descriptor frame.
+
+        Oriented towards the query object: the negated mean direction of the provenance
+        vectors of the keypoints nearest the anchor (they point from the bisector onto the
+        scene surface next to the contact). ``+z`` for Place on a table, down for Fill under a
+        tap outlet. Derived from stored arrays, so every descriptor file has it.
+        """
+        pts = np.concatenate([ks.points for ks in self.keypoints.values()])
+        vec = np.concatenate([ks.vectors for ks in self.keypoints.values()])
+        near = np.argsort(np.einsum("ij,ij->i", pts, pts))[:_ANCHOR_NORMAL_KEYPOINTS]
+        unit = vec[near] / np.maximum(np.linalg.norm(vec[near], axis=1, keepdims=True), 1e-12)
+        n = -unit.mean(axis=0)
+        length = float(np.linalg.norm(n))
+        return np.asarray(n / length) if length > 0 else np.array([0.0, 0.0, 1.0])
 
     @property
     def object_reach_m(self) -> float:

@@ -16,7 +16,7 @@ from afford_sim._checks import check_points
 from afford_sim._typing import Array, Points3, Pose
 from afford_sim.errors import ShapeError
 
-__all__ = ["PointCloud", "TriangleMesh", "triangle_areas", "triangle_normals"]
+__all__ = ["PointCloud", "TriangleMesh", "triangle_areas", "triangle_normals", "vertex_normals"]
 
 
 @dataclass(frozen=True)
@@ -154,3 +154,30 @@ def triangle_normals(vertices: Points3, faces: NDArray[np.int64]) -> Points3:
     n = np.cross(b - a, c - a)
     length = np.linalg.norm(n, axis=1, keepdims=True)
     return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+def vertex_normals(vertices: Points3, faces: NDArray[np.int64]) -> Points3:
+    """Compute area-weighted unit vertex normals (zero where faces cancel or none touch).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Vertex positions, metres.
+    faces : (m, 3) int64
+        Triangle vertex indices, counter-clockwise seen from outside.
+
+    Returns
+    -------
+    normals : (n, 3) float64
+        Unit normals; rows of zeros where the adjacent faces cancel (inconsistent winding) or
+        the vertex belongs to no face.
+    """
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    face_n = np.cross(b - a, c - a)  # length = 2 * area: area weighting
+    out = np.zeros_like(vertices)
+    for i in range(3):
+        np.add.at(out, faces[:, i], face_n)
+    length = np.linalg.norm(out, axis=1, keepdims=True)
+    scale = np.linalg.norm(face_n, axis=1).max() if len(face_n) else 0.0
+    ok = length > 1e-9 * max(scale, 1e-300)
+    return np.divide(out, length, out=np.zeros_like(out), where=ok)

@@ -10,7 +10,14 @@ import numpy as np
 
 from afford_sim._typing import Array, Rotation
 
-__all__ = ["matrix_to_quat", "quat_to_matrix", "rotation_angle", "yaw_matrices", "yaw_matrix"]
+__all__ = [
+    "matrix_to_quat",
+    "quat_to_matrix",
+    "rotation_angle",
+    "rpy_matrix",
+    "yaw_matrices",
+    "yaw_matrix",
+]
 
 
 def yaw_matrix(theta_rad: float) -> Rotation:
@@ -44,6 +51,29 @@ def yaw_matrices(n_orientations: int) -> Array:
         ``R_z(theta_o)`` for each orientation.
     """
     return np.stack([yaw_matrix(o * 2.0 * np.pi / n_orientations) for o in range(n_orientations)])
+
+
+def rpy_matrix(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Rotation:
+    """Rotation from roll, pitch and yaw about the fixed axes x, then y, then z.
+
+    ``R = R_z(yaw) @ R_y(pitch) @ R_x(roll)``: a point is first turned about +x by ``roll_rad``,
+    then about +y by ``pitch_rad``, then about +z by ``yaw_rad`` (all right-handed, fixed axes).
+
+    Parameters
+    ----------
+    roll_rad, pitch_rad, yaw_rad : float
+        Angles, radians.
+
+    Returns
+    -------
+    rotation : (3, 3) float64
+        The rotation matrix.
+    """
+    cr, sr = np.cos(roll_rad), np.sin(roll_rad)
+    cp, sp = np.cos(pitch_rad), np.sin(pitch_rad)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    return np.asarray(yaw_matrix(yaw_rad) @ ry @ rx)
 
 
 def quat_to_matrix(quat_wxyz: Array) -> Rotation:

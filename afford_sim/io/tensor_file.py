@@ -104,7 +104,14 @@ def _get(data: Any, key: str, path: PathLike, shape: tuple[int | None, ...]) -> 
             "`afford-sim train`",
             path=str(path),
         )
-    arr = np.asarray(data[key])
+    try:
+        arr = np.asarray(data[key])
+    except (ValueError, OSError, zipfile.BadZipFile) as err:
+        raise FileFormatError(
+            f"{path}: descriptor array '{key}' cannot be read ({err}); descriptor files hold "
+            "plain numeric arrays only: rebuild it with `afford-sim train`",
+            path=str(path),
+        ) from err
     ok = arr.ndim == len(shape) and all(
         s is None or s == d for s, d in zip(shape, arr.shape, strict=False)
     )
@@ -147,6 +154,12 @@ def read_tensor(path: PathLike) -> InteractionTensor:
             "`afford-sim train`",
             path=str(p),
         ) from err
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise FileFormatError(
+            f"{p}: holds a single .npy array, not an .npz descriptor; pass a file written by "
+            "`afford-sim train`",
+            path=str(p),
+        )
     with data:
         try:
             meta = json.loads(str(_get(data, "meta", p, ())))

@@ -1,0 +1,66 @@
+"""Reading catalogue files: TOML errors name the file and line; entry errors name the file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from afford_sim.errors import ConfigError, FileFormatError, InputFileError
+from afford_sim.io.catalogue_file import (
+    data_dir,
+    default_catalogue_path,
+    default_library_dir,
+    read_catalogue,
+)
+
+GOOD = """format = 1
+[[entry]]
+name = "Place-bowl"
+affordance = "Place"
+object = "bowl"
+scene = "table_top"
+placement = { anchor = "table_top", lift_m = 0.003 }
+"""
+
+
+def test_reads_a_small_catalogue(tmp_path: Path) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text(GOOD, encoding="utf-8")
+    catalogue = read_catalogue(path)
+    assert catalogue.names() == ["Place-bowl"]
+
+
+def test_default_paths_point_into_the_checkout() -> None:
+    assert default_catalogue_path() == data_dir() / "catalogue.toml"
+    assert default_library_dir() == data_dir() / "library"
+    assert (data_dir().parent / "pyproject.toml").is_file()
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(InputFileError, match="file not found"):
+        read_catalogue(tmp_path / "nope.toml")
+
+
+def test_bad_toml_names_file_and_line(tmp_path: Path) -> None:
+    path = tmp_path / "broken.toml"
+    path.write_text(GOOD.replace('object = "bowl"', "object = bowl"), encoding="utf-8")
+    with pytest.raises(FileFormatError) as info:
+        read_catalogue(path)
+    assert f"{path}:5:" in str(info.value)
+    assert "line 5" in str(info.value)
+    assert info.value.path == str(path)
+
+
+def test_not_utf8(tmp_path: Path) -> None:
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(GOOD.replace("bowl", "b\xf6wl").encode("latin-1"))
+    with pytest.raises(FileFormatError, match="UTF-8"):
+        read_catalogue(path)
+
+
+def test_entry_errors_name_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text(GOOD.replace('scene = "table_top"', 'scene = "tabel"'), encoding="utf-8")
+    with pytest.raises(ConfigError, match=rf"{path}: catalogue entry 'Place-bowl'.*'scene'"):
+        read_catalogue(path)

@@ -1,0 +1,96 @@
+"""Detections files: the JSON schema, round trips and refusals."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from afford_sim.descriptors.detection import Detection
+from afford_sim.errors import FileFormatError, InputFileError
+from afford_sim.geometry.rotations import yaw_matrix
+from afford_sim.geometry.transforms import make_pose
+from afford_sim.io.detections_file import read_detections, write_detections
+
+DETECTION_KEYS = {"affordance", "object", "point", "orientation", "yaw", "score", "pose"}
+
+
+def _detection(o: int, score: float) -> Detection:
+    point = np.array([1.0, 2.0 + o, 0.74])
+    return Detection(
+        affordance="Place",
+        object_name="bowl",
+        point=point,
+        orientation=o,
+        yaw_rad=o * np.pi / 4,
+        score=score,
+        T_world_object=make_pose(yaw_matrix(o * np.pi / 4), point + np.array([0.0, 0.0, 0.003])),
+    )
+
+
+def test_to_dict_schema() -> None:
+    d = _detection(3, 0.81).to_dict()
+    assert set(d) == DETECTION_KEYS
+    assert d["affordance"] == "Place" and d["object"] == "bowl"
+    assert d["point"] == [1.0, 5.0, 0.74]
+    assert isinstance(d["orientation"], int) and d["orientation"] == 3
+    assert d["yaw"] == pytest.approx(3 * np.pi / 4)
+    assert isinstance(d["score"], float)
+    assert len(d["pose"]) == 4 and all(len(row) == 4 for row in d["pose"])
+    assert all(isinstance(x, float) for row in d["pose"] for x in row)
+    np.testing.assert_array_equal(d["pose"], _detection(3, 0.81).T_world_object)
+    json.dumps(d, allow_nan=False)
+
+
+def test_round_trip(tmp_path: Path) -> None:
+    path = tmp_path / "det.json"
+    detections = [_detection(3, 0.9), _detection(0, 0.6)]
+    meta = {"seed": 0, "units": "m", "params": {"threshold": 0.5}}
+    write_detections(path, detections, meta)
+    doc = read_detections(path)
+    assert set(doc) == {"detections", "meta"}
+    assert doc["meta"] == meta
+    assert doc["detections"] == [d.to_dict() for d in detections]  # floats survive exactly
+    np.testing.assert_array_equal(doc["detections"][0]["pose"], detections[0].T_world_object)
+
+
+def test_no_detections(tmp_path: Path) -> None:
+    path = tmp_path / "none.json"
+    write_detections(path, [], {})
+    assert read_detections(path) == {"detections": [], "meta": {}}
+
+
+def test_missing_meta_reads_as_empty(tmp_path: Path) -> None:
+    path = tmp_path / "bare.json"
+    path.write_text('{"detections": []}', encoding="utf-8")
+    assert read_detections(path)["meta"] == {}
+
+
+@pytest.mark.parametrize(
+    "text", ["not json", "[1, 2]", '{"detections": 3}', '{"meta": {}}', "\udcff"]
+)
+def test_bad_files_are_refused(tmp_path: Path, text: str) -> None:
+    path = tmp_path / "bad.json"
+    path.write_bytes(text.encode("utf-8", errors="surrogateescape"))
+    with pytest.raises(FileFormatError, match="detections") as err:
+        read_detections(path)
+    assert str(path) in str(err.value) and err.value.path == str(path)
+
+
+def test_missing_file_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "absent.json"
+    with pytest.raises(InputFileError, match="not found") as err:
+        read_detections(path)
+    assert not isinstance(err.value, FileFormatError)
+    assert err.value.path == str(path)
+
+
+def test_write_is_atomic_on_bad_meta(tmp_path: Path) -> None:
+    path = tmp_path / "det.json"
+    write_detections(path, [_detection(1, 0.7)], {})
+    before = path.read_bytes()
+    with pytest.raises((TypeError, ValueError)):
+        write_detections(path, [], {"bad": float("nan")})  # not JSON: refused before writing
+    assert path.read_bytes() == before
