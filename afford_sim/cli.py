@@ -442,6 +442,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("afford-sim: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `afford-sim catalogue | head`: the reader left
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":
