@@ -18,6 +18,8 @@ from typing import Any, NoReturn
 import numpy as np
 
 from afford_sim._version import __version__
+from afford_sim.commands._output import fraction
+from afford_sim.commands._output import positive_int as _positive_int
 from afford_sim.errors import AffordSimError, InputFileError
 
 __all__ = ["main"]
@@ -291,26 +293,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, found {text!r}") from err
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, found {value}")
-    return value
-
-
-def _fraction(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], found {text!r}") from err
-    if not 0.0 < value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a fraction in (0, 1], found {value}")
-    return value
-
-
 class _Parser(argparse.ArgumentParser):
     """ArgumentParser whose usage errors are one line on stderr (exit code 2)."""
 
@@ -378,7 +360,7 @@ def _build_parser() -> argparse.ArgumentParser:
     de.add_argument("scene", metavar="SCENE", help="scene point cloud or mesh")
     de.add_argument("--descriptor", required=True, metavar="D.npz", help="trained descriptor")
     amount = de.add_mutually_exclusive_group()
-    amount.add_argument("--sample", type=_fraction, default=0.01, metavar="FRACTION",
+    amount.add_argument("--sample", type=fraction, default=0.01, metavar="FRACTION",
                         help="fraction of scene points to test (default 0.01, as the authors)")
     amount.add_argument("--points", type=_positive_int, metavar="N", help="number of test points")
     de.add_argument("--threshold", type=float, default=None,

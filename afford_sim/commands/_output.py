@@ -8,7 +8,7 @@ from pathlib import Path
 
 from afford_sim.errors import InputFileError
 
-__all__ = ["check_output_file", "non_negative_int", "positive_float"]
+__all__ = ["check_output_file", "fraction", "non_negative_int", "positive_float", "positive_int"]
 
 
 def check_output_file(path: str, suffix: str, force: bool) -> Path:
@@ -69,4 +69,26 @@ def positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a positive number, found {text!r}") from err
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a positive number, found {value}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """Parse a positive integer option (argparse ``type``)."""
+    try:
+        value = int(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, found {text!r}") from err
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, found {value}")
+    return value
+
+
+def fraction(text: str) -> float:
+    """Parse a fraction in (0, 1] (argparse ``type``)."""
+    try:
+        value = float(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1], found {text!r}") from err
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a fraction in (0, 1], found {value}")
     return value

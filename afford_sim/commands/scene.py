@@ -33,6 +33,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
+from afford_sim.commands._output import positive_int as _positive_int
 from afford_sim.errors import InputFileError
 
 __all__ = ["SCENE_KINDS", "register"]
@@ -172,16 +173,6 @@ def _cmd_scan(args: argparse.Namespace) -> int:
         f"views/s, fused in {st['fuse_s']:.1f} s"
     )
     return 0
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, found {text!r}") from err
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, found {value}")
-    return value
 
 
 def register(subparsers: Any) -> None:
