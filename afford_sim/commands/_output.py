@@ -1,4 +1,4 @@
-"""Output-path checks and option types shared by the agglomerate and legacy subcommands."""
+"""Output-path checks and argparse option types shared by the CLI commands."""
 
 from __future__ import annotations
 
