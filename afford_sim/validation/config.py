@@ -1,0 +1,142 @@
+"""Tolerances and physics settings of pose validation, in one frozen dataclass (house rule 10).
+
+Every threshold the validation layer uses lives in :class:`ValidationConfig`; nothing in
+:mod:`afford_sim.validation` has a bare tolerance of its own.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from afford_sim.errors import ConfigError
+
+__all__ = ["ValidationConfig"]
+
+
+@dataclass(frozen=True)
+class ValidationConfig:
+    """Physics settings and tolerances of :func:`~afford_sim.validation.settle.validate_pose`.
+
+    Attributes
+    ----------
+    timestep_s : float
+        MuJoCo integration step, seconds.
+    elliptic_cones : bool
+        Use elliptic friction cones (``True``) rather than pyramidal ones.
+    noslip_iterations : int
+        Iterations of MuJoCo's no-slip solver, which removes the creep of soft contacts.
+    friction : tuple of 3 float
+        Sliding (dimensionless), torsional (m) and rolling (m) friction of every geom; MuJoCo
+        takes the larger of the two geoms in contact. 0.5 is wood or ceramic on wood. Contacts
+        use ``condim=6`` so the torsional and rolling terms act: without rolling friction a mug
+        swings on its hook for ever.
+    density_kg_m3 : float
+        Object density used when the caller gives none, kg/m^3 (500: light wood).
+    clearance_m : float
+        Height the object is lifted along world +z before the drop, metres.
+    max_penetration_m : float
+        A predicted pose whose deepest contact is deeper than this is ``"penetrating"`` and is not
+        simulated, metres.
+    settle_time_s : float
+        Longest settle phase, seconds; the phase ends early once the object is at rest.
+    settle_min_time_s : float
+        Shortest settle phase, seconds (the drop through ``clearance_m`` takes about 0.03 s).
+    settle_window_s : float
+        How long the velocities must stay under the tolerances to count as at rest, seconds.
+    settle_check_interval_s : float
+        The settle phase checks the velocities every this many seconds of simulated time.
+    settle_qvel_tol_lin_m_s : float
+        Linear speed under which the object is at rest, m/s.
+    settle_qvel_tol_ang_rad_s : float
+        Angular speed under which the object is at rest, rad/s.
+    max_settle_translation_m : float
+        Largest distance of the settled pose from the *predicted* pose (not the lifted one),
+        metres.
+    max_settle_rotation_rad : float
+        Largest rotation of the settled pose from the predicted pose, radians (5 degrees).
+    hold_time_s : float
+        Length of the hold phase after settling, seconds.
+    max_hold_translation_m : float
+        Largest drift of the object during the hold phase, metres.
+    max_hold_rotation_rad : float
+        Largest rotation during the hold phase, radians (2 degrees).
+    max_fill_tilt_rad : float
+        For Fill, the largest angle between the object's +z (its opening axis) and world +z,
+        radians (30 degrees).
+    rest_contact_band_m : float
+        For Hang, a contact within this height of the object's lowest point, pushing it up, means
+        the object stands on something instead of hanging, metres.
+    rest_normal_min_z : float
+        For Hang, a contact counts as standing on something when the vertical component of its
+        unit normal (pushing on the object) is at least this (0.7: within 45 degrees of up).
+    floor_prefix : str
+        Scene geoms whose name starts with this are the floor (the procedural scenes name the
+        floor part ``"floor"``, its geoms ``"floor/<k>"``).
+    max_speed_m_s : float
+        Any body speed above this is a divergence (verdict ``"invalid"``), m/s.
+    convex_volume_ratio : float
+        An object whose volume is at least this fraction of its convex hull's is treated as
+        convex and collides as that one hull; others are decomposed with CoACD.
+    decomposition_threshold : float
+        CoACD concavity threshold (dimensionless, relative to the object's size); lower gives
+        more, tighter pieces.
+    """
+
+    timestep_s: float = 0.002
+    elliptic_cones: bool = True
+    noslip_iterations: int = 5
+    friction: tuple[float, float, float] = (0.5, 0.005, 0.0005)
+    density_kg_m3: float = 500.0
+    clearance_m: float = 0.005
+    max_penetration_m: float = 0.001
+    settle_time_s: float = 2.0
+    settle_min_time_s: float = 0.1
+    settle_window_s: float = 0.05
+    settle_check_interval_s: float = 0.01
+    settle_qvel_tol_lin_m_s: float = 1e-3
+    settle_qvel_tol_ang_rad_s: float = 1e-2
+    max_settle_translation_m: float = 0.005
+    max_settle_rotation_rad: float = math.radians(5.0)
+    hold_time_s: float = 2.0
+    max_hold_translation_m: float = 0.001
+    max_hold_rotation_rad: float = math.radians(2.0)
+    max_fill_tilt_rad: float = math.radians(30.0)
+    rest_contact_band_m: float = 0.003
+    rest_normal_min_z: float = 0.7
+    floor_prefix: str = "floor"
+    max_speed_m_s: float = 100.0
+    convex_volume_ratio: float = 0.98
+    decomposition_threshold: float = 0.05
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or isinstance(value, str):
+                continue
+            values = value if isinstance(value, tuple) else (value,)
+            for v in values:
+                if not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+                    raise ConfigError(
+                        f"ValidationConfig.{f.name}: expected a finite number >= 0, found "
+                        f"{value!r}; use SI units (metres, seconds, radians)"
+                    )
+        if self.timestep_s <= 0:
+            raise ConfigError(
+                f"ValidationConfig.timestep_s: expected > 0 s, found {self.timestep_s}; "
+                "0.002 s is a good default"
+            )
+        if self.settle_min_time_s > self.settle_time_s:
+            raise ConfigError(
+                f"ValidationConfig.settle_min_time_s ({self.settle_min_time_s} s) exceeds "
+                f"settle_time_s ({self.settle_time_s} s); lower the first or raise the second"
+            )
+        if self.density_kg_m3 <= 0:
+            raise ConfigError(
+                f"ValidationConfig.density_kg_m3: expected > 0 kg/m^3, found "
+                f"{self.density_kg_m3}; water is 1000"
+            )
+
+    def steps(self, seconds: float) -> int:
+        """Return the number of steps nearest to ``seconds`` (at least 1)."""
+        return max(1, round(seconds / self.timestep_s))

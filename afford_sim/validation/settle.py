@@ -1,0 +1,323 @@
+"""Validate a predicted pose by settling it in MuJoCo (dm_control's settle loop, named tolerances).
+
+The steps, each with its tolerance in :class:`~afford_sim.validation.config.ValidationConfig`:
+
+1. **Penetration.** ``mj_forward`` at the predicted pose; a contact deeper than
+   ``max_penetration_m`` makes the verdict ``"penetrating"`` (nothing is simulated).
+2. **Drop.** The object is lifted by ``clearance_m`` along world +z and released at rest.
+3. **Settle.** Step until the object's linear and angular speeds stay under
+   ``settle_qvel_tol_*`` for ``settle_window_s`` (after ``settle_min_time_s``), at most
+   ``settle_time_s``. The settled pose must lie within ``max_settle_translation_m`` and
+   ``max_settle_rotation_rad`` of the *predicted* pose.
+4. **Hold.** Step ``hold_time_s`` more; the drift must stay under ``max_hold_*``.
+5. **Affordance.** Place: touching its support. Hang: touching the hook (the support) and not
+   standing on anything below. Fill: as Place, and the opening axis (object +z) within
+   ``max_fill_tilt_rad`` of world up.
+
+An unstable pose is a value (``PoseValidation``); so is a diverged simulation (NaN state, a speed
+over ``max_speed_m_s`` or any MuJoCo warning counter above 0): its verdict is ``"invalid"`` and
+it is never stable. Bad input raises (``ShapeError``, ``FrameError``, ``ConfigError``).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from afford_sim._checks import check_pose
+from afford_sim._typing import Points3, Pose
+from afford_sim.errors import ConfigError
+from afford_sim.geometry.mesh import TriangleMesh
+from afford_sim.validation.config import ValidationConfig
+from afford_sim.validation.mujoco_scene import PhysicsScene, build_physics_scene, scene_pieces
+from afford_sim.validation.result import PoseValidation
+
+if TYPE_CHECKING:
+    from afford_sim.scenes.rooms import Scene
+
+__all__ = ["AFFORDANCE_KINDS", "affordance_kind", "validate_pose", "validate_pose_in"]
+
+log = logging.getLogger(__name__)
+
+AffordanceKind = Literal["place", "hang", "fill"]
+AFFORDANCE_KINDS: tuple[str, ...] = ("place", "hang", "fill")
+"""Affordances with a physical criterion."""
+
+
+def affordance_kind(affordance: str) -> AffordanceKind:
+    """Normalise ``"Place"``, ``"place"`` or ``"Place-bowl"`` to ``"place"``.
+
+    Raises
+    ------
+    ConfigError
+        If the affordance has no physical criterion here.
+    """
+    kind = str(affordance).split("-", 1)[0].strip().lower()
+    if kind == "place":
+        return "place"
+    if kind == "hang":
+        return "hang"
+    if kind == "fill":
+        return "fill"
+    raise ConfigError(
+        f"affordance: expected one of Place, Hang or Fill (optionally '-<object>'), found "
+        f"{affordance!r}; other affordances have no physical check yet"
+    )
+
+
+def validate_pose(
+    scene: Mapping[str, Points3] | Scene,
+    object_mesh: TriangleMesh,
+    T_world_object: Pose,
+    affordance: str,
+    config: ValidationConfig | None = None,
+    *,
+    support: str | None = None,
+    density_kg_m3: float | None = None,
+    cache_dir: str | Path | None = None,
+) -> PoseValidation:
+    """Settle a predicted object pose in MuJoCo and judge it.
+
+    Parameters
+    ----------
+    scene : mapping of str to (n, 3) float64, or Scene
+        Static convex scene pieces by geom name (world frame, metres), or a procedural scene
+        (:func:`~afford_sim.validation.mujoco_scene.scene_pieces` names its pieces).
+    object_mesh : TriangleMesh
+        Closed query object in its object frame, metres.
+    T_world_object : (4, 4) float64
+        Predicted pose, maps object-frame points to the world frame.
+    affordance : str
+        ``"Place"``, ``"Hang"`` or ``"Fill"`` (``"Place-bowl"`` style names work too).
+    config : ValidationConfig, optional
+        Tolerances and physics settings.
+    support : str, optional
+        Name prefix of the scene geoms that must carry the object (``"table_0"``, ``"hook"``);
+        any scene geom by default.
+    density_kg_m3 : float, optional
+        Object density; ``config.density_kg_m3`` by default.
+    cache_dir : str or Path, optional
+        Cache of convex decompositions.
+
+    Returns
+    -------
+    result : PoseValidation
+        Verdict, reason and the measured motion.
+
+    Raises
+    ------
+    ShapeError
+        Non-finite pose, bad piece arrays or an object mesh with no volume.
+    FrameError
+        A pose that is not a rigid motion.
+    ConfigError
+        An unknown affordance.
+    SimulationError
+        If MuJoCo cannot compile the model.
+    """
+    config = config or ValidationConfig()
+    T = check_pose(T_world_object, "T_world_object")
+    kind = affordance_kind(affordance)
+    pieces = scene if isinstance(scene, Mapping) else scene_pieces(scene)
+    physics = build_physics_scene(
+        pieces, object_mesh, config, density_kg_m3=density_kg_m3, cache_dir=cache_dir
+    )
+    return validate_pose_in(physics, T, kind, config, support=support)
+
+
+def validate_pose_in(
+    physics: PhysicsScene,
+    T_world_object: Pose,
+    affordance: str,
+    config: ValidationConfig | None = None,
+    *,
+    support: str | None = None,
+) -> PoseValidation:
+    """Validate a pose in an already compiled model (reuse one model for many poses).
+
+    Parameters are those of :func:`validate_pose`; ``config`` overrides the model's timestep,
+    cone and no-slip settings (friction stays as compiled).
+    """
+    import mujoco
+
+    config = config or ValidationConfig()
+    T = check_pose(T_world_object, "T_world_object")
+    kind = affordance_kind(affordance)
+    model, data = physics.model, physics.data
+    model.opt.timestep = config.timestep_s
+    model.opt.noslip_iterations = config.noslip_iterations
+    model.opt.cone = (mujoco.mjtCone.mjCONE_ELLIPTIC if config.elliptic_cones
+                      else mujoco.mjtCone.mjCONE_PYRAMIDAL)  # fmt: skip
+
+    physics.set_pose(T)
+    mujoco.mj_forward(model, data)
+    depth = _deepest_contact(physics)
+    if bad := _divergence(physics, config):
+        return PoseValidation("invalid", bad, float("nan"), float("nan"))
+    if depth > config.max_penetration_m:
+        return PoseValidation(
+            "penetrating",
+            f"the predicted pose interpenetrates the scene by {depth * 1e3:.2f} mm "
+            f"(limit {config.max_penetration_m * 1e3:.2f} mm)",
+            translation_m=depth, contacts=_touching(physics), max_penetration_m=depth,
+        )  # fmt: skip
+
+    data.qpos[2] += config.clearance_m
+    mujoco.mj_forward(model, data)
+    settled, t_settle, bad = _settle(physics, config)
+    if bad:
+        return PoseValidation("invalid", bad, float("nan"), float("nan"), t_settle,
+                              max_penetration_m=depth)  # fmt: skip
+    T_settled = physics.object_pose()
+    dt, dr = _motion(T, T_settled)
+    moved = PoseValidation("unstable", "", dt, dr, t_settle, contacts=_touching(physics),
+                           max_penetration_m=depth)  # fmt: skip
+    if not settled:
+        return replace(moved, reason=f"did not come to rest within {config.settle_time_s} s")
+    if dt > config.max_settle_translation_m or dr > config.max_settle_rotation_rad:
+        return replace(
+            moved,
+            reason=f"settled {dt * 1e3:.1f} mm and {np.degrees(dr):.1f} deg from the predicted "
+            f"pose (limits {config.max_settle_translation_m * 1e3:.1f} mm, "
+            f"{np.degrees(config.max_settle_rotation_rad):.1f} deg)",
+        )
+
+    mujoco.mj_step(model, data, nstep=config.steps(config.hold_time_s))
+    if bad := _divergence(physics, config):
+        return PoseValidation("invalid", bad, float("nan"), float("nan"), t_settle,
+                              max_penetration_m=depth)  # fmt: skip
+    T_held = physics.object_pose()
+    ht, hr = _motion(T_settled, T_held)
+    dt, dr = _motion(T, T_held)
+    held = PoseValidation("unstable", "", dt, dr, t_settle, ht, hr, _touching(physics), depth)
+    if ht > config.max_hold_translation_m or hr > config.max_hold_rotation_rad:
+        return replace(
+            held,
+            reason=f"drifted {ht * 1e3:.2f} mm and {np.degrees(hr):.2f} deg during the "
+            f"{config.hold_time_s} s hold (limits {config.max_hold_translation_m * 1e3:.2f} mm, "
+            f"{np.degrees(config.max_hold_rotation_rad):.1f} deg)",
+        )
+    if failure := _affordance_failure(physics, kind, T_held, support, config):
+        return replace(held, reason=failure)
+    return replace(held, verdict="stable", reason=f"{kind}: at rest and held as predicted")
+
+
+def _settle(physics: PhysicsScene, config: ValidationConfig) -> tuple[bool, float, str]:
+    """Step until at rest; return (at rest, simulated time, divergence message or '')."""
+    import mujoco
+
+    model, data = physics.model, physics.data
+    n_max = config.steps(config.settle_time_s)
+    n_min = config.steps(config.settle_min_time_s)
+    n_window = config.steps(config.settle_window_s)
+    chunk = min(config.steps(config.settle_check_interval_s), n_window)
+    quiet = step = 0
+    while step < n_max:
+        n = min(chunk, n_max - step)
+        mujoco.mj_step(model, data, nstep=n)
+        step += n
+        lin = float(np.linalg.norm(data.qvel[:3]))
+        ang = float(np.linalg.norm(data.qvel[3:6]))
+        if lin <= config.settle_qvel_tol_lin_m_s and ang <= config.settle_qvel_tol_ang_rad_s:
+            quiet += n
+        else:
+            quiet = 0
+            if not (lin < config.max_speed_m_s and np.isfinite(ang)):  # NaN-safe
+                break
+        if step >= n_min and quiet >= n_window:
+            return (not (bad := _divergence(physics, config))), step * config.timestep_s, bad
+    return False, float(data.time), _divergence(physics, config)
+
+
+def _divergence(physics: PhysicsScene, config: ValidationConfig) -> str:
+    """Why the state is invalid ('' when it is fine): warnings, NaN or runaway speed."""
+    import mujoco
+
+    data = physics.data
+    warned = [mujoco.mjtWarning(i).name for i in range(int(mujoco.mjtWarning.mjNWARNING))
+              if data.warning[i].number > 0]  # fmt: skip
+    if warned:
+        return f"MuJoCo raised {', '.join(warned)}; the simulation diverged or overflowed"
+    if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
+        return "the simulation state became NaN or infinite"
+    speed = float(np.linalg.norm(data.qvel[:3]))
+    if speed > config.max_speed_m_s:
+        return f"the object reached {speed:.3g} m/s (limit {config.max_speed_m_s} m/s): diverged"
+    return ""
+
+
+def _object_contacts(physics: PhysicsScene) -> list[tuple[int, int]]:
+    """(contact index, scene geom id) of every object-scene contact."""
+    data, n = physics.data, physics.n_scene_geoms
+    out = []
+    for i in range(data.ncon):
+        g1, g2 = int(data.contact.geom1[i]), int(data.contact.geom2[i])
+        if (g1 < n) != (g2 < n):
+            out.append((i, g1 if g1 < n else g2))
+    return out
+
+
+def _deepest_contact(physics: PhysicsScene) -> float:
+    dists = [float(physics.data.contact.dist[i]) for i, _ in _object_contacts(physics)]
+    return max(0.0, -min(dists)) if dists else 0.0
+
+
+def _touching(physics: PhysicsScene) -> tuple[str, ...]:
+    return tuple(sorted({physics.scene_geom_names[g] for _, g in _object_contacts(physics)}))
+
+
+def _motion(T_a: Pose, T_b: Pose) -> tuple[float, float]:
+    """Return the translation (m) and rotation angle (rad) between two poses."""
+    if not np.all(np.isfinite(T_b)):
+        return float("nan"), float("nan")
+    dt = float(np.linalg.norm(T_b[:3, 3] - T_a[:3, 3]))
+    r = T_a[:3, :3].T @ T_b[:3, :3]
+    sin = 0.5 * float(np.linalg.norm([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]))
+    return dt, float(np.arctan2(sin, 0.5 * (np.trace(r) - 1.0)))  # exact near 0, unlike arccos
+
+
+def _affordance_failure(
+    physics: PhysicsScene,
+    kind: AffordanceKind,
+    T_world_object: Pose,
+    support: str | None,
+    config: ValidationConfig,
+) -> str:
+    """Why the affordance's own criterion fails ('' when it holds)."""
+    contacts = _touching(physics)
+    carriers = [c for c in contacts if support is None or c.startswith(support)]
+    what = f"its support {support!r}" if support is not None else "any scene geom"
+    if not carriers:
+        return f"{kind}: not touching {what} after the hold (touching {list(contacts)})"
+    if kind == "fill":
+        tilt = float(np.arccos(np.clip(T_world_object[2, 2], -1.0, 1.0)))
+        if tilt > config.max_fill_tilt_rad:
+            return (f"fill: the opening axis is {np.degrees(tilt):.1f} deg from up "
+                    f"(limit {np.degrees(config.max_fill_tilt_rad):.0f} deg)")  # fmt: skip
+    if kind == "hang":
+        floor = [c for c in contacts if c.startswith(config.floor_prefix)]
+        if floor:
+            return f"hang: lying on the floor ({floor[0]}), not hanging"
+        standing = _standing_on(physics, T_world_object, config)
+        if standing:
+            return f"hang: standing on {standing!r} below it, not hanging"
+    return ""
+
+
+def _standing_on(physics: PhysicsScene, T_world_object: Pose, config: ValidationConfig) -> str:
+    """Name of a scene geom the object stands on from below ('' when none)."""
+    data, n = physics.data, physics.n_scene_geoms
+    points_world = physics.points_object @ T_world_object[:3, :3].T + T_world_object[:3, 3]
+    z_low = float(points_world[:, 2].min())
+    for i, g in _object_contacts(physics):
+        normal_z = float(data.contact.frame[i][2])  # from geom1 to geom2
+        push_up = normal_z if int(data.contact.geom2[i]) >= n else -normal_z
+        low = float(data.contact.pos[i][2]) <= z_low + config.rest_contact_band_m
+        if low and push_up >= config.rest_normal_min_z:
+            return physics.scene_geom_names[g]
+    return ""
