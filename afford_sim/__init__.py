@@ -20,16 +20,24 @@ from afford_sim.descriptors.detection import detect_affordance
 from afford_sim.descriptors.detection import select_test_points
 from afford_sim.geometry.neighbours import SceneIndex
 
+# physics validation (MuJoCo is imported only when a check runs)
+from afford_sim.validation.config import ValidationConfig
+from afford_sim.validation.result import PoseValidation
+from afford_sim.validation.settle import validate_pose
+
 __all__ = [
     "Detection",
     "DetectionConfig",
     "DetectionResult",
     "InteractionTensor",
+    "PoseValidation",
     "SceneIndex",
     "TensorConfig",
+    "ValidationConfig",
     "__version__",
     "compute_interaction_tensor",
     "detect_affordance",
     "place_on_anchor",
     "select_test_points",
+    "validate_pose",
 ]
