@@ -5,6 +5,6 @@ Each module defines ``register(subparsers)`` that adds its parser and sets ``fun
 """
 
 COMMAND_MODULES: tuple[str, ...] = (
-    "catalogue", "build_descriptors", "agglomerate", "legacy", "scene",
+    "catalogue", "build_descriptors", "agglomerate", "legacy", "scene", "validate",
 )
 """Modules (under ``afford_sim.commands``) whose ``register`` the CLI calls, in help order."""

@@ -171,7 +171,7 @@ def object_convex_pieces(
                 data[k] for k in sorted(data.files, key=lambda s: int(s.rsplit("_", 1)[1]))
             )
     try:
-        import coacd  # type: ignore[import-untyped]
+        import coacd
     except ImportError as err:
         raise DependencyNotInstalled(
             "a concave object needs a convex decomposition, but coacd is not installed; "

@@ -1,0 +1,419 @@
+"""``afford-sim validate DET.json --scene SCENE -o VERDICTS.json``: physics verdicts of detections.
+
+Each detection of a detections file (``afford-sim detect``; see
+:mod:`afford_sim.io.detections_file`) is settled in a physics engine and judged by
+:func:`afford_sim.validation.validate_pose_in` (or its PyBullet twin with ``--engine bullet``),
+with the tolerances of :class:`~afford_sim.validation.ValidationConfig`.
+
+**The scene.** ``SCENE`` is either
+
+- a folder written by ``afford-sim scene generate``: the static convex pieces are read back from
+  its ``scene.xml`` (one mesh geom per convex piece, named ``"<part>/<k>"``, vertices printed to
+  1 micrometre). Reading the MJCF rather than regenerating the room from ``annotations.json``'s
+  kind and seed keeps the verdicts tied to the files on disk: a later generator version that
+  lays out the same seed differently cannot change them. ``annotations.json`` must be there too
+  (it marks the folder as a generated scene); or
+- a mesh file (``.ply``, ``.obj``, ``.stl``, ...): a closed scene mesh, split into static convex
+  pieces ``"scene/<k>"`` with CoACD (cached by content hash in ``--cache-dir``; a room can take
+  a minute). A convex mesh stays one piece.
+
+**The object.** A detection's ``"object"`` names a library object
+(:func:`afford_sim.scenes.build_object`; its catalogue density is used), or the detection carries
+``"object_mesh": PATH`` (relative paths are relative to the detections file), a closed mesh read
+with :func:`afford_sim.io.read_geometry`, and optionally ``"density_kg_m3"``. One model is
+compiled per distinct object and reused for all its detections.
+
+**The output.** ``VERDICTS.json`` (schema ``afford_sim.verdicts/1``) holds ``verdicts``: one entry
+per detection, in order, ``{"index", "affordance", "object", **PoseValidation.to_dict()}``;
+``summary``: ``{"n", "by_verdict": {verdict: count}, "by_affordance": {affordance: {verdict:
+count}}}``; ``complete``; ``engine``, ``detections``, ``scene``, ``seed``, ``timings_s`` and, when
+the run stopped early, ``error``.
+
+**Bad input** (a malformed entry, a non-finite or non-rigid pose, an unknown object or
+affordance, an object mesh with no volume) raises the matching
+:class:`~afford_sim.errors.AffordSimError` naming the detection index. The verdicts computed
+before it are first written to ``VERDICTS.json`` atomically with ``"complete": false``, so no
+simulation is lost; the CLI then prints one line and exits with code 2.
+
+The physics is deterministic; ``--seed`` is recorded in the output for the record (nothing in the
+check draws random numbers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import xml.etree.ElementTree as ET
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from afford_sim.commands._output import check_output_file
+from afford_sim.errors import AffordSimError, FileFormatError, InputFileError
+
+if TYPE_CHECKING:
+    from afford_sim._typing import Points3, Pose
+    from afford_sim.geometry.mesh import TriangleMesh
+    from afford_sim.validation import PoseValidation, ValidationConfig
+
+__all__ = ["ENGINES", "read_scene_pieces", "register", "summarise", "validate_detections"]
+
+ENGINES = ("mujoco", "bullet")
+"""Physics engines offered by ``--engine``."""
+
+SCHEMA = "afford_sim.verdicts/1"
+"""Schema tag of the verdicts file."""
+
+Checker = Callable[["Pose", str], "PoseValidation"]
+"""Validates one pose (world frame) for one affordance in a compiled model."""
+
+
+# -- the scene ---------------------------------------------------------------------------------
+
+
+def _pieces_from_mjcf(xml_path: Path) -> dict[str, Points3]:
+    """Read the static convex pieces of a ``scene generate`` MJCF (name -> world vertices)."""
+    try:
+        root = ET.parse(xml_path).getroot()
+    except ET.ParseError as err:
+        raise FileFormatError(
+            f"{xml_path}: not an MJCF file ({err}); regenerate the scene with "
+            "`afford-sim scene generate`",
+            path=str(xml_path),
+        ) from err
+    meshes: dict[str, str] = {}
+    for mesh in root.iterfind("./asset/mesh"):
+        name, vertex = mesh.get("name"), mesh.get("vertex")
+        if name is not None and vertex is not None:
+            meshes[name] = vertex
+    pieces: dict[str, Points3] = {}
+    worldbody = root.find("worldbody")
+    for geom in worldbody.iterfind("geom") if worldbody is not None else ():
+        if geom.get("type") != "mesh":
+            continue
+        name, mesh_name = geom.get("name"), geom.get("mesh")
+        if name is None or mesh_name not in meshes or geom.get("pos") or geom.get("quat"):
+            raise FileFormatError(
+                f"{xml_path}: geom {name!r} is not a named, unposed mesh geom of a listed mesh "
+                "asset; pass a folder written by `afford-sim scene generate`",
+                path=str(xml_path),
+            )
+        try:
+            values = np.array(meshes[mesh_name].split(), dtype=np.float64)
+        except ValueError as err:
+            raise FileFormatError(
+                f"{xml_path}: mesh {mesh_name!r} has non-numeric vertices ({err}); regenerate "
+                "the scene", path=str(xml_path),
+            ) from err  # fmt: skip
+        if values.size < 12 or values.size % 3 or not np.all(np.isfinite(values)):
+            raise FileFormatError(
+                f"{xml_path}: mesh {mesh_name!r} needs at least 4 finite xyz vertices, found "
+                f"{values.size} numbers; regenerate the scene", path=str(xml_path),
+            )  # fmt: skip
+        pieces[name] = values.reshape(-1, 3)
+    if not pieces:
+        raise FileFormatError(
+            f"{xml_path}: no static mesh geoms in the worldbody; pass a folder written by "
+            "`afford-sim scene generate`",
+            path=str(xml_path),
+        )
+    return pieces
+
+
+def read_scene_pieces(
+    scene: str | Path, config: ValidationConfig, cache_dir: str | Path | None = None
+) -> dict[str, Points3]:
+    """Read the static convex pieces of a generated scene folder or a scene mesh file.
+
+    Parameters
+    ----------
+    scene : str or Path
+        A folder written by ``afford-sim scene generate`` or a closed mesh file.
+    config : ValidationConfig
+        Supplies the CoACD settings for a mesh file.
+    cache_dir : str or Path, optional
+        Cache of convex decompositions.
+
+    Returns
+    -------
+    pieces : dict of str to (n, 3) float64
+        Geom name -> vertices, world frame, metres.
+
+    Raises
+    ------
+    InputFileError
+        A missing folder file, a point cloud instead of a mesh, or an unreadable file.
+    FileFormatError
+        A corrupt ``scene.xml``.
+    """
+    path = Path(scene)
+    if path.is_dir():
+        for name in ("scene.xml", "annotations.json"):
+            if not (path / name).is_file():
+                raise InputFileError(
+                    f"{path / name}: missing; --scene takes a folder written by "
+                    "`afford-sim scene generate` or a mesh file",
+                    path=str(path / name),
+                )
+        return _pieces_from_mjcf(path / "scene.xml")
+    from afford_sim.validation.mujoco_scene import object_convex_pieces
+
+    mesh = _read_mesh(path, "--scene")
+    pieces = object_convex_pieces(mesh, config, cache_dir)
+    return {f"scene/{k}": p for k, p in enumerate(pieces)}
+
+
+def _read_mesh(path: Path, what: str) -> TriangleMesh:
+    from afford_sim.geometry.mesh import TriangleMesh
+    from afford_sim.io import read_geometry
+
+    geometry = read_geometry(path)
+    if not isinstance(geometry, TriangleMesh):
+        raise InputFileError(
+            f"{path}: {what} holds a point cloud; pass a closed triangle mesh",
+            path=str(path),
+        )
+    return geometry
+
+
+# -- detections --------------------------------------------------------------------------------
+
+
+def _entry_fields(entry: object, base: Path) -> tuple[str, str, object, Path | None, float | None]:
+    """(affordance, object label, pose, mesh path, density) of one detection; FileFormatError."""
+    if not isinstance(entry, dict):
+        raise FileFormatError(f"expected a JSON object, found {type(entry).__name__}")
+    missing = [k for k in ("affordance", "pose") if k not in entry]
+    if "object" not in entry and "object_mesh" not in entry:
+        missing.append("object or object_mesh")
+    if missing:
+        raise FileFormatError(
+            f"missing {', '.join(missing)}; each detection needs affordance, pose (4x4 "
+            "row-major T_world_object) and object (a library name) or object_mesh (a path)"
+        )
+    affordance = entry["affordance"]
+    if not isinstance(affordance, str):
+        raise FileFormatError(f"affordance: expected a string, found {affordance!r}")
+    mesh_path: Path | None = None
+    if "object_mesh" in entry:
+        raw = entry["object_mesh"]
+        if not isinstance(raw, str) or not raw:
+            raise FileFormatError(f"object_mesh: expected a file path, found {raw!r}")
+        mesh_path = Path(raw) if Path(raw).is_absolute() else base / raw
+        label = str(entry.get("object", raw))
+    else:
+        label = entry["object"]
+        if not isinstance(label, str):
+            raise FileFormatError(f"object: expected a library object name, found {label!r}")
+    density = entry.get("density_kg_m3")
+    if density is not None and (isinstance(density, bool) or not isinstance(density, int | float)):
+        raise FileFormatError(f"density_kg_m3: expected a number, found {density!r}")
+    pose = entry["pose"]
+    try:
+        pose = np.array(pose, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise FileFormatError(
+            f"pose: expected a 4x4 list of numbers (row-major T_world_object), found {pose!r}"
+        ) from err
+    return affordance, label, pose, mesh_path, None if density is None else float(density)
+
+
+def _object_mesh(label: str, mesh_path: Path | None) -> tuple[TriangleMesh, float | None]:
+    """Mesh and catalogue density (None for a file) of a detection's object."""
+    if mesh_path is not None:
+        return _read_mesh(mesh_path, "object_mesh"), None
+    from afford_sim.scenes import build_object, object_spec
+
+    return build_object(label), object_spec(label).density_kg_m3
+
+
+def _make_checker(
+    engine: str,
+    pieces: dict[str, Points3],
+    mesh: TriangleMesh,
+    config: ValidationConfig,
+    density: float | None,
+    cache_dir: str | Path | None,
+) -> Checker:
+    if engine == "bullet":
+        from afford_sim.validation.bullet import build_bullet_scene, validate_pose_bullet_in
+
+        scene = build_bullet_scene(pieces, mesh, config, density_kg_m3=density,
+                                   cache_dir=cache_dir)  # fmt: skip
+        return lambda T, aff: validate_pose_bullet_in(scene, T, aff, config)
+    from afford_sim.validation import build_physics_scene, validate_pose_in
+
+    physics = build_physics_scene(pieces, mesh, config, density_kg_m3=density, cache_dir=cache_dir)
+    return lambda T, aff: validate_pose_in(physics, T, aff, config)
+
+
+def summarise(verdicts: list[dict[str, Any]]) -> dict[str, Any]:
+    """Count verdict entries per verdict and per affordance."""
+    from afford_sim.validation.result import VERDICTS
+
+    by_verdict = dict.fromkeys(VERDICTS, 0)
+    by_affordance: dict[str, dict[str, int]] = {}
+    for v in verdicts:
+        by_verdict[v["verdict"]] += 1
+        counts = by_affordance.setdefault(v["affordance"], dict.fromkeys(VERDICTS, 0))
+        counts[v["verdict"]] += 1
+    return {"n": len(verdicts), "by_verdict": by_verdict, "by_affordance": by_affordance}
+
+
+def _retyped(err: AffordSimError, message: str) -> AffordSimError:
+    """Return an error of the type of ``err`` with a new message, on one line."""
+    message = " ".join(message.split())
+    new: AffordSimError
+    try:
+        if isinstance(err, InputFileError):
+            new = type(err)(message, path=err.path)
+        else:
+            new = type(err)(message)
+    except TypeError:  # an unusual constructor: fall back on the base class
+        new = AffordSimError(message)
+    return new
+
+
+def validate_detections(
+    detections: list[object],
+    pieces: dict[str, Points3],
+    config: ValidationConfig,
+    *,
+    engine: str = "mujoco",
+    base: Path = Path("."),
+    cache_dir: str | Path | None = None,
+    on_verdict: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Validate detections in order; ``on_verdict`` sees each verdict entry as it is computed.
+
+    Raises
+    ------
+    AffordSimError
+        Of the type of the underlying problem, its message naming the detection index; the
+        verdicts already passed to ``on_verdict`` stay valid.
+    """
+    from afford_sim._checks import check_pose
+    from afford_sim.validation.settle import affordance_kind
+
+    checkers: dict[tuple[str, str], Checker] = {}
+    verdicts: list[dict[str, Any]] = []
+    for i, entry in enumerate(detections):
+        label = "?"
+        try:
+            affordance, label, raw_pose, mesh_path, density = _entry_fields(entry, base)
+            T = check_pose(raw_pose, "pose")
+            affordance_kind(affordance)
+            key = ("file", str(mesh_path)) if mesh_path is not None else ("name", label)
+            if key not in checkers:
+                mesh, catalogue_density = _object_mesh(label, mesh_path)
+                rho = density if density is not None else catalogue_density
+                checkers[key] = _make_checker(engine, pieces, mesh, config, rho, cache_dir)
+            result = checkers[key](T, affordance)
+        except AffordSimError as err:
+            raise _retyped(err, f"detection {i} ({label}): {err}") from err
+        verdict = {"index": i, "affordance": affordance, "object": label, **result.to_dict()}
+        verdicts.append(verdict)
+        if on_verdict is not None:
+            on_verdict(verdict)
+    return verdicts
+
+
+def _write_json(path: Path, doc: dict[str, Any]) -> None:
+    from afford_sim.io.atomic import atomic_open
+
+    text = json.dumps(doc, indent=1, allow_nan=False) + "\n"
+    with atomic_open(path) as fh:
+        fh.write(text.encode("utf-8"))
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from afford_sim.io.detections_file import read_detections
+    from afford_sim.validation import ValidationConfig
+
+    t0 = time.perf_counter()
+    output = check_output_file(args.output, ".json", args.force)
+    if args.engine == "bullet":  # fail before any work when the extra is missing
+        from afford_sim.validation.bullet import require_pybullet
+
+        require_pybullet()
+    det_path = Path(args.detections)
+    doc = read_detections(det_path)
+    config = ValidationConfig()
+    pieces = read_scene_pieces(args.scene, config, args.cache_dir)
+    t_scene = time.perf_counter() - t0
+    verdicts: list[dict[str, Any]] = []
+
+    def document(complete: bool, error: str = "") -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "schema": SCHEMA,
+            "complete": complete,
+            "engine": args.engine,
+            "detections": str(det_path),
+            "scene": str(args.scene),
+            "seed": args.seed,
+            "n_detections": len(doc["detections"]),
+            "verdicts": verdicts,
+            "summary": summarise(verdicts),
+            "timings_s": {"scene": round(t_scene, 3), "total": round(time.perf_counter() - t0, 3)},
+        }
+        if error:
+            out["error"] = error
+        return out
+
+    try:
+        validate_detections(
+            doc["detections"], pieces, config, engine=args.engine, base=det_path.parent,
+            cache_dir=args.cache_dir, on_verdict=verdicts.append,
+        )  # fmt: skip
+    except AffordSimError as err:
+        _write_json(output, document(False, str(err)))
+        note = f"{err}; the {len(verdicts)} verdicts before it are in {output} (complete: false)"
+        raise _retyped(err, note) from err
+    except KeyboardInterrupt:
+        _write_json(output, document(False, "interrupted"))
+        raise
+    _write_json(output, document(True))
+    counts = summarise(verdicts)["by_verdict"]
+    shown = ", ".join(f"{n} {v}" for v, n in counts.items() if n)
+    per = (time.perf_counter() - t0 - t_scene) / max(1, len(verdicts))
+    print(
+        f"wrote {output}: {len(verdicts)} detections ({shown or 'none'}) with {args.engine}, "
+        f"{len(pieces)} scene pieces; {time.perf_counter() - t0:.1f} s ({per:.2f} s each)"
+    )
+    return 0
+
+
+def _finite_seed(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected an integer seed, found {text!r}") from err
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``validate`` command to the CLI's subparsers."""
+    v = subparsers.add_parser(
+        "validate",
+        help="settle each detection in physics and judge it stable, unstable or penetrating",
+        description="Drop each detected object pose of DET.json into the scene by "
+        "a few millimetres, let it settle and hold, and write one "
+        "verdict per detection (stable, unstable, penetrating, invalid) with counts per verdict "
+        "and per affordance to VERDICTS.json. On bad input the verdicts computed so far are "
+        "written with complete: false before the error.",
+    )
+    v.add_argument("detections", metavar="DET.json", help="detections file (afford-sim detect)")
+    v.add_argument("--scene", required=True, metavar="SCENE",
+                   help="folder written by `afford-sim scene generate`, or a closed mesh file")
+    v.add_argument("--engine", choices=ENGINES, default="mujoco",
+                   help="physics engine (default mujoco; bullet needs afford-sim[bullet])")
+    v.add_argument("-o", "--output", required=True, metavar="VERDICTS.json", help="output file")
+    v.add_argument("--seed", type=_finite_seed, default=0,
+                   help="recorded in the output; the check itself is deterministic (0)")
+    v.add_argument("--cache-dir", default=None, metavar="DIR",
+                   help="cache of convex decompositions (default: the system temp folder)")
+    v.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    v.set_defaults(func=_cmd_validate)
+

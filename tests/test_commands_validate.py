@@ -1,0 +1,197 @@
+"""``afford-sim validate`` end to end on a generated kitchen (library boxes, MuJoCo)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from afford_sim.cli import main
+from afford_sim.geometry.mesh import TriangleMesh
+from afford_sim.geometry.primitives import box_mesh
+from afford_sim.io import write_mesh
+
+pytest.importorskip("mujoco")
+
+LIFT_M = 0.002
+"""Predicted poses sit this far above their support (a detector's few millimetres)."""
+
+
+@pytest.fixture(scope="module")
+def kitchen(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    out = tmp_path_factory.mktemp("kitchen") / "scene"
+    assert main(["scene", "generate", "--kind", "kitchen", "--seed", "0", "--out", str(out)]) == 0
+    return out, json.loads((out / "annotations.json").read_text(encoding="utf-8"))
+
+
+def _pose(x: float, y: float, z: float) -> list[list[float]]:
+    T = np.eye(4)
+    T[:3, 3] = (x, y, z)
+    return T.tolist()
+
+
+def _on_support(doc: dict[str, Any], kind: str) -> list[list[float]]:
+    """A pose in the middle of the roomiest support surface of this kind, LIFT_M above it."""
+    surface = max((s for s in doc["support_surfaces"] if s["kind"] == kind),
+                  key=lambda s: s["clear_above_m"])  # fmt: skip
+    cx, cy = np.mean(np.asarray(surface["polygon_xy"]), axis=0)
+    return _pose(float(cx), float(cy), surface["height_m"] + LIFT_M)
+
+
+def _in_wall(doc: dict[str, Any]) -> list[list[float]]:
+    """The brick (half length 0.1075 m along x) 5 cm into the left wall (its face at x = 0)."""
+    _, depth, height = doc["room_size_m"]
+    return _pose(0.1075 - 0.05, depth / 2, height / 2)
+
+
+def _good(doc: dict[str, Any]) -> list[dict[str, Any]]:
+    return [
+        {"affordance": "Place", "object": "brick", "pose": _on_support(doc, "counter")},
+        {"affordance": "Place-crackers-box", "object": "crackers-box",
+         "pose": _on_support(doc, "table")},
+        {"affordance": "Place", "object": "brick", "pose": _in_wall(doc)},
+    ]
+
+
+def _run(tmp_path: Path, scene: Path, detections: list[Any], *extra: str) -> tuple[int, Path]:
+    det = tmp_path / "det.json"
+    det.write_text(json.dumps({"detections": detections, "meta": {}}), encoding="utf-8")
+    out = tmp_path / "verdicts.json"
+    code = main(["validate", str(det), "--scene", str(scene), "-o", str(out), "--force", *extra])
+    return code, out
+
+
+def test_stable_and_penetrating_verdicts_with_summary(
+    kitchen: tuple[Path, dict[str, Any]], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scene, doc = kitchen
+    code, out = _run(tmp_path, scene, _good(doc))
+    assert code == 0
+    assert "3 detections (2 stable, 1 penetrating)" in capsys.readouterr().out
+    result = json.loads(out.read_text(encoding="utf-8"))
+    assert result["complete"] is True and result["engine"] == "mujoco"
+    verdicts = result["verdicts"]
+    assert [v["index"] for v in verdicts] == [0, 1, 2]
+    assert [v["verdict"] for v in verdicts] == ["stable", "stable", "penetrating"], verdicts
+    assert verdicts[0]["contacts"][0].startswith("counter")
+    assert verdicts[1]["contacts"][0].startswith("table")
+    assert verdicts[2]["contacts"] == ["wall_left/0"]
+    assert verdicts[2]["max_penetration_m"] == pytest.approx(0.05, abs=0.01)
+    summary = result["summary"]
+    assert summary["n"] == 3
+    assert summary["by_verdict"] == {"stable": 2, "unstable": 0, "penetrating": 1, "invalid": 0}
+    assert summary["by_affordance"]["Place"] == {"stable": 1, "unstable": 0, "penetrating": 1,
+                                                 "invalid": 0}  # fmt: skip
+    assert summary["by_affordance"]["Place-crackers-box"]["stable"] == 1
+
+
+def test_object_mesh_file_and_a_mesh_scene(tmp_path: Path) -> None:
+    slab = box_mesh([-1.0, -1.0, -0.1], [1.0, 1.0, 0.0])
+    write_mesh(tmp_path / "slab.ply", slab)
+    write_mesh(tmp_path / "cube.ply", box_mesh([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1]))
+    detections = [
+        {"affordance": "Place", "object_mesh": "cube.ply", "density_kg_m3": 700.0,
+         "pose": _pose(0.0, 0.0, LIFT_M)},
+        {"affordance": "Place", "object_mesh": "cube.ply", "pose": _pose(1.03, 0.0, LIFT_M)},
+    ]  # fmt: skip
+    code, out = _run(tmp_path, tmp_path / "slab.ply", detections)
+    assert code == 0
+    verdicts = json.loads(out.read_text(encoding="utf-8"))["verdicts"]
+    assert [v["verdict"] for v in verdicts] == ["stable", "unstable"]
+    assert verdicts[0]["object"] == "cube.ply" and verdicts[0]["contacts"] == ["scene/0"]
+
+
+def _flat_square(tmp_path: Path) -> str:
+    flat = TriangleMesh(
+        np.array([[0, 0, 0], [0.1, 0, 0], [0.1, 0.1, 0], [0, 0.1, 0]], dtype=np.float64),
+        np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int64),
+    )
+    write_mesh(tmp_path / "flat.ply", flat)
+    return str(tmp_path / "flat.ply")
+
+
+BAD_CASES = {
+    "missing pose": (lambda p: {"affordance": "Place", "object": "brick"}, "missing pose"),
+    "not an object": (lambda p: [1, 2, 3], "expected a JSON object"),
+    "non-rigid pose": (
+        lambda p: {"affordance": "Place", "object": "brick", "pose": (2 * np.eye(4)).tolist()},
+        "last row",
+    ),
+    "non-finite pose": (
+        lambda p: {"affordance": "Place", "object": "brick",
+                   "pose": [[float("nan"), 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]},
+        "finite",
+    ),
+    "no volume": (
+        lambda p: {"affordance": "Place", "object_mesh": _flat_square(p), "pose": _pose(1, 1, 1)},
+        "positive volume",
+    ),
+    "unknown object": (
+        lambda p: {"affordance": "Place", "object": "brik", "pose": _pose(1, 1, 1)},
+        "unknown object 'brik'",
+    ),
+    "unknown affordance": (
+        lambda p: {"affordance": "Juggle", "object": "brick", "pose": _pose(1, 1, 1)},
+        "Place, Hang or Fill",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CASES))
+def test_bad_detection_exits_2_and_keeps_earlier_verdicts(
+    case: str,
+    kitchen: tuple[Path, dict[str, Any]],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    scene, doc = kitchen
+    make, text = BAD_CASES[case]
+    good = _good(doc)[:2]
+    code, out = _run(tmp_path, scene, [*good, make(tmp_path), good[0]])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert "detection 2 " in err and text in err, err
+    assert "2 verdicts before it" in err
+    partial = json.loads(out.read_text(encoding="utf-8"))
+    assert partial["complete"] is False and "detection 2" in partial["error"]
+    assert [v["verdict"] for v in partial["verdicts"]] == ["stable", "stable"]
+    assert partial["summary"]["by_verdict"]["stable"] == 2
+
+
+def test_unreadable_detections_file_exits_2_without_output(
+    kitchen: tuple[Path, dict[str, Any]], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    det, out = tmp_path / "det.json", tmp_path / "verdicts.json"
+    det.write_text("{not json", encoding="utf-8")
+    assert main(["validate", str(det), "--scene", str(kitchen[0]), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not a JSON detections file" in err
+    assert not out.exists()
+
+
+def test_existing_output_needs_force_and_scene_folder_must_be_generated(
+    kitchen: tuple[Path, dict[str, Any]], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    det, out = tmp_path / "det.json", tmp_path / "verdicts.json"
+    det.write_text(json.dumps({"detections": []}), encoding="utf-8")
+    out.write_text("{}", encoding="utf-8")
+    assert main(["validate", str(det), "--scene", str(kitchen[0]), "-o", str(out)]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert main(["validate", str(det), "--scene", str(tmp_path), "-o", str(out), "--force"]) == 2
+    assert "scene.xml: missing" in capsys.readouterr().err
+
+
+def test_bullet_engine_agrees_on_the_kitchen(
+    kitchen: tuple[Path, dict[str, Any]], tmp_path: Path
+) -> None:
+    pytest.importorskip("pybullet")
+    scene, doc = kitchen
+    code, out = _run(tmp_path, scene, _good(doc), "--engine", "bullet")
+    assert code == 0
+    result = json.loads(out.read_text(encoding="utf-8"))
+    assert result["engine"] == "bullet"
+    assert [v["verdict"] for v in result["verdicts"]] == ["stable", "stable", "penetrating"]

@@ -1,0 +1,111 @@
+"""PyBullet and MuJoCo agree on the physical facts of tests/validation/test_settle.py."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from afford_sim.geometry.mesh import TriangleMesh
+from afford_sim.geometry.primitives import box_mesh
+from afford_sim.geometry.rotations import rpy_matrix
+from afford_sim.geometry.transforms import make_pose
+from afford_sim.scenes.assembly import box_vertices
+from afford_sim.validation import ValidationConfig, build_physics_scene, validate_pose_in
+
+pytest.importorskip("mujoco")
+pytest.importorskip("pybullet")
+
+from afford_sim.validation.bullet import (
+    BulletScene,
+    build_bullet_scene,
+    validate_pose_bullet,
+    validate_pose_bullet_in,
+)
+
+TABLE_TOP = 0.75
+FLOOR = {"floor/0": box_vertices([-2.0, -2.0, -0.1], [2.0, 2.0, 0.0])}
+TABLE = {**FLOOR, "table_0/0": box_vertices([-0.5, -0.5, 0.7], [0.5, 0.5, TABLE_TOP])}
+
+
+@pytest.fixture(scope="module")
+def box() -> TriangleMesh:
+    return box_mesh([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1])
+
+
+@pytest.fixture(scope="module")
+def bullet_table(box: TriangleMesh) -> BulletScene:
+    with build_bullet_scene(TABLE, box) as scene:
+        yield scene
+
+
+def on_table(x: float = 0.0, dz: float = 0.0) -> np.ndarray:
+    return make_pose(None, np.array([x, 0.0, TABLE_TOP + dz]))
+
+
+CASES = {
+    "resting": (on_table(), "stable"),
+    "in the air": (on_table(dz=0.05), "unstable"),
+    "over the edge": (on_table(x=0.53), "unstable"),
+    "mostly on the table": (on_table(x=0.47), "stable"),
+    "penetrating": (on_table(dz=-0.01), "penetrating"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_engines_agree_on_the_table(
+    case: str, box: TriangleMesh, bullet_table: BulletScene
+) -> None:
+    T, expected = CASES[case]
+    mujoco_result = validate_pose_in(build_physics_scene(TABLE, box), T, "Place", support="table")
+    bullet_result = validate_pose_bullet_in(bullet_table, T, "Place", support="table")
+    assert mujoco_result.verdict == expected, mujoco_result.reason
+    assert bullet_result.verdict == expected, bullet_result.reason
+
+
+def test_bullet_measures_like_mujoco(bullet_table: BulletScene) -> None:
+    resting = validate_pose_bullet_in(bullet_table, on_table(), "Place", support="table_0")
+    assert resting.contacts == ("table_0/0",) and resting.translation_m < 1e-3
+    assert 0.0 < resting.settle_time_s < 1.0
+    fallen = validate_pose_bullet_in(bullet_table, on_table(x=0.53), "Place")
+    assert fallen.translation_m > 0.3 and fallen.rotation_deg > 45.0
+    penetrating = validate_pose_bullet_in(bullet_table, on_table(dz=-0.01), "Place")
+    assert penetrating.max_penetration_m == pytest.approx(0.01, abs=5e-4)
+    assert penetrating.settle_time_s == 0.0
+
+
+@pytest.mark.parametrize(("angle_deg", "stable"), [(30.0, False), (10.0, True)])
+def test_bullet_slope_slides_only_past_the_friction_angle(
+    box: TriangleMesh, angle_deg: float, stable: bool
+) -> None:
+    T_world_slope = make_pose(rpy_matrix(0.0, math.radians(angle_deg), 0.0),
+                              np.array([0.0, 0.0, 0.5]))  # fmt: skip
+    slab = box_vertices([-0.5, -0.3, -0.05], [0.5, 0.3, 0.0]) @ T_world_slope[:3, :3].T
+    pieces = {**FLOOR, "slope/0": slab + T_world_slope[:3, 3]}
+    bullet = validate_pose_bullet(pieces, box, T_world_slope, "Place", support="slope")
+    assert bullet.stable is stable, bullet.reason
+
+
+def test_fill_needs_the_opening_up_in_bullet(bullet_table: BulletScene) -> None:
+    assert validate_pose_bullet_in(bullet_table, on_table(), "Fill").stable
+    T_side = make_pose(rpy_matrix(math.pi / 2, 0.0, 0.0), np.array([0.0, 0.05, TABLE_TOP + 0.05]))
+    side = validate_pose_bullet_in(bullet_table, T_side, "Fill")
+    assert side.verdict == "unstable" and "opening axis" in side.reason
+
+
+def test_missing_pybullet_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    from afford_sim.errors import DependencyNotInstalled
+    from afford_sim.validation.bullet import require_pybullet
+
+    monkeypatch.setitem(sys.modules, "pybullet", None)
+    with pytest.raises(DependencyNotInstalled, match=r'pip install "afford-sim\[bullet\]"'):
+        require_pybullet()
+
+
+def test_config_thresholds_are_shared(bullet_table: BulletScene) -> None:
+    strict = ValidationConfig(max_penetration_m=0.0, clearance_m=0.0)
+    T = on_table(dz=-0.0005)
+    assert validate_pose_bullet_in(bullet_table, T, "Place", strict).verdict == "penetrating"
