@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from dataclasses import replace
 from pathlib import Path
 from types import ModuleType, TracebackType
 
@@ -40,8 +39,9 @@ from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.rotations import matrix_to_quat, quat_to_matrix
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.mujoco_scene import mass_properties, object_convex_pieces
+from afford_sim.validation.protocol import drop_and_hold, penetration_verdict
 from afford_sim.validation.result import PoseValidation
-from afford_sim.validation.settle import AffordanceKind, _motion, affordance_kind
+from afford_sim.validation.settle import affordance_kind
 
 __all__ = ["BulletScene", "build_bullet_scene", "require_pybullet", "validate_pose_bullet",
            "validate_pose_bullet_in"]  # fmt: skip
@@ -344,74 +344,44 @@ def validate_pose_bullet_in(
     scene.set_pose(T)
     points = scene.closest(0.0)
     depth = max([0.0, *(-d for _, d, _, _ in points)])
-    if depth > config.max_penetration_m:
-        return PoseValidation(
-            "penetrating",
-            f"the predicted pose interpenetrates the scene by {depth * 1e3:.2f} mm "
-            f"(limit {config.max_penetration_m * 1e3:.2f} mm)",
-            translation_m=depth, contacts=_touching(scene), max_penetration_m=depth,
-        )  # fmt: skip
+    engine = _BulletEngine(scene)
+    if verdict := penetration_verdict(depth, engine.touching(), config):
+        return verdict
     T_lift = T.copy()
     T_lift[2, 3] += config.clearance_m
     scene.set_pose(T_lift)
-    settled, t_settle, bad = _settle(scene, config)
-    if bad:
-        return PoseValidation("invalid", bad, float("nan"), float("nan"), t_settle,
-                              max_penetration_m=depth)  # fmt: skip
-    T_settled = scene.object_pose()
-    dt, dr = _motion(T, T_settled)
-    moved = PoseValidation("unstable", "", dt, dr, t_settle, contacts=_touching(scene),
-                           max_penetration_m=depth)  # fmt: skip
-    if not settled:
-        return replace(moved, reason=f"did not come to rest within {config.settle_time_s} s")
-    if dt > config.max_settle_translation_m or dr > config.max_settle_rotation_rad:
-        return replace(
-            moved,
-            reason=f"settled {dt * 1e3:.1f} mm and {np.degrees(dr):.1f} deg from the predicted "
-            f"pose (limits {config.max_settle_translation_m * 1e3:.1f} mm, "
-            f"{np.degrees(config.max_settle_rotation_rad):.1f} deg)",
-        )
-    scene.step(config.steps(config.hold_time_s))
-    if bad := _divergence(scene, config):
-        return PoseValidation("invalid", bad, float("nan"), float("nan"), t_settle,
-                              max_penetration_m=depth)  # fmt: skip
-    T_held = scene.object_pose()
-    ht, hr = _motion(T_settled, T_held)
-    dt, dr = _motion(T, T_held)
-    held = PoseValidation("unstable", "", dt, dr, t_settle, ht, hr, _touching(scene), depth)
-    if ht > config.max_hold_translation_m or hr > config.max_hold_rotation_rad:
-        return replace(
-            held,
-            reason=f"drifted {ht * 1e3:.2f} mm and {np.degrees(hr):.2f} deg during the "
-            f"{config.hold_time_s} s hold (limits {config.max_hold_translation_m * 1e3:.2f} mm, "
-            f"{np.degrees(config.max_hold_rotation_rad):.1f} deg)",
-        )
-    if failure := _affordance_failure(scene, kind, T_held, support, config):
-        return replace(held, reason=failure)
-    return replace(held, verdict="stable", reason=f"{kind}: at rest and held as predicted")
+    return drop_and_hold(engine, T, kind, support, depth, config)
 
 
-def _settle(scene: BulletScene, config: ValidationConfig) -> tuple[bool, float, str]:
-    n_max = config.steps(config.settle_time_s)
-    n_min = config.steps(config.settle_min_time_s)
-    n_window = config.steps(config.settle_window_s)
-    chunk = min(config.steps(config.settle_check_interval_s), n_window)
-    quiet = step = 0
-    while step < n_max:
-        n = min(chunk, n_max - step)
-        scene.step(n)
-        step += n
-        lin, ang = scene.velocities()
-        if lin <= config.settle_qvel_tol_lin_m_s and ang <= config.settle_qvel_tol_ang_rad_s:
-            quiet += n
-        else:
-            quiet = 0
-            if not (lin < config.max_speed_m_s and np.isfinite(ang)):
-                break
-        if step >= n_min and quiet >= n_window:
-            bad = _divergence(scene, config)
-            return not bad, step * config.timestep_s, bad
-    return False, step * config.timestep_s, _divergence(scene, config)
+class _BulletEngine:
+    """:class:`~afford_sim.validation.protocol.Engine` over a PyBullet world."""
+
+    def __init__(self, scene: BulletScene) -> None:
+        self.scene = scene
+
+    def step(self, n: int) -> None:
+        self.scene.step(n)
+
+    def object_pose(self) -> Pose:
+        return self.scene.object_pose()
+
+    def velocities(self) -> tuple[float, float]:
+        return self.scene.velocities()
+
+    def divergence(self, config: ValidationConfig) -> str:
+        return _divergence(self.scene, config)
+
+    def touching(self) -> tuple[str, ...]:
+        return _touching(self.scene)
+
+    def standing_on(self, T_world_object: Pose, config: ValidationConfig) -> str:
+        scene = self.scene
+        points_world = scene.points_object @ T_world_object[:3, :3].T + T_world_object[:3, 3]
+        z_low = float(points_world[:, 2].min())
+        for name, _, z, normal_z in scene.closest(_CONTACT_MARGIN_M):
+            if z <= z_low + config.rest_contact_band_m and normal_z >= config.rest_normal_min_z:
+                return name
+        return ""
 
 
 def _divergence(scene: BulletScene, config: ValidationConfig) -> str:
@@ -426,33 +396,3 @@ def _divergence(scene: BulletScene, config: ValidationConfig) -> str:
 
 def _touching(scene: BulletScene) -> tuple[str, ...]:
     return tuple(sorted({name for name, _, _, _ in scene.closest(_CONTACT_MARGIN_M)}))
-
-
-def _affordance_failure(
-    scene: BulletScene,
-    kind: AffordanceKind,
-    T_world_object: Pose,
-    support: str | None,
-    config: ValidationConfig,
-) -> str:
-    contacts = _touching(scene)
-    carriers = [c for c in contacts if support is None or c.startswith(support)]
-    what = f"its support {support!r}" if support is not None else "any scene geom"
-    if not carriers:
-        return f"{kind}: not touching {what} after the hold (touching {list(contacts)})"
-    if kind == "fill":
-        tilt = float(np.arccos(np.clip(T_world_object[2, 2], -1.0, 1.0)))
-        if tilt > config.max_fill_tilt_rad:
-            return (f"fill: the opening axis is {np.degrees(tilt):.1f} deg from up "
-                    f"(limit {np.degrees(config.max_fill_tilt_rad):.0f} deg)")  # fmt: skip
-    if kind == "hang":
-        floor = [c for c in contacts if c.startswith(config.floor_prefix)]
-        if floor:
-            return f"hang: lying on the floor ({floor[0]}), not hanging"
-        points_world = scene.points_object @ T_world_object[:3, :3].T + T_world_object[:3, 3]
-        z_low = float(points_world[:, 2].min())
-        for name, _, z, normal_z in scene.closest(_CONTACT_MARGIN_M):
-            if z <= z_low + config.rest_contact_band_m and normal_z >= config.rest_normal_min_z:
-                return f"hang: standing on {name!r} below it, not hanging"
-    return ""
-

@@ -23,9 +23,8 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,6 +34,7 @@ from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.mujoco_scene import PhysicsScene, build_physics_scene, scene_pieces
+from afford_sim.validation.protocol import AffordanceKind, drop_and_hold, penetration_verdict
 from afford_sim.validation.result import PoseValidation
 
 if TYPE_CHECKING:
@@ -44,7 +44,6 @@ __all__ = ["AFFORDANCE_KINDS", "affordance_kind", "validate_pose", "validate_pos
 
 log = logging.getLogger(__name__)
 
-AffordanceKind = Literal["place", "hang", "fill"]
 AFFORDANCE_KINDS: tuple[str, ...] = ("place", "hang", "fill")
 """Affordances with a physical criterion."""
 
@@ -156,82 +155,43 @@ def validate_pose_in(
 
     physics.set_pose(T)
     mujoco.mj_forward(model, data)
+    engine = _MujocoEngine(physics)
     depth = _deepest_contact(physics)
-    if bad := _divergence(physics, config):
+    if bad := engine.divergence(config):
         return PoseValidation("invalid", bad, float("nan"), float("nan"))
-    if depth > config.max_penetration_m:
-        return PoseValidation(
-            "penetrating",
-            f"the predicted pose interpenetrates the scene by {depth * 1e3:.2f} mm "
-            f"(limit {config.max_penetration_m * 1e3:.2f} mm)",
-            translation_m=depth, contacts=_touching(physics), max_penetration_m=depth,
-        )  # fmt: skip
-
+    if verdict := penetration_verdict(depth, engine.touching(), config):
+        return verdict
     data.qpos[2] += config.clearance_m
     mujoco.mj_forward(model, data)
-    settled, t_settle, bad = _settle(physics, config)
-    if bad:
-        return PoseValidation("invalid", bad, float("nan"), float("nan"), t_settle,
-                              max_penetration_m=depth)  # fmt: skip
-    T_settled = physics.object_pose()
-    dt, dr = _motion(T, T_settled)
-    moved = PoseValidation("unstable", "", dt, dr, t_settle, contacts=_touching(physics),
-                           max_penetration_m=depth)  # fmt: skip
-    if not settled:
-        return replace(moved, reason=f"did not come to rest within {config.settle_time_s} s")
-    if dt > config.max_settle_translation_m or dr > config.max_settle_rotation_rad:
-        return replace(
-            moved,
-            reason=f"settled {dt * 1e3:.1f} mm and {np.degrees(dr):.1f} deg from the predicted "
-            f"pose (limits {config.max_settle_translation_m * 1e3:.1f} mm, "
-            f"{np.degrees(config.max_settle_rotation_rad):.1f} deg)",
-        )
-
-    mujoco.mj_step(model, data, nstep=config.steps(config.hold_time_s))
-    if bad := _divergence(physics, config):
-        return PoseValidation("invalid", bad, float("nan"), float("nan"), t_settle,
-                              max_penetration_m=depth)  # fmt: skip
-    T_held = physics.object_pose()
-    ht, hr = _motion(T_settled, T_held)
-    dt, dr = _motion(T, T_held)
-    held = PoseValidation("unstable", "", dt, dr, t_settle, ht, hr, _touching(physics), depth)
-    if ht > config.max_hold_translation_m or hr > config.max_hold_rotation_rad:
-        return replace(
-            held,
-            reason=f"drifted {ht * 1e3:.2f} mm and {np.degrees(hr):.2f} deg during the "
-            f"{config.hold_time_s} s hold (limits {config.max_hold_translation_m * 1e3:.2f} mm, "
-            f"{np.degrees(config.max_hold_rotation_rad):.1f} deg)",
-        )
-    if failure := _affordance_failure(physics, kind, T_held, support, config):
-        return replace(held, reason=failure)
-    return replace(held, verdict="stable", reason=f"{kind}: at rest and held as predicted")
+    return drop_and_hold(engine, T, kind, support, depth, config)
 
 
-def _settle(physics: PhysicsScene, config: ValidationConfig) -> tuple[bool, float, str]:
-    """Step until at rest; return (at rest, simulated time, divergence message or '')."""
-    import mujoco
+class _MujocoEngine:
+    """:class:`~afford_sim.validation.protocol.Engine` over a compiled MuJoCo scene."""
 
-    model, data = physics.model, physics.data
-    n_max = config.steps(config.settle_time_s)
-    n_min = config.steps(config.settle_min_time_s)
-    n_window = config.steps(config.settle_window_s)
-    chunk = min(config.steps(config.settle_check_interval_s), n_window)
-    quiet = step = 0
-    while step < n_max:
-        n = min(chunk, n_max - step)
-        mujoco.mj_step(model, data, nstep=n)
-        step += n
-        lin = float(np.linalg.norm(data.qvel[:3]))
-        ang = float(np.linalg.norm(data.qvel[3:6]))
-        if lin <= config.settle_qvel_tol_lin_m_s and ang <= config.settle_qvel_tol_ang_rad_s:
-            quiet += n
-        else:
-            quiet = 0
-            if not (lin < config.max_speed_m_s and np.isfinite(ang)):  # NaN-safe
-                break
-        if step >= n_min and quiet >= n_window:
-            return (not (bad := _divergence(physics, config))), step * config.timestep_s, bad
-    return False, float(data.time), _divergence(physics, config)
+    def __init__(self, physics: PhysicsScene) -> None:
+        self.physics = physics
+
+    def step(self, n: int) -> None:
+        import mujoco
+
+        mujoco.mj_step(self.physics.model, self.physics.data, nstep=n)
+
+    def object_pose(self) -> Pose:
+        return self.physics.object_pose()
+
+    def velocities(self) -> tuple[float, float]:
+        qvel = self.physics.data.qvel
+        return float(np.linalg.norm(qvel[:3])), float(np.linalg.norm(qvel[3:6]))
+
+    def divergence(self, config: ValidationConfig) -> str:
+        return _divergence(self.physics, config)
+
+    def touching(self) -> tuple[str, ...]:
+        return _touching(self.physics)
+
+    def standing_on(self, T_world_object: Pose, config: ValidationConfig) -> str:
+        return _standing_on(self.physics, T_world_object, config)
 
 
 def _divergence(physics: PhysicsScene, config: ValidationConfig) -> str:
@@ -269,44 +229,6 @@ def _deepest_contact(physics: PhysicsScene) -> float:
 
 def _touching(physics: PhysicsScene) -> tuple[str, ...]:
     return tuple(sorted({physics.scene_geom_names[g] for _, g in _object_contacts(physics)}))
-
-
-def _motion(T_a: Pose, T_b: Pose) -> tuple[float, float]:
-    """Return the translation (m) and rotation angle (rad) between two poses."""
-    if not np.all(np.isfinite(T_b)):
-        return float("nan"), float("nan")
-    dt = float(np.linalg.norm(T_b[:3, 3] - T_a[:3, 3]))
-    r = T_a[:3, :3].T @ T_b[:3, :3]
-    sin = 0.5 * float(np.linalg.norm([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]))
-    return dt, float(np.arctan2(sin, 0.5 * (np.trace(r) - 1.0)))  # exact near 0, unlike arccos
-
-
-def _affordance_failure(
-    physics: PhysicsScene,
-    kind: AffordanceKind,
-    T_world_object: Pose,
-    support: str | None,
-    config: ValidationConfig,
-) -> str:
-    """Why the affordance's own criterion fails ('' when it holds)."""
-    contacts = _touching(physics)
-    carriers = [c for c in contacts if support is None or c.startswith(support)]
-    what = f"its support {support!r}" if support is not None else "any scene geom"
-    if not carriers:
-        return f"{kind}: not touching {what} after the hold (touching {list(contacts)})"
-    if kind == "fill":
-        tilt = float(np.arccos(np.clip(T_world_object[2, 2], -1.0, 1.0)))
-        if tilt > config.max_fill_tilt_rad:
-            return (f"fill: the opening axis is {np.degrees(tilt):.1f} deg from up "
-                    f"(limit {np.degrees(config.max_fill_tilt_rad):.0f} deg)")  # fmt: skip
-    if kind == "hang":
-        floor = [c for c in contacts if c.startswith(config.floor_prefix)]
-        if floor:
-            return f"hang: lying on the floor ({floor[0]}), not hanging"
-        standing = _standing_on(physics, T_world_object, config)
-        if standing:
-            return f"hang: standing on {standing!r} below it, not hanging"
-    return ""
 
 
 def _standing_on(physics: PhysicsScene, T_world_object: Pose, config: ValidationConfig) -> str:
