@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import io as _io
 import json
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +45,8 @@ from numpy.typing import NDArray
 from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.errors import FileFormatError, InputFileError
-from afford_sim.io._files import PathLike, require_file
+from afford_sim.io._files import PathLike
+from afford_sim.io._npz import get_array, open_descriptor_npz
 from afford_sim.io.atomic import atomic_open
 from afford_sim.io.tensor_file import read_tensor
 
@@ -141,59 +141,7 @@ def _corrupt(path: Path, what: str) -> FileFormatError:
 
 def _get(data: Any, key: str, path: Path, shape: tuple[int | None, ...], kind: str) -> np.ndarray:
     """Return array ``key`` after checking its presence, shape, dtype kind and finiteness."""
-    if key not in data:
-        raise FileFormatError(
-            f"{path}: agglomerated descriptor array '{key}' is missing; the file was written by "
-            f"an incompatible version or is not an agglomerated descriptor: {_REBUILD}",
-            path=str(path),
-        )
-    arr = np.asarray(data[key])
-    ok = arr.ndim == len(shape) and all(
-        s is None or s == d for s, d in zip(shape, arr.shape, strict=False)
-    )
-    if not ok or arr.dtype.kind not in kind:
-        expected = tuple("n" if s is None else s for s in shape)
-        raise _corrupt(
-            path, f"array '{key}' has shape {arr.shape} and dtype {arr.dtype}, expected {expected}"
-        )
-    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
-        raise _corrupt(path, f"array '{key}' holds NaN or infinite values")
-    return arr
-
-
-def _open(path: PathLike) -> tuple[Path, Any, dict[str, Any]]:
-    """Open an afford-sim ``.npz`` descriptor and parse its JSON metadata."""
-    p = require_file(path)
-    try:
-        data = np.load(p, allow_pickle=False)
-    except (OSError, ValueError, zipfile.BadZipFile) as err:
-        raise FileFormatError(
-            f"{p}: cannot read as an .npz descriptor ({err}); pass a file written by "
-            "`afford-sim train` or `afford-sim agglomerate`",
-            path=str(p),
-        ) from err
-    if not hasattr(data, "files") or "meta" not in data.files:
-        if hasattr(data, "close"):
-            data.close()
-        raise FileFormatError(
-            f"{p}: no 'meta' entry, so this is not an afford-sim descriptor; pass a file "
-            "written by `afford-sim train` or `afford-sim agglomerate`",
-            path=str(p),
-        )
-    try:
-        meta = json.loads(str(np.asarray(data["meta"])))
-    except (json.JSONDecodeError, ValueError) as err:
-        data.close()
-        raise FileFormatError(
-            f"{p}: descriptor metadata is not valid JSON ({err}); rebuild the descriptor",
-            path=str(p),
-        ) from err
-    if not isinstance(meta, dict):
-        data.close()
-        raise FileFormatError(
-            f"{p}: descriptor metadata is not a JSON object; rebuild the descriptor", path=str(p)
-        )
-    return p, data, meta
+    return get_array(data, key, path, shape, remedy=_REBUILD, kinds=kind)
 
 
 def descriptor_kind(path: PathLike) -> str:
@@ -216,7 +164,7 @@ def descriptor_kind(path: PathLike) -> str:
     FileFormatError
         Not an afford-sim descriptor, or an unknown ``kind``.
     """
-    p, data, meta = _open(path)
+    p, data, meta = open_descriptor_npz(path)
     data.close()
     kind = meta.get("kind", SINGLE_KIND)
     if kind not in (SINGLE_KIND, AGGLOMERATED_KIND):
@@ -289,7 +237,7 @@ def read_agglomerated(path: PathLike) -> AgglomeratedDescriptor:
         Not an agglomerated descriptor (e.g. a single iT file), an unsupported version, or
         malformed or inconsistent arrays.
     """
-    p, data, meta = _open(path)
+    p, data, meta = open_descriptor_npz(path)
     with data:
         kind = meta.get("kind")
         if kind != AGGLOMERATED_KIND:

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import io as _io
 import json
-import zipfile
 from typing import Any
 
 import numpy as np
@@ -37,7 +36,8 @@ import numpy as np
 from afford_sim.descriptors.keypoints import SAMPLERS
 from afford_sim.descriptors.tensor import FORMAT_VERSION, InteractionTensor, KeypointSet
 from afford_sim.errors import FileFormatError, InputFileError
-from afford_sim.io._files import PathLike, require_file
+from afford_sim.io._files import PathLike
+from afford_sim.io._npz import get_array, open_descriptor_npz
 from afford_sim.io.atomic import atomic_open
 
 __all__ = ["read_tensor", "write_tensor"]
@@ -96,33 +96,11 @@ def write_tensor(path: PathLike, tensor: InteractionTensor) -> None:
         fh.write(buf.getvalue())
 
 
+_REBUILD = "rebuild it with `afford-sim train`"
+
+
 def _get(data: Any, key: str, path: PathLike, shape: tuple[int | None, ...]) -> np.ndarray:
-    if key not in data:
-        raise FileFormatError(
-            f"{path}: descriptor array '{key}' is missing; the file is not an afford-sim "
-            "descriptor or was written by an incompatible version: rebuild it with "
-            "`afford-sim train`",
-            path=str(path),
-        )
-    try:
-        arr = np.asarray(data[key])
-    except (ValueError, OSError, zipfile.BadZipFile) as err:
-        raise FileFormatError(
-            f"{path}: descriptor array '{key}' cannot be read ({err}); descriptor files hold "
-            "plain numeric arrays only: rebuild it with `afford-sim train`",
-            path=str(path),
-        ) from err
-    ok = arr.ndim == len(shape) and all(
-        s is None or s == d for s, d in zip(shape, arr.shape, strict=False)
-    )
-    if not ok or (arr.dtype.kind == "f" and not np.all(np.isfinite(arr))):
-        raise FileFormatError(
-            f"{path}: descriptor array '{key}' has shape {arr.shape} (expected "
-            f"{tuple('n' if s is None else s for s in shape)}, finite); the file is corrupt: "
-            "rebuild it with `afford-sim train`",
-            path=str(path),
-        )
-    return arr
+    return get_array(data, key, path, shape, remedy=_REBUILD)
 
 
 def read_tensor(path: PathLike) -> InteractionTensor:
@@ -145,29 +123,8 @@ def read_tensor(path: PathLike) -> InteractionTensor:
     FileFormatError
         Not a zip/npz, missing or malformed arrays, bad metadata, or an unsupported version.
     """
-    p = require_file(path)
-    try:
-        data = np.load(p, allow_pickle=False)
-    except (OSError, ValueError, zipfile.BadZipFile) as err:
-        raise FileFormatError(
-            f"{p}: cannot read as an .npz descriptor ({err}); pass a file written by "
-            "`afford-sim train`",
-            path=str(p),
-        ) from err
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise FileFormatError(
-            f"{p}: holds a single .npy array, not an .npz descriptor; pass a file written by "
-            "`afford-sim train`",
-            path=str(p),
-        )
+    p, data, meta = open_descriptor_npz(path)
     with data:
-        try:
-            meta = json.loads(str(_get(data, "meta", p, ())))
-        except json.JSONDecodeError as err:
-            raise FileFormatError(
-                f"{p}: descriptor metadata is not valid JSON ({err}); rebuild the descriptor",
-                path=str(p),
-            ) from err
         version = meta.get("format_version")
         if version != FORMAT_VERSION:
             raise FileFormatError(
