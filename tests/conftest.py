@@ -2,6 +2,12 @@
 
 from __future__ import annotations
 
+import os
+
+# Headless rendering: MUJOCO_GL must be set before mujoco is first imported in this process
+# (rendering tests import it late, but physics tests may import it first).
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path

@@ -16,6 +16,7 @@ libgl1-mesa-dri libgbm1 libopengl0``.
 from __future__ import annotations
 
 import logging
+import os
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -284,6 +285,11 @@ def render_depth(mjcf_xml: str, camera_poses: Poses, intrinsics: CameraIntrinsic
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), intrinsics.height)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
+    if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
+        # MuJoCo would fall back to GLFW, which aborts the whole process without a display.
+        raise DependencyNotInstalled(
+            f"no OpenGL backend: MUJOCO_GL is unset and there is no display; {_GL_REMEDY}"
+        )
     try:
         renderer = mujoco.Renderer(model, intrinsics.height, intrinsics.width)
     except Exception as err:
