@@ -11,7 +11,7 @@ python -m pip install -q --upgrade pip
 # torch is the saliency extra; this pins the CPU build that lies on the machine's disk
 # (a plain `pip install torch` downloads a multi-GB CUDA build).
 python -m pip install -q torch==2.13.0
-python -m pip install -q -e '.[dev,bullet,eval]'
+python -m pip install -q -e '.[dev,bullet,eval,recon,rl]'
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 ruff check afford_sim tests validation
 mypy afford_sim
