@@ -195,3 +195,40 @@ def test_bullet_engine_agrees_on_the_kitchen(
     result = json.loads(out.read_text(encoding="utf-8"))
     assert result["engine"] == "bullet"
     assert [v["verdict"] for v in result["verdicts"]] == ["stable", "stable", "penetrating"]
+
+
+def _floor_cloud(tmp_path: Path) -> Path:
+    """A 1 x 1 m floor scan at z = 0 as a PLY of points (no faces)."""
+    from afford_sim.geometry.mesh import PointCloud
+    from afford_sim.io import write_points
+
+    rng = np.random.default_rng(0)
+    points = np.c_[rng.uniform(-0.5, 0.5, (20000, 2)), np.zeros(20000)]
+    write_points(tmp_path / "floor_scan.ply", PointCloud(points))
+    return tmp_path / "floor_scan.ply"
+
+
+def test_point_cloud_scene_without_open3d_exits_2_naming_the_extra(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sys
+
+    scene = _floor_cloud(tmp_path)
+    monkeypatch.setitem(sys.modules, "open3d", None)
+    det = [{"affordance": "Place", "object": "brick", "pose": _pose(0.0, 0.0, LIFT_M)}]
+    code, _ = _run(tmp_path, scene, det, "--cache-dir", str(tmp_path / "cache"))
+    assert code == 2
+    assert 'pip install "afford-sim[recon]"' in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_point_cloud_scene_is_reconstructed(tmp_path: Path) -> None:
+    pytest.importorskip("open3d")
+    scene = _floor_cloud(tmp_path)
+    det = [{"affordance": "Place", "object": "brick", "pose": _pose(0.0, 0.0, LIFT_M)},
+           {"affordance": "Place", "object": "brick", "pose": _pose(0.1, 0.1, 0.2)}]  # fmt: skip
+    code, out = _run(tmp_path, scene, det, "--cache-dir", str(tmp_path / "cache"))
+    assert code == 0
+    verdicts = json.loads(out.read_text(encoding="utf-8"))["verdicts"]
+    assert [v["verdict"] for v in verdicts] == ["stable", "unstable"], verdicts
+    assert verdicts[0]["support"] == "scene"

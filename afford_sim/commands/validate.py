@@ -15,7 +15,13 @@ with the tolerances of :class:`~afford_sim.validation.ValidationConfig`.
   (it marks the folder as a generated scene); or
 - a mesh file (``.ply``, ``.obj``, ``.stl``, ...): a closed scene mesh, split into static convex
   pieces ``"scene/<k>"`` with CoACD (cached by content hash in ``--cache-dir``; a room can take
-  a minute). A convex mesh stays one piece.
+  a minute). A convex mesh stays one piece; or
+- a point-cloud file (``.ply``/``.pcd`` without faces, ``.npz`` points): reconstructed into a
+  surface with open3d (``pip install "afford-sim[recon]"``) and then split with CoACD, both
+  cached by content hash (:mod:`afford_sim.validation.reconstruction`).
+
+Reading the scene lives in :mod:`afford_sim.validation.scene_input` (for envs and the demo too);
+this command passes it the :mod:`afford_sim.io` reader.
 
 **The object.** A detection's ``"object"`` names a library object
 (:func:`afford_sim.scenes.build_object`; its catalogue density is used), or the detection carries
@@ -44,7 +50,6 @@ from __future__ import annotations
 import argparse
 import json
 import time
-import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -74,96 +79,18 @@ Checker = Callable[["Pose", str], "PoseValidation"]
 # -- the scene ---------------------------------------------------------------------------------
 
 
-def _pieces_from_mjcf(xml_path: Path) -> dict[str, Points3]:
-    """Read the static convex pieces of a ``scene generate`` MJCF (name -> world vertices)."""
-    try:
-        root = ET.parse(xml_path).getroot()
-    except ET.ParseError as err:
-        raise FileFormatError(
-            f"{xml_path}: not an MJCF file ({err}); regenerate the scene with "
-            "`afford-sim scene generate`",
-            path=str(xml_path),
-        ) from err
-    meshes: dict[str, str] = {}
-    for mesh in root.iterfind("./asset/mesh"):
-        name, vertex = mesh.get("name"), mesh.get("vertex")
-        if name is not None and vertex is not None:
-            meshes[name] = vertex
-    pieces: dict[str, Points3] = {}
-    worldbody = root.find("worldbody")
-    for geom in worldbody.iterfind("geom") if worldbody is not None else ():
-        if geom.get("type") != "mesh":
-            continue
-        name, mesh_name = geom.get("name"), geom.get("mesh")
-        if name is None or mesh_name not in meshes or geom.get("pos") or geom.get("quat"):
-            raise FileFormatError(
-                f"{xml_path}: geom {name!r} is not a named, unposed mesh geom of a listed mesh "
-                "asset; pass a folder written by `afford-sim scene generate`",
-                path=str(xml_path),
-            )
-        try:
-            values = np.array(meshes[mesh_name].split(), dtype=np.float64)
-        except ValueError as err:
-            raise FileFormatError(
-                f"{xml_path}: mesh {mesh_name!r} has non-numeric vertices ({err}); regenerate "
-                "the scene", path=str(xml_path),
-            ) from err  # fmt: skip
-        if values.size < 12 or values.size % 3 or not np.all(np.isfinite(values)):
-            raise FileFormatError(
-                f"{xml_path}: mesh {mesh_name!r} needs at least 4 finite xyz vertices, found "
-                f"{values.size} numbers; regenerate the scene", path=str(xml_path),
-            )  # fmt: skip
-        pieces[name] = values.reshape(-1, 3)
-    if not pieces:
-        raise FileFormatError(
-            f"{xml_path}: no static mesh geoms in the worldbody; pass a folder written by "
-            "`afford-sim scene generate`",
-            path=str(xml_path),
-        )
-    return pieces
-
-
 def read_scene_pieces(
     scene: str | Path, config: ValidationConfig, cache_dir: str | Path | None = None
 ) -> dict[str, Points3]:
-    """Read the static convex pieces of a generated scene folder or a scene mesh file.
+    """:func:`afford_sim.validation.scene_input.read_scene_pieces` with the io readers.
 
-    Parameters
-    ----------
-    scene : str or Path
-        A folder written by ``afford-sim scene generate`` or a closed mesh file.
-    config : ValidationConfig
-        Supplies the CoACD settings for a mesh file.
-    cache_dir : str or Path, optional
-        Cache of convex decompositions.
-
-    Returns
-    -------
-    pieces : dict of str to (n, 3) float64
-        Geom name -> vertices, world frame, metres.
-
-    Raises
-    ------
-    InputFileError
-        A missing folder file, a point cloud instead of a mesh, or an unreadable file.
-    FileFormatError
-        A corrupt ``scene.xml``.
+    The validation layer may not import :mod:`afford_sim.io` (an edge), so this command hands
+    it :func:`afford_sim.io.read_geometry` for scene files.
     """
-    path = Path(scene)
-    if path.is_dir():
-        for name in ("scene.xml", "annotations.json"):
-            if not (path / name).is_file():
-                raise InputFileError(
-                    f"{path / name}: missing; --scene takes a folder written by "
-                    "`afford-sim scene generate` or a mesh file",
-                    path=str(path / name),
-                )
-        return _pieces_from_mjcf(path / "scene.xml")
-    from afford_sim.validation.mujoco_scene import object_convex_pieces
+    from afford_sim.io import read_geometry
+    from afford_sim.validation.scene_input import read_scene_pieces as read_pieces
 
-    mesh = _read_mesh(path, "--scene")
-    pieces = object_convex_pieces(mesh, config, cache_dir)
-    return {f"scene/{k}": p for k, p in enumerate(pieces)}
+    return read_pieces(scene, config, cache_dir, read_geometry=read_geometry)
 
 
 def _read_mesh(path: Path, what: str) -> TriangleMesh:

@@ -70,6 +70,14 @@ class ValidationConfig:
     rest_normal_min_z : float
         For Hang, a contact counts as standing on something when the vertical component of its
         unit normal (pushing on the object) is at least this (0.7: within 45 degrees of up).
+    support_band_m : float
+        When no support is given, the object's collision vertices within this height of its
+        lowest one, at the predicted pose, are the points whose support is looked for straight
+        below (Place, Fill), metres.
+    support_inside_m : float
+        Support inference: a lowest point inside a scene piece counts as resting on it when it
+        lies at most this far below the piece's upper surface (a pose sunk into a table is on
+        the table); deeper (inside a wall), the piece is not what lies below it. Metres.
     floor_prefix : str
         Scene geoms whose name starts with this are the floor (the procedural scenes name the
         floor part ``"floor"``, its geoms ``"floor/<k>"``).
@@ -104,6 +112,8 @@ class ValidationConfig:
     max_fill_tilt_rad: float = math.radians(30.0)
     rest_contact_band_m: float = 0.003
     rest_normal_min_z: float = 0.7
+    support_band_m: float = 0.003
+    support_inside_m: float = 0.05
     floor_prefix: str = "floor"
     max_speed_m_s: float = 100.0
     convex_volume_ratio: float = 0.98

@@ -17,7 +17,7 @@ import hashlib
 import logging
 import tempfile
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -29,6 +29,7 @@ from afford_sim.errors import ConfigError, DependencyNotInstalled, ShapeError, S
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.rotations import matrix_to_quat, quat_to_matrix
 from afford_sim.validation.config import ValidationConfig
+from afford_sim.validation.support import SceneHulls
 
 if TYPE_CHECKING:
     from afford_sim.scenes.rooms import Scene
@@ -118,11 +119,13 @@ def _hull_volume(points: Points3) -> float:
     return float(ConvexHull(points).volume)
 
 
-def _cache_key(mesh: TriangleMesh, threshold: float) -> str:
+def _cache_key(mesh: TriangleMesh, threshold: float, preprocess: str = "auto") -> str:
     h = hashlib.sha256(_CACHE_VERSION)
     h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
     h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
     h.update(np.float64(threshold).tobytes())
+    if preprocess != "auto":  # keeps the keys of earlier caches valid
+        h.update(f"preprocess={preprocess}".encode("ascii"))
     return h.hexdigest()
 
 
@@ -130,8 +133,10 @@ def object_convex_pieces(
     mesh: TriangleMesh,
     config: ValidationConfig | None = None,
     cache_dir: str | Path | None = None,
+    *,
+    preprocess: str = "auto",
 ) -> tuple[Points3, ...]:
-    """Convex collision pieces of a query object.
+    """Convex collision pieces of a query object (or of a closed scene mesh).
 
     A mesh whose volume is at least ``config.convex_volume_ratio`` of its hull's is one piece (its
     vertices); others are decomposed with CoACD, and the result is cached as ``<sha256>.npz``
@@ -146,6 +151,11 @@ def object_convex_pieces(
     cache_dir : str or Path, optional
         Folder for cached decompositions; ``<tempdir>/afford_sim_coacd`` by default (never the
         package folder).
+    preprocess : {"auto", "on", "off"}
+        CoACD's manifold remeshing: ``"auto"`` remeshes a mesh it finds non-manifold (on a
+        voxel grid, which thickens thin parts by about half a voxel on each side); ``"off"``
+        decomposes the mesh as given (for closed meshes built here, such as
+        :func:`~afford_sim.validation.reconstruction.solidify`'s).
 
     Returns
     -------
@@ -164,27 +174,31 @@ def object_convex_pieces(
         return (vertices,)
     folder = Path(cache_dir) if cache_dir is not None else Path(tempfile.gettempdir())
     folder = folder / "afford_sim_coacd" if cache_dir is None else folder
-    path = folder / f"{_cache_key(mesh, config.decomposition_threshold)}.npz"
+    if preprocess not in ("auto", "on", "off"):
+        raise ConfigError(f"preprocess: expected 'auto', 'on' or 'off', found {preprocess!r}")
+    path = folder / f"{_cache_key(mesh, config.decomposition_threshold, preprocess)}.npz"
     if path.is_file():
         with np.load(path) as data:
             return tuple(
                 data[k] for k in sorted(data.files, key=lambda s: int(s.rsplit("_", 1)[1]))
             )
     try:
-        import coacd
+        import coacd  # noqa: F401  (runs in a child process; imported here for this message)
     except ImportError as err:
         raise DependencyNotInstalled(
             "a concave object needs a convex decomposition, but coacd is not installed; "
             'run `pip install "coacd>=1.0.14"`'
         ) from err
-    coacd.set_log_level("error")
-    parts = coacd.run_coacd(
-        coacd.Mesh(vertices, mesh.faces),
-        threshold=config.decomposition_threshold,
-        seed=0,
-        **_COACD_SETTINGS,
+    from afford_sim.validation._coacd_runner import run_coacd_isolated
+
+    # CoACD aborts the process on some meshes (the library's hat): isolate it, retry on a crash
+    pieces = run_coacd_isolated(
+        vertices,
+        mesh.faces,
+        {"threshold": config.decomposition_threshold, "seed": 0, "preprocess_mode": preprocess,
+         **_COACD_SETTINGS},
+        label=f"mesh with {len(mesh.faces)} faces",
     )
-    pieces = tuple(np.asarray(v, dtype=np.float64) for v, _ in parts)
     folder.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
     np.savez(tmp, *pieces)  # arr_0, arr_1, ...
@@ -284,6 +298,9 @@ class PhysicsScene:
         Object mass, kilograms.
     points_object : (n, 3) float64
         Vertices of the object's collision pieces, object frame, metres.
+    pieces_world : mapping of str to (n, 3) float64
+        The static scene pieces the model was built from (world frame, metres); support
+        inference reads their hulls (:attr:`hulls`).
     """
 
     model: Any
@@ -292,6 +309,29 @@ class PhysicsScene:
     n_scene_geoms: int
     mass_kg: float
     points_object: Points3
+    pieces_world: Mapping[str, Points3] = field(default_factory=dict)
+    _hulls: SceneHulls | None = field(default=None, init=False, repr=False)
+
+    @property
+    def hulls(self) -> SceneHulls:
+        """Face planes of the scene pieces (built on first use)."""
+        if self._hulls is None:
+            self._hulls = SceneHulls.from_pieces(self.pieces_world)
+        return self._hulls
+
+    def with_new_data(self) -> PhysicsScene:
+        """Return a view sharing this model (and hulls) with its own fresh ``MjData``.
+
+        Threads may step such views at once: MuJoCo releases the GIL in ``mj_step``, and the
+        model is only read while stepping.
+        """
+        import mujoco
+
+        view = PhysicsScene(self.model, mujoco.MjData(self.model), self.scene_geom_names,
+                            self.n_scene_geoms, self.mass_kg, self.points_object,
+                            self.pieces_world)  # fmt: skip
+        view._hulls = self.hulls
+        return view
 
     def set_pose(self, T_world_object: Pose) -> None:
         """Put the object at ``T_world_object`` at rest and clear the time and warnings."""
@@ -372,4 +412,4 @@ def build_physics_scene(
         ) from err
     data = mujoco.MjData(model)
     points = np.concatenate(object_pieces)
-    return PhysicsScene(model, data, tuple(pieces), len(pieces), mass, points)
+    return PhysicsScene(model, data, tuple(pieces), len(pieces), mass, points, pieces)

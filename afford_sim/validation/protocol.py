@@ -14,9 +14,11 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from afford_sim._typing import Pose
+from afford_sim._typing import Points3, Pose
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.result import PoseValidation
+from afford_sim.validation.support import SceneHulls, infer_support, part_of
+from afford_sim.validation.trajectory import RecordingEngine, Trajectory
 
 __all__ = [
     "AffordanceKind",
@@ -25,6 +27,7 @@ __all__ = [
     "drop_and_hold",
     "motion",
     "penetration_verdict",
+    "resolve_support",
     "settle",
 ]
 
@@ -101,28 +104,63 @@ def settle(engine: Engine, config: ValidationConfig) -> tuple[bool, float, str]:
     return False, step * config.timestep_s, engine.divergence(config)
 
 
+def resolve_support(
+    hulls: SceneHulls,
+    points_object: Points3,
+    T_world_object: Pose,
+    kind: AffordanceKind,
+    support: str | None,
+    config: ValidationConfig,
+) -> tuple[str, bool]:
+    """Return (support, inferred): the given support, or the one inferred at the predicted pose.
+
+    ``support=None`` infers it (:func:`~afford_sim.validation.support.infer_support`); the
+    result is ``""`` when nothing could be inferred (any scene geom may then carry the object).
+    """
+    if support is not None:
+        return support, False
+    return infer_support(hulls, points_object, T_world_object, kind, config), True
+
+
+def _carries(geom: str, support: str, inferred: bool) -> bool:
+    """Whether a touching scene geom belongs to the support (any geom when ``support`` is '')."""
+    if not support:
+        return True
+    return part_of(geom) == support if inferred else geom.startswith(support)
+
+
 def affordance_failure(
     engine: Engine,
     kind: AffordanceKind,
     T_world_object: Pose,
     support: str | None,
     config: ValidationConfig,
+    *,
+    inferred: bool = False,
 ) -> str:
-    """Return why the affordance's own criterion fails ('' when it holds)."""
+    """Return why the affordance's own criterion fails ('' when it holds).
+
+    ``support`` is a geom-name prefix (given by the caller), or a part name when ``inferred``
+    (the geom's part must equal it); ``None`` or ``""``: any scene geom. Place and Fill must not
+    touch the floor unless the support is the floor; Hang must not touch it at all.
+    """
+    support = support or ""
     contacts = engine.touching()
-    carriers = [c for c in contacts if support is None or c.startswith(support)]
-    what = f"its support {support!r}" if support is not None else "any scene geom"
+    carriers = [c for c in contacts if _carries(c, support, inferred)]
+    what = f"its support {support!r}" if support else "any scene geom"
     if not carriers:
         return f"{kind}: not touching {what} after the hold (touching {list(contacts)})"
+    floor = [c for c in contacts if c.startswith(config.floor_prefix)]
+    if kind == "hang" and floor:
+        return f"hang: lying on the floor ({floor[0]}), not hanging"
+    if floor and support and not support.startswith(config.floor_prefix):
+        return f"{kind}: resting on the floor ({floor[0]}), not only on its support {support!r}"
     if kind == "fill":
         tilt = float(np.arccos(np.clip(T_world_object[2, 2], -1.0, 1.0)))
         if tilt > config.max_fill_tilt_rad:
             return (f"fill: the opening axis is {np.degrees(tilt):.1f} deg from up "
                     f"(limit {np.degrees(config.max_fill_tilt_rad):.0f} deg)")  # fmt: skip
     if kind == "hang":
-        floor = [c for c in contacts if c.startswith(config.floor_prefix)]
-        if floor:
-            return f"hang: lying on the floor ({floor[0]}), not hanging"
         standing = engine.standing_on(T_world_object, config)
         if standing:
             return f"hang: standing on {standing!r} below it, not hanging"
@@ -136,6 +174,9 @@ def drop_and_hold(
     support: str | None,
     depth_m: float,
     config: ValidationConfig,
+    *,
+    inferred: bool = False,
+    trajectory: Trajectory | None = None,
 ) -> PoseValidation:
     """Settle and hold an object already lifted above its predicted pose, and judge it.
 
@@ -148,17 +189,41 @@ def drop_and_hold(
     kind : {"place", "hang", "fill"}
         Affordance criterion.
     support : str or None
-        Geom-name prefix that must carry the object (``None``: any scene geom).
+        Geom-name prefix that must carry the object, or with ``inferred`` a part name
+        (:func:`resolve_support`); ``None`` or ``""``: any scene geom.
     depth_m : float
         Penetration measured at the predicted pose, metres (reported).
     config : ValidationConfig
         Thresholds.
+    inferred : bool
+        Whether ``support`` was inferred (reported, and matched by part).
+    trajectory : Trajectory, optional
+        Filled with the object's pose every ``trajectory.every_s`` from the release (the lifted
+        start) to the final pose; the verdict does not depend on it.
 
     Returns
     -------
     verdict : PoseValidation
-        ``"stable"``, ``"unstable"`` or ``"invalid"``.
+        ``"stable"``, ``"unstable"`` or ``"invalid"``, with ``support`` and
+        ``support_inferred`` filled in.
     """
+    recorder = RecordingEngine(engine, trajectory, config) if trajectory is not None else None
+    result = _drop_and_hold(recorder or engine, T_world_object, kind, support or "", depth_m,
+                            config, inferred)  # fmt: skip
+    if recorder is not None:
+        recorder.finish()
+    return replace(result, support=support or "", support_inferred=inferred)
+
+
+def _drop_and_hold(
+    engine: Engine,
+    T_world_object: Pose,
+    kind: AffordanceKind,
+    support: str,
+    depth_m: float,
+    config: ValidationConfig,
+    inferred: bool,
+) -> PoseValidation:
     settled, t_settle, bad = settle(engine, config)
     if bad:
         return PoseValidation("invalid", bad, float("nan"), float("nan"), t_settle,
@@ -191,6 +256,6 @@ def drop_and_hold(
             f"{config.hold_time_s} s hold (limits {config.max_hold_translation_m * 1e3:.2f} mm, "
             f"{np.degrees(config.max_hold_rotation_rad):.1f} deg)",
         )
-    if failure := affordance_failure(engine, kind, T_held, support, config):
+    if failure := affordance_failure(engine, kind, T_held, support, config, inferred=inferred):
         return replace(held, reason=failure)
     return replace(held, verdict="stable", reason=f"{kind}: at rest and held as predicted")

@@ -43,6 +43,12 @@ class PoseValidation:
         Sorted names of the scene geoms touching the object at the end.
     max_penetration_m : float
         Deepest contact at the predicted pose, metres (0 when nothing touches).
+    support : str
+        The scene part (or geom-name prefix) that had to carry the object; ``""`` when any
+        scene geom would do (none given and none could be inferred).
+    support_inferred : bool
+        Whether ``support`` was inferred from the predicted pose (no support was given; see
+        :func:`~afford_sim.validation.support.infer_support`).
     """
 
     verdict: Verdict
@@ -54,6 +60,8 @@ class PoseValidation:
     hold_rotation_rad: float = 0.0
     contacts: tuple[str, ...] = ()
     max_penetration_m: float = 0.0
+    support: str = ""
+    support_inferred: bool = False
 
     def __post_init__(self) -> None:
         if self.verdict not in VERDICTS:
@@ -76,8 +84,9 @@ class PoseValidation:
         -------
         summary : dict
             ``stable``, ``verdict``, ``reason``, ``translation_m``, ``rotation_deg``,
-            ``settle_time_s``, ``hold_translation_m``, ``hold_rotation_deg``, ``contacts`` and
-            ``max_penetration_m``; non-finite numbers become ``None``.
+            ``settle_time_s``, ``hold_translation_m``, ``hold_rotation_deg``, ``contacts``,
+            ``max_penetration_m``, ``support`` (``None`` when any geom would do) and
+            ``support_inferred``; non-finite numbers become ``None``.
         """
 
         def num(x: float) -> float | None:
@@ -94,4 +103,6 @@ class PoseValidation:
             "hold_rotation_deg": num(math.degrees(self.hold_rotation_rad)),
             "contacts": list(self.contacts),
             "max_penetration_m": num(self.max_penetration_m),
+            "support": self.support or None,
+            "support_inferred": self.support_inferred,
         }

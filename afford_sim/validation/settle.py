@@ -10,9 +10,11 @@ The steps, each with its tolerance in :class:`~afford_sim.validation.config.Vali
    ``settle_time_s``. The settled pose must lie within ``max_settle_translation_m`` and
    ``max_settle_rotation_rad`` of the *predicted* pose.
 4. **Hold.** Step ``hold_time_s`` more; the drift must stay under ``max_hold_*``.
-5. **Affordance.** Place: touching its support. Hang: touching the hook (the support) and not
-   standing on anything below. Fill: as Place, and the opening axis (object +z) within
-   ``max_fill_tilt_rad`` of world up.
+5. **Affordance.** Place: touching its support, and not the floor unless the support is the
+   floor. Hang: touching the hook (the support), not the floor, and not standing on anything
+   below. Fill: as Place, and the opening axis (object +z) within ``max_fill_tilt_rad`` of
+   world up. Without a given support, it is inferred from the predicted pose before the drop
+   (:mod:`afford_sim.validation.support`) and reported in the verdict.
 
 An unstable pose is a value (``PoseValidation``); so is a diverged simulation (NaN state, a speed
 over ``max_speed_m_s`` or any MuJoCo warning counter above 0): its verdict is ``"invalid"`` and
@@ -22,7 +24,9 @@ it is never stable. Bad input raises (``ShapeError``, ``FrameError``, ``ConfigEr
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -34,13 +38,25 @@ from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.mujoco_scene import PhysicsScene, build_physics_scene, scene_pieces
-from afford_sim.validation.protocol import AffordanceKind, drop_and_hold, penetration_verdict
+from afford_sim.validation.protocol import (
+    AffordanceKind,
+    drop_and_hold,
+    penetration_verdict,
+    resolve_support,
+)
 from afford_sim.validation.result import PoseValidation
+from afford_sim.validation.trajectory import Trajectory
 
 if TYPE_CHECKING:
     from afford_sim.scenes.rooms import Scene
 
-__all__ = ["AFFORDANCE_KINDS", "affordance_kind", "validate_pose", "validate_pose_in"]
+__all__ = [
+    "AFFORDANCE_KINDS",
+    "affordance_kind",
+    "apply_options",
+    "validate_pose",
+    "validate_pose_in",
+]
 
 log = logging.getLogger(__name__)
 
@@ -96,8 +112,12 @@ def validate_pose(
     config : ValidationConfig, optional
         Tolerances and physics settings.
     support : str, optional
-        Name prefix of the scene geoms that must carry the object (``"table_0"``, ``"hook"``);
-        any scene geom by default.
+        Name prefix of the scene geoms that must carry the object (``"table_0"``, ``"hook"``).
+        By default it is inferred from the predicted pose
+        (:func:`~afford_sim.validation.support.infer_support`: for Place and Fill the part
+        straight below the object's lowest points, for Hang the nearest part that is not the
+        floor) and reported in the verdict's ``support``; the object must touch that part
+        after the hold, and Place and Fill must not touch the floor unless it is the support.
     density_kg_m3 : float, optional
         Object density; ``config.density_kg_m3`` by default.
     cache_dir : str or Path, optional
@@ -136,11 +156,20 @@ def validate_pose_in(
     config: ValidationConfig | None = None,
     *,
     support: str | None = None,
+    trajectory: Trajectory | None = None,
 ) -> PoseValidation:
     """Validate a pose in an already compiled model (reuse one model for many poses).
 
     Parameters are those of :func:`validate_pose`; ``config`` overrides the model's timestep,
     cone and no-slip settings (friction stays as compiled).
+
+    Other Parameters
+    ----------------
+    trajectory : Trajectory, optional
+        Filled (after clearing) with the object's pose every ``trajectory.every_s`` of
+        simulated time, from the release of the lifted start (``t = 0``) through settle and
+        hold to the final pose; left empty when nothing is simulated. ``None`` (default)
+        records nothing and costs nothing.
     """
     import mujoco
 
@@ -148,22 +177,44 @@ def validate_pose_in(
     T = check_pose(T_world_object, "T_world_object")
     kind = affordance_kind(affordance)
     model, data = physics.model, physics.data
-    model.opt.timestep = config.timestep_s
-    model.opt.noslip_iterations = config.noslip_iterations
-    model.opt.cone = (mujoco.mjtCone.mjCONE_ELLIPTIC if config.elliptic_cones
-                      else mujoco.mjtCone.mjCONE_PYRAMIDAL)  # fmt: skip
+    apply_options(model, config)
 
+    if trajectory is not None:
+        trajectory.clear()
+    found, inferred = resolve_support(physics.hulls, physics.points_object, T, kind, support,
+                                      config)  # fmt: skip
     physics.set_pose(T)
     mujoco.mj_forward(model, data)
     engine = _MujocoEngine(physics)
     depth = _deepest_contact(physics)
     if bad := engine.divergence(config):
-        return PoseValidation("invalid", bad, float("nan"), float("nan"))
+        return PoseValidation("invalid", bad, float("nan"), float("nan"), support=found,
+                              support_inferred=inferred)  # fmt: skip
     if verdict := penetration_verdict(depth, engine.touching(), config):
-        return verdict
+        return replace(verdict, support=found, support_inferred=inferred)
     data.qpos[2] += config.clearance_m
     mujoco.mj_forward(model, data)
-    return drop_and_hold(engine, T, kind, support, depth, config)
+    return drop_and_hold(engine, T, kind, found, depth, config, inferred=inferred,
+                         trajectory=trajectory)  # fmt: skip
+
+
+def apply_options(model: object, config: ValidationConfig) -> None:
+    """Set the model's timestep, cone and no-slip iterations from ``config`` where they differ.
+
+    Writing only what differs keeps threads that share one model (see
+    :func:`~afford_sim.validation.batch.validate_poses_in`) from writing to it at all.
+    """
+    import mujoco
+
+    opt = model.opt  # type: ignore[attr-defined]
+    cone = (mujoco.mjtCone.mjCONE_ELLIPTIC if config.elliptic_cones
+            else mujoco.mjtCone.mjCONE_PYRAMIDAL)  # fmt: skip
+    if opt.timestep != config.timestep_s:
+        opt.timestep = config.timestep_s
+    if opt.noslip_iterations != config.noslip_iterations:
+        opt.noslip_iterations = config.noslip_iterations
+    if opt.cone != cone:
+        opt.cone = cone
 
 
 class _MujocoEngine:
@@ -181,8 +232,9 @@ class _MujocoEngine:
         return self.physics.object_pose()
 
     def velocities(self) -> tuple[float, float]:
-        qvel = self.physics.data.qvel
-        return float(np.linalg.norm(qvel[:3])), float(np.linalg.norm(qvel[3:6]))
+        v = self.physics.data.qvel
+        return (math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]),
+                math.sqrt(v[3] * v[3] + v[4] * v[4] + v[5] * v[5]))  # fmt: skip
 
     def divergence(self, config: ValidationConfig) -> str:
         return _divergence(self.physics, config)

@@ -12,7 +12,13 @@ from afford_sim.geometry.primitives import box_mesh
 from afford_sim.geometry.rotations import rpy_matrix
 from afford_sim.geometry.transforms import make_pose
 from afford_sim.scenes.assembly import box_vertices
-from afford_sim.validation import ValidationConfig, build_physics_scene, validate_pose_in
+from afford_sim.validation import (
+    Trajectory,
+    ValidationConfig,
+    build_physics_scene,
+    validate_pose,
+    validate_pose_in,
+)
 
 pytest.importorskip("mujoco")
 pytest.importorskip("pybullet")
@@ -109,3 +115,26 @@ def test_config_thresholds_are_shared(bullet_table: BulletScene) -> None:
     strict = ValidationConfig(max_penetration_m=0.0, clearance_m=0.0)
     T = on_table(dz=-0.0005)
     assert validate_pose_bullet_in(bullet_table, T, "Place", strict).verdict == "penetrating"
+
+
+# -- support inference and trajectories go through the same protocol ---------------------------
+
+
+def test_bullet_infers_the_same_support(box: TriangleMesh, bullet_table: BulletScene) -> None:
+    resting = validate_pose_bullet_in(bullet_table, on_table(), "Place")
+    assert resting.stable and resting.support == "table_0" and resting.support_inferred
+    mat = {**FLOOR, "table_0/0": box_vertices([-0.5, -0.5, 0.0], [0.0, 0.5, 0.004])}
+    T = make_pose(None, np.array([0.02, 0.0, 0.006]))  # tips off the board onto the floor
+    mj = validate_pose(mat, box, T, "Place")
+    bt = validate_pose_bullet(mat, box, T, "Place")
+    assert (mj.verdict, mj.support) == (bt.verdict, bt.support) == ("unstable", "table_0")
+    assert "resting on the floor" in bt.reason
+
+
+def test_bullet_records_a_trajectory(bullet_table: BulletScene) -> None:
+    trajectory = Trajectory(every_s=0.05)
+    result = validate_pose_bullet_in(bullet_table, on_table(), "Place", trajectory=trajectory)
+    times, poses = trajectory.as_arrays()
+    assert result.stable and len(times) > 10 and np.all(np.diff(times) > 0)
+    assert poses[0][2, 3] == pytest.approx(TABLE_TOP + ValidationConfig().clearance_m)
+    np.testing.assert_allclose(poses[-1], bullet_table.object_pose(), atol=1e-12)

@@ -160,6 +160,16 @@ def test_mug_hung_by_its_handle_stays(mug_setup: tuple) -> None:
     assert result.contacts == ("hook/0",)
 
 
+def test_mug_on_its_hook_infers_the_hook_as_support(mug_setup: tuple) -> None:
+    mug, density, T_hang, cache = mug_setup
+    wall = box_vertices([-0.3, 0.12, 0.5], [0.3, 0.15, 1.5])  # behind the hook, not touching
+    hook = {**FLOOR, "wall/0": wall,
+            "hook/0": prism_vertices([0, -0.1, HOOK_Z], [0, 0.12, HOOK_Z], HOOK_R)}  # fmt: skip
+    result = validate_pose(hook, mug, T_hang, "Hang", density_kg_m3=density, cache_dir=cache)
+    assert result.stable, result.reason
+    assert result.support == "hook" and result.support_inferred
+
+
 def test_mug_falls_when_the_hook_is_removed(mug_setup: tuple) -> None:
     mug, density, T_hang, cache = mug_setup
     result = validate_pose(FLOOR, mug, T_hang, "Hang", density_kg_m3=density, cache_dir=cache)
