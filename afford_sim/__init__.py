@@ -25,6 +25,11 @@ from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.result import PoseValidation
 from afford_sim.validation.settle import validate_pose
 
+# gymnasium envs: registered now, or when gymnasium is first imported (string entry points)
+from afford_sim.envs.registration import register_envs
+
+register_envs()
+
 __all__ = [
     "Detection",
     "DetectionConfig",

@@ -27,8 +27,16 @@ LAYERS: dict[str, int] = {
     "geometry": 1, "scenes": 2, "descriptors": 3, "saliency": 4, "validation": 5, "envs": 6,
 }  # fmt: skip
 """Layer of each top-level module or subpackage of afford_sim."""
-EDGES = frozenset({"io", "viz", "cli", "commands", "demo", "demo_run", "__init__"})
+EDGES = frozenset(
+    {"io", "viz", "cli", "commands", "demo", "demo_run", "demo_scene", "__init__"}
+)
 """Modules and subpackages at the edges."""
+EDGE_IMPORTS_ALLOWED: dict[str, frozenset[str]] = {
+    "validation": frozenset({"io"}),
+    "envs": frozenset({"io"}),
+}
+"""Edges a layer may import: validation and the envs read the scene files users name (an env is
+built by ``gymnasium.make`` from keyword arguments, so nothing above it could read them)."""
 CORE_MAX_LAYER = LAYERS["descriptors"]
 """Layers up to here are the pure core (geometry, scenes, descriptors and below)."""
 CORE_FORBIDDEN = frozenset({"mujoco", "gymnasium", "rerun", "open3d", "torch"})
@@ -98,7 +106,7 @@ def _violations(path: Path) -> list[str]:
         top = module.split(".")[0]
         if top == "afford_sim":
             target = _unit(module)
-            if target in EDGES:
+            if target in EDGES and target not in EDGE_IMPORTS_ALLOWED.get(unit, frozenset()):
                 bad.append(f"{rel}:{line} imports the edge {module}")
             elif LAYERS.get(target, -1) > layer:
                 bad.append(f"{rel}:{line} ({unit}) imports the higher layer {module}")
