@@ -1,4 +1,4 @@
-"""Command-line interface: ``afford-sim train | detect | demo``.
+"""Command-line interface: ``afford-sim train | detect``; the rest in :mod:`afford_sim.commands`.
 
 The only module that prints. User errors (any :class:`~afford_sim.errors.AffordSimError`) end
 with one line on stderr and exit code 2, never a traceback.
@@ -265,34 +265,6 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
-    from afford_sim.demo_run import run_demo
-
-    def say(text: str) -> None:
-        if not args.quiet:
-            print(text, file=sys.stderr)
-
-    summary = run_demo(
-        out=Path(args.out),
-        seed=args.seed,
-        force=args.force,
-        say=say,
-        progress=lambda total, desc: _progress(total, desc, args.quiet),
-    )
-    t = summary["timings_s"]
-    print(f"afford-sim demo: Place-bowl in the built-in room (seed {summary['seed']})")
-    print(f"  {'region':<26}{'test points':>12}{'detected':>10}")
-    for name, row in summary["regions"].items():
-        print(f"  {name:<26}{row['test_points']:>12}{row['detected']:>10}")
-    print(
-        f"  {summary['n_detections']} detections at {summary['n_test_points']} test points; "
-        f"train {t['train']:.1f} s, scene {t['prepare_scene']:.1f} s, detect {t['detect']:.1f} s "
-        f"({summary['test_points_per_s']:.0f} test points/s)"
-    )
-    print(f"  files: {', '.join(summary['files'])} in {summary['out']}/")
-    return 0
-
-
 class _Parser(argparse.ArgumentParser):
     """ArgumentParser whose usage errors are one line on stderr (exit code 2)."""
 
@@ -384,18 +356,6 @@ def _build_parser() -> argparse.ArgumentParser:
     de.add_argument("-o", "--output", required=True, metavar="DET.json", help="detections file")
     de.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     de.set_defaults(func=_cmd_detect)
-
-    dm = sub.add_parser(
-        "demo",
-        help="run the built-in example end to end",
-        description="Train Place-bowl on a table top, detect it in a built-in room, and write "
-        "the descriptor, the scene and the detections into --out.",
-    )
-    dm.add_argument("--out", default="afford-sim-out", help="output folder (./afford-sim-out)")
-    dm.add_argument("--seed", type=int, default=_DEFAULT_SEED, help="random seed (default 0)")
-    dm.add_argument("--force", action="store_true", help="overwrite files the demo did not write")
-    dm.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
-    dm.set_defaults(func=_cmd_demo)
 
     import importlib
 

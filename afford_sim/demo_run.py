@@ -1,8 +1,18 @@
-"""``afford-sim demo``: the embedded example end to end, with files written into ``--out``.
+"""``afford-sim demo``, the main job: what can I do here? In the default kitchen, physics-checked.
 
-Trains Place-bowl on the built-in table top, detects it in the built-in room and reports how
-the detections fall on the room's known regions. Messages and progress go through callbacks;
-:mod:`afford_sim.cli` prints them.
+1. The scene: the embedded default kitchen, seen through the simulated RGB-D scanner
+   (:mod:`afford_sim.demo_scene`), or any scan or mesh given with ``--scene``.
+2. The descriptor: the committed library (``descriptors/library/``, 85 interactions) agglomerated
+   at 1 cm into one multi-affordance descriptor (:mod:`afford_sim.descriptors.agglomeration`).
+3. Detection: every affordance and orientation scored at ``n_points`` test points in one pass per
+   point (:func:`~afford_sim.descriptors.multi_detection.detect_affordances`, threshold 0.7).
+4. Physics: the best detections of each Place/Hang/Fill affordance are dropped in MuJoCo at their
+   predicted poses and must settle and hold (:mod:`afford_sim.validation`).
+5. Files in ``out``: ``detections.json``, ``verdicts.json``, ``demo.rrd`` (rerun), ``demo.png``
+   (the validated placements), ``summary.json``.
+
+Messages and progress go through callbacks; the CLI prints them. Files the demo did not write are
+never overwritten without ``force`` (a marker file records the folder as the demo's).
 """
 
 from __future__ import annotations
@@ -16,13 +26,20 @@ from typing import Any
 import numpy as np
 
 from afford_sim._version import __version__
-from afford_sim.errors import InputFileError
+from afford_sim.errors import ConfigError, InputFileError
 
 __all__ = ["DEMO_FILES", "run_demo"]
 
-DEMO_FILES = ("place_bowl.npz", "room.ply", "detections.json", "summary.json")
+DEMO_FILES = ("detections.json", "verdicts.json", "demo.rrd", "demo.png", "summary.json")
 """Files the demo writes into its output folder."""
 _MARKER = ".afford-sim-demo"
+_CHECKED_KINDS = ("Place", "Hang", "Fill")
+
+ProgressFactory = Callable[[int, str], tuple[Callable[[int], None], Callable[[], None]]]
+
+
+def _no_progress(total: int, desc: str) -> tuple[Callable[[int], None], Callable[[], None]]:
+    return (lambda n: None), (lambda: None)
 
 
 def _prepare_out(out: Path, force: bool) -> None:
@@ -33,7 +50,8 @@ def _prepare_out(out: Path, force: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
     if (out / _MARKER).exists() or force:
         return
-    foreign = [name for name in DEMO_FILES if (out / name).exists()]
+    names = (*DEMO_FILES, "place_bowl.npz", "room.ply")  # the last two: the earlier demo's
+    foreign = [name for name in names if (out / name).exists()]
     if foreign:
         raise InputFileError(
             f"{out}: holds {', '.join(foreign)} that the demo did not write; pass --force to "
@@ -42,11 +60,48 @@ def _prepare_out(out: Path, force: bool) -> None:
         )
 
 
-ProgressFactory = Callable[[int, str], tuple[Callable[[int], None], Callable[[], None]]]
+def _write_json(path: Path, doc: dict[str, Any]) -> None:
+    from afford_sim.io.atomic import atomic_open
+
+    with atomic_open(path) as fh:
+        fh.write((json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8"))
 
 
-def _no_progress(total: int, desc: str) -> tuple[Callable[[int], None], Callable[[], None]]:
-    return (lambda n: None), (lambda: None)
+def _library_descriptor(library: Path | None) -> tuple[Any, float]:
+    from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
+    from afford_sim.io.catalogue_file import default_library_dir
+    from afford_sim.io.tensor_file import read_tensor
+
+    folder = default_library_dir() if library is None else Path(library)
+    files = sorted(folder.glob("*.npz"))
+    if not files:
+        raise InputFileError(
+            f"{folder}: no descriptors (*.npz); the library ships in the checkout's "
+            "descriptors/library/ (or build it with `afford-sim build-descriptors`)",
+            path=str(folder),
+        )
+    t0 = time.perf_counter()
+    desc = agglomerate([read_tensor(f) for f in files], AgglomerationConfig(cell_m=0.01))
+    return desc, time.perf_counter() - t0
+
+
+def _choose_checks(
+    detections: list[Any], per_affordance: int, max_checks: int
+) -> list[int]:
+    """Return the indices of the detections to validate: the best of each checkable affordance."""
+    taken: dict[str, int] = {}
+    chosen: list[int] = []
+    for i, d in enumerate(detections):  # sorted by descending score
+        if d.affordance not in _CHECKED_KINDS:
+            continue
+        key = f"{d.affordance}-{d.object_name}"
+        if taken.get(key, 0) >= per_affordance:
+            continue
+        taken[key] = taken.get(key, 0) + 1
+        chosen.append(i)
+        if len(chosen) >= max_checks:
+            break
+    return chosen
 
 
 def run_demo(
@@ -54,6 +109,11 @@ def run_demo(
     *,
     seed: int = 0,
     force: bool = False,
+    scene: str | Path | None = None,
+    n_points: int = 160,
+    per_affordance: int = 1,
+    max_checks: int = 24,
+    library: str | Path | None = None,
     say: Callable[[str], None] = lambda text: None,
     progress: ProgressFactory = _no_progress,
 ) -> dict[str, Any]:
@@ -64,121 +124,201 @@ def run_demo(
     out : pathlib.Path
         Output folder (created if missing).
     seed : int
-        Seed of every random draw.
+        Seed of every random draw (scan noise, samples, test points).
     force : bool
         Overwrite files of the same names that the demo did not write.
+    scene : str or Path, optional
+        A scan or mesh file; the default kitchen (simulated scan) when ``None``.
+    n_points : int
+        Test points.
+    per_affordance : int
+        Detections validated per affordance (the best ones).
+    max_checks : int
+        Most physics checks in all.
+    library : str or Path, optional
+        Descriptor library folder; ``descriptors/library/`` of the checkout by default.
     say : callable
         Receives one line per stage.
     progress : callable
-        ``progress(total, desc) -> (update, close)`` for the detection progress bar.
+        ``progress(total, desc) -> (update, close)`` for the progress bars.
 
     Returns
     -------
     summary : dict
         The content of ``summary.json``.
     """
-    from afford_sim.demo import demo_query_object, demo_room, demo_training_table
-    from afford_sim.descriptors.detection import (
-        DetectionConfig,
-        detect_affordance,
-        select_test_points,
-    )
-    from afford_sim.descriptors.tensor import compute_interaction_tensor, place_on_anchor
-    from afford_sim.geometry.mesh import triangle_normals
+    from afford_sim.commands.validate import summarise, validate_detections
+    from afford_sim.demo_scene import load_default_kitchen, load_scene_file
+    from afford_sim.descriptors.multi_detection import MultiDetectionConfig, detect_affordances
     from afford_sim.geometry.neighbours import SceneIndex
-    from afford_sim.geometry.sampling import sample_surface
-    from afford_sim.io import write_mesh
     from afford_sim.io.detections_file import write_detections
-    from afford_sim.io.tensor_file import write_tensor
+    from afford_sim.validation import ValidationConfig
 
+    if n_points < 1 or max_checks < 0 or per_affordance < 1:
+        raise ConfigError(
+            f"n_points >= 1, per_affordance >= 1 and max_checks >= 0 expected, found "
+            f"{n_points}, {per_affordance}, {max_checks}"
+        )
     _prepare_out(out, force)
     (out / _MARKER).write_text("written by afford-sim demo\n", encoding="utf-8")
     rng = np.random.default_rng(seed)
+    timings: dict[str, float] = {}
 
     t0 = time.perf_counter()
-    say("[1/3] training Place-bowl on a 1.2 x 0.8 m table top (100k + 300k points)")
-    query = sample_surface(demo_query_object(), 100_000, rng).points
-    table = sample_surface(demo_training_table(), 300_000, rng).points
-    anchor = np.zeros(3)
-    tensor = compute_interaction_tensor(
-        query, table, place_on_anchor(query, anchor), anchor,
-        affordance="Place", object_name="bowl", rng=rng,
-    )  # fmt: skip
-    tensor.meta.update({"seed": seed, "afford_sim_version": __version__, "source": "demo"})
-    write_tensor(out / "place_bowl.npz", tensor)
-    t_train = time.perf_counter() - t0
+    say("[1/5] scene: " + ("scanning the default kitchen" if scene is None else f"reading {scene}"))
+    demo_scene = (load_default_kitchen(rng, n_points) if scene is None
+                  else load_scene_file(scene, rng, n_points))  # fmt: skip
+    index = SceneIndex(demo_scene.cloud)
+    timings["scene"] = time.perf_counter() - t0
+    for note in demo_scene.notes:
+        say(f"      note: {note}")
+    say(f"      {demo_scene.label}")
 
-    say("[2/3] sampling the room (2M points) and choosing 1,500 test points")
-    room = demo_room()
-    write_mesh(out / "room.ply", room.mesh)
-    t1 = time.perf_counter()
-    sample = sample_surface(room.mesh, 2_000_000, rng)
-    dense = sample.points
-    scene = SceneIndex(dense)
-    chosen = select_test_points(len(dense), count=1500, rng=rng)
-    test_points = dense[chosen]
-    test_normals = triangle_normals(room.mesh.vertices, room.mesh.faces)[sample.face_index[chosen]]
-    t_prep = time.perf_counter() - t1
+    say("[2/5] descriptor: agglomerating the committed library at 1 cm")
+    desc, timings["descriptor"] = _library_descriptor(None if library is None else Path(library))
+    say(f"      {desc.n_affordances} affordances x {desc.n_orientations} orientations, "
+        f"{desc.n_cells:,} cells, {len(desc.weights):,} entries")  # fmt: skip
 
-    say("[3/3] detecting")
-    update, close = progress(len(test_points), "Place-bowl")
+    say(f"[3/5] detecting every affordance at {len(demo_scene.test_points)} test points")
+    update, close = progress(len(demo_scene.test_points), "detect")
     try:
-        result = detect_affordance(
-            scene, test_points, tensor, DetectionConfig(), test_normals=test_normals,
-            progress=update,
+        result = detect_affordances(index, demo_scene.test_points, desc, MultiDetectionConfig(),
+                                    progress=update)  # fmt: skip
+    finally:
+        close()
+    timings["detect"] = result.stats["score_time_s"]
+    detections = result.detections
+
+    chosen = _choose_checks(detections, per_affordance, max_checks)
+    say(f"[4/5] physics: dropping the best {len(chosen)} detections in MuJoCo")
+    t0 = time.perf_counter()
+    pieces = demo_scene.pieces() if chosen else {}
+    update, close = progress(len(chosen), "validate")
+    try:
+        verdicts = validate_detections(
+            [detections[i].to_dict() for i in chosen], pieces, ValidationConfig(),
+            cache_dir=_collision_cache(), on_verdict=lambda v: update(1),
         )  # fmt: skip
     finally:
         close()
-    regions = _regions(room, result.test_points)
-    accepted = np.zeros(len(result.test_points), dtype=bool)
-    index = {tuple(p): i for i, p in enumerate(result.test_points)}
+    for v, i in zip(verdicts, chosen, strict=True):
+        v["index"] = i  # index into detections.json
+    timings["validate"] = time.perf_counter() - t0
+
+    say("[5/5] writing detections, verdicts, the rerun recording and the picture")
+    t0 = time.perf_counter()
+    meta = {
+        "scene": demo_scene.label, "descriptor": "descriptors/library agglomerated at 1 cm",
+        "seed": seed, "units": "m", "afford_sim_version": __version__,
+        "pose_convention": "T_world_object, 4x4 row-major, column vectors",
+    }  # fmt: skip
+    write_detections(out / "detections.json", detections, meta)
+    _write_json(out / "verdicts.json", {"verdicts": verdicts, "summary": summarise(verdicts),
+                                        "meta": meta})  # fmt: skip
+    _write_picture(out / "demo.png", demo_scene.cloud, detections, chosen, verdicts, rng)
+    _write_recording(out / "demo.rrd", demo_scene, detections, chosen, verdicts)
+    timings["write"] = time.perf_counter() - t0
+
+    summary = _summary(out, seed, demo_scene, desc, result, chosen, verdicts, timings)
+    _write_json(out / "summary.json", summary)
+    return summary
+
+
+def _collision_cache() -> Path:
+    """Return the decomposition cache, seeded from the checkout's ``envs/collision_cache/``."""
+    import shutil
+    import tempfile
+
+    import afford_sim
+
+    cache = Path(tempfile.gettempdir()) / "afford_sim_coacd"
+    shipped = Path(afford_sim.__file__).resolve().parents[1] / "envs" / "collision_cache"
+    if shipped.is_dir():
+        cache.mkdir(parents=True, exist_ok=True)
+        for f in shipped.glob("*.npz"):
+            if not (cache / f.name).exists():
+                shutil.copyfile(f, cache / f.name)
+    return cache
+
+
+def _objects(detections: list[Any], chosen: list[int], verdicts: list[dict[str, Any]]) -> list[Any]:
+    from afford_sim.scenes import build_object
+    from afford_sim.viz.snapshot import SnapshotObject, verdict_colour
+
+    meshes: dict[str, Any] = {}
+    objects = []
+    for i, v in zip(chosen, verdicts, strict=True):
+        d = detections[i]
+        if d.object_name not in meshes:
+            meshes[d.object_name] = build_object(d.object_name)
+        objects.append(SnapshotObject(meshes[d.object_name], d.T_world_object,
+                                      verdict_colour(v["verdict"])))  # fmt: skip
+    return objects
+
+
+def _write_picture(path: Path, cloud: np.ndarray, detections: list[Any], chosen: list[int],
+                   verdicts: list[dict[str, Any]], rng: np.random.Generator) -> None:  # fmt: skip
+    from afford_sim.io.png import write_png
+    from afford_sim.viz.snapshot import render_snapshot
+
+    step = max(1, len(cloud) // 600_000)
+    objects = _objects(detections, chosen, verdicts)
+    write_png(path, render_snapshot(cloud[::step], objects, rng=np.random.default_rng(0)))
+
+
+def _write_recording(path: Path, demo_scene: Any, detections: list[Any], chosen: list[int],
+                     verdicts: list[dict[str, Any]]) -> None:  # fmt: skip
+    from afford_sim.scenes import build_object
+    from afford_sim.viz import close_recording, log_detection_run, open_recording
+
+    rec = open_recording("afford-sim-demo", rrd_path=path)
+    try:
+        names = {d.object_name for d in detections}
+        meshes = {n: build_object(n) for n in names}
+        by_index = {i: v for i, v in zip(chosen, verdicts, strict=True)}
+        log_detection_run(
+            rec, scene_points=demo_scene.cloud, test_points=demo_scene.test_points,
+            detections=detections, meshes=meshes,
+            verdicts=by_index,
+        )  # fmt: skip
+    finally:
+        close_recording(rec)
+
+
+def _summary(
+    out: Path,
+    seed: int,
+    demo_scene: Any,
+    desc: Any,
+    result: Any,
+    chosen: list[int],
+    verdicts: list[dict[str, Any]],
+    timings: dict[str, float],
+) -> dict[str, Any]:
+    per: dict[str, dict[str, Any]] = {}
     for d in result.detections:
-        accepted[index[tuple(d.point)]] = True
-    summary = {
+        empty = {"detections": 0, "best_score": 0.0, "checked": 0, "stable": 0}
+        row = per.setdefault(f"{d.affordance}-{d.object_name}", empty)
+        row["detections"] += 1
+        row["best_score"] = max(row["best_score"], d.score)
+    for i, v in zip(chosen, verdicts, strict=True):
+        d = result.detections[i]
+        row = per[f"{d.affordance}-{d.object_name}"]
+        row["checked"] += 1
+        row["stable"] += int(v["verdict"] == "stable")
+    return {
         "afford_sim_version": __version__,
         "seed": seed,
         "out": str(out),
         "files": list(DEMO_FILES),
-        "n_test_points": len(test_points),
+        "scene": demo_scene.label,
+        "notes": demo_scene.notes,
+        "n_test_points": len(demo_scene.test_points),
+        "n_affordances": desc.n_affordances,
         "n_detections": len(result.detections),
-        "timings_s": {
-            "train": t_train,
-            "prepare_scene": t_prep,
-            "detect": result.stats["score_time_s"],
-        },
+        "n_checked": len(verdicts),
+        "n_stable": sum(v["verdict"] == "stable" for v in verdicts),
         "test_points_per_s": result.stats["test_points_per_s"],
-        "regions": {
-            name: {"test_points": int(mask.sum()), "detected": int((mask & accepted).sum())}
-            for name, mask in regions.items()
-        },
-    }
-    write_detections(
-        out / "detections.json",
-        result.detections,
-        {"scene": "built-in demo room", "descriptor": "place_bowl.npz", "seed": seed,
-         "units": "m", "pose_convention": "T_world_object, 4x4 row-major, column vectors"},
-    )  # fmt: skip
-    from afford_sim.io.atomic import atomic_open
-
-    with atomic_open(out / "summary.json") as fh:
-        fh.write(json.dumps(summary, indent=1).encode("utf-8"))
-    return summary
-
-
-def _regions(room: object, points: np.ndarray) -> dict[str, np.ndarray]:
-    """Ground-truth region of each test point of the demo room."""
-    from afford_sim.demo import DemoRoom
-
-    assert isinstance(room, DemoRoom)
-    z = points[:, 2]
-    under = np.all((points >= room.overhang_lo_m) & (points <= room.overhang_hi_m), axis=1)
-    wall = np.abs(points[:, 0] - room.wall_x_m) < 1e-6
-    flat = np.zeros(len(points), dtype=bool)
-    for h in room.free_surface_heights_m:
-        flat |= np.abs(z - h) < 1e-6
-    flat &= ~under & ~wall
-    return {
-        "free horizontal surfaces": flat,
-        "wall": wall & (z > 0.05),
-        "under the overhang": under,
+        "timings_s": timings,
+        "affordances": dict(sorted(per.items(), key=lambda kv: -kv[1]["best_score"])),
     }

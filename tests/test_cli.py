@@ -1,4 +1,4 @@
-"""The command line, run in-process: train, detect, demo, help, and one-line errors."""
+"""The command line, run in-process: train, detect, help, one-line errors (demo: test_demo.py)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,6 @@ import pytest
 
 from afford_sim import cli
 from afford_sim.demo import demo_query_object, demo_training_table
-from afford_sim.demo_run import DEMO_FILES
 from afford_sim.descriptors.tensor import place_on_anchor
 from afford_sim.geometry.mesh import PointCloud
 from afford_sim.geometry.primitives import box_mesh, merge_meshes
@@ -410,42 +409,3 @@ def test_sample_zero_gives_one_line(
     code, _, err = run(capsys, *_detect(files, descriptor, tmp_path / "o.json", "--sample", "0"))
     assert code == 2
     assert len(err.strip().splitlines()) == 1, err
-
-
-def test_demo_out_pointing_at_a_file(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    target = tmp_path / "not_a_folder"
-    target.write_text("x", encoding="utf-8")
-    code, _, err = run(capsys, "demo", "--out", target, "-q")
-    assert_one_line_error(code, err, str(target), "folder")
-    assert target.read_text(encoding="utf-8") == "x"
-
-
-def test_demo_refuses_foreign_files(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    (tmp_path / "place_bowl.npz").write_bytes(b"mine")
-    code, _, err = run(capsys, "demo", "--out", tmp_path, "-q")
-    assert_one_line_error(code, err, "place_bowl.npz", "--force")
-    assert (tmp_path / "place_bowl.npz").read_bytes() == b"mine"
-
-
-@pytest.mark.slow
-def test_demo_end_to_end(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    out = tmp_path / "demo"
-    code, stdout, _ = run(capsys, "demo", "--out", out, "-q")
-    assert code == 0
-    for name in DEMO_FILES:
-        assert (out / name).is_file(), name
-    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
-    regions = summary["regions"]
-    assert regions["wall"]["test_points"] > 0 and regions["wall"]["detected"] == 0
-    under = regions["under the overhang"]
-    assert under["test_points"] > 0 and under["detected"] == 0
-    free = regions["free horizontal surfaces"]
-    assert free["detected"] >= 0.8 * free["test_points"] > 0
-    detections = json.loads((out / "detections.json").read_text(encoding="utf-8"))
-    assert len(detections["detections"]) == summary["n_detections"]
-    assert read_tensor(out / "place_bowl.npz").affordance == "Place"
-    assert "free horizontal surfaces" in stdout
-    # A second run into the demo's own folder needs no --force (checked without rerunning).
-    from afford_sim.demo_run import _prepare_out
-
-    _prepare_out(out, force=False)

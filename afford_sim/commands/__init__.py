@@ -1,10 +1,10 @@
-"""CLI subcommands beyond train/detect/demo, one module each.
+"""CLI subcommands beyond train/detect, one module each.
 
 Each module defines ``register(subparsers)`` that adds its parser and sets ``func`` to a handler
 ``(args) -> int``. Like :mod:`afford_sim.cli`, these modules are allowed to print.
 """
 
 COMMAND_MODULES: tuple[str, ...] = (
-    "catalogue", "build_descriptors", "agglomerate", "legacy", "scene", "validate",
+    "demo", "catalogue", "build_descriptors", "agglomerate", "legacy", "scene", "validate",
 )
 """Modules (under ``afford_sim.commands``) whose ``register`` the CLI calls, in help order."""

@@ -1,0 +1,94 @@
+"""``afford-sim demo``: the main job on the default kitchen (or ``--scene PATH``), with a table.
+
+See :mod:`afford_sim.demo_run` for what it does; this module parses the options, shows progress
+bars and prints the summary table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from afford_sim.commands._output import positive_int
+
+__all__ = ["register"]
+
+
+def _progress(quiet: bool) -> Any:
+    def factory(total: int, desc: str) -> Any:
+        if quiet:
+            return (lambda n: None), (lambda: None)
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc=f"      {desc}", file=sys.stderr, dynamic_ncols=True)
+        return bar.update, bar.close
+
+    return factory
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from afford_sim.demo_run import run_demo
+
+    def say(text: str) -> None:
+        if not args.quiet:
+            print(text, file=sys.stderr)
+
+    summary = run_demo(
+        out=Path(args.out), seed=args.seed, force=args.force, scene=args.scene,
+        n_points=args.points, per_affordance=args.per_affordance, max_checks=args.max_checks,
+        say=say, progress=_progress(args.quiet),
+    )  # fmt: skip
+    t = summary["timings_s"]
+    print(f"afford-sim demo: what can I do here? {summary['scene']} (seed {summary['seed']})")
+    for note in summary["notes"]:
+        print(f"  note: {note}")
+    rows = [(k, r) for k, r in summary["affordances"].items()]
+    print(f"  {'affordance':<24}{'detections':>11}{'best score':>11}{'checked':>9}{'stable':>8}")
+    for name, r in rows[: args.table_rows]:
+        print(f"  {name:<24}{r['detections']:>11}{r['best_score']:>11.3f}{r['checked']:>9}"
+              f"{r['stable']:>8}")  # fmt: skip
+    if len(rows) > args.table_rows:
+        print(f"  ... {len(rows) - args.table_rows} more affordances in summary.json")
+    print(
+        f"  {summary['n_detections']} detections of {len(rows)} of {summary['n_affordances']} "
+        f"affordances at {summary['n_test_points']} test points; {summary['n_stable']} of "
+        f"{summary['n_checked']} checked placements stable in MuJoCo"
+    )
+    print(
+        f"  time: scene {t['scene']:.1f} s, descriptor {t['descriptor']:.1f} s, detect "
+        f"{t['detect']:.1f} s ({summary['test_points_per_s']:.1f} test points/s), physics "
+        f"{t['validate']:.1f} s, files {t['write']:.1f} s"
+    )
+    print(f"  files: {', '.join(summary['files'])} in {summary['out']}/ (open the recording with "
+          f"`rerun {Path(summary['out']) / 'demo.rrd'}`)")  # fmt: skip
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add ``demo`` to the CLI's subparsers."""
+    dm = subparsers.add_parser(
+        "demo",
+        help="the main job: detect every affordance in the default kitchen and check it in MuJoCo",
+        description="Scan the embedded default kitchen with the simulated RGB-D scanner (or "
+        "read --scene), detect all 85 affordances of the committed library at once, drop the "
+        "best detections of each Place/Hang/Fill affordance in MuJoCo, print a summary table "
+        "and write detections.json, verdicts.json, demo.rrd (rerun), demo.png and "
+        "summary.json into --out.",
+    )
+    dm.add_argument("--out", default="afford-sim-out", help="output folder (./afford-sim-out)")
+    dm.add_argument("--scene", default=None, metavar="PATH",
+                    help="a scan or mesh file instead of the default kitchen (e.g. kitchen5.ply)")
+    dm.add_argument("--points", type=positive_int, default=160, metavar="N",
+                    help="test points (160)")
+    dm.add_argument("--per-affordance", type=positive_int, default=1, metavar="K",
+                    help="best detections of each affordance checked in MuJoCo (1)")
+    dm.add_argument("--max-checks", type=positive_int, default=24, metavar="N",
+                    help="most physics checks (24)")
+    dm.add_argument("--table-rows", type=positive_int, default=20, metavar="N",
+                    help="affordances shown in the table (20)")
+    dm.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    dm.add_argument("--force", action="store_true", help="overwrite files the demo did not write")
+    dm.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    dm.set_defaults(func=_cmd_demo)

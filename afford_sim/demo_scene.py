@@ -1,0 +1,229 @@
+"""Scenes of ``afford-sim demo``: the embedded default kitchen, scanned, or any scan or mesh.
+
+- **Default**: the generated kitchen in ``envs/default_kitchen/`` (kitchen seed 0). Its MJCF is
+  scanned by the simulated RGB-D scanner (:mod:`afford_sim.envs.scan`, headless MuJoCo); the
+  fused scan is the scene cloud the detector sees, and the normals at the test points are fitted
+  to the scan and turned toward the camera that saw each point; each test point is moved onto the
+  plane of its 32 nearest scan points (our addition: the scanner's depth noise, ~6 mm at 2 m,
+  would otherwise lift or sink every pose built on it by as much, beyond the physics check's
+  5 mm settle tolerance). Physics uses the kitchen's exact
+  convex pieces (``scene.xml``). Without an OpenGL backend (no ``libegl1``), the scan cannot be
+  rendered: the scene mesh is then area-sampled instead, and the demo says so.
+- **A mesh file** (``--scene kitchen5.ply``): test points are its vertices (as the authors), the
+  nearest-neighbour cloud is dense area samples, normals are vertex normals; physics uses its
+  CoACD decomposition (cached; about a minute the first time for kitchen5).
+- **A point cloud**: test points are cloud points moved onto their local planes; normals come
+  from the file or are fitted and turned toward the cloud's centre (a heuristic for room scans, see
+  :mod:`afford_sim.geometry.normals`); physics reconstructs a surface first (open3d, the
+  ``recon`` extra) and decomposes it.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from afford_sim._typing import Points3
+from afford_sim.errors import DependencyNotInstalled, InputFileError
+
+__all__ = ["DemoScene", "default_kitchen_dir", "load_default_kitchen", "load_scene_file"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class DemoScene:
+    """What the demo detects in and validates against.
+
+    Attributes
+    ----------
+    label : str
+        Human-readable name of the scene and how it was observed.
+    cloud : (n, 3) float64
+        Scene cloud for nearest-neighbour searches, world frame (z up), metres.
+    test_points : (m, 3) float64
+        Test points, world frame, metres.
+    test_normals : (m, 3) float64
+        Outward unit normals at the test points (zero rows: unknown).
+    pieces : callable
+        Returns the static convex collision pieces (geom name -> (k, 3) vertices, metres);
+        called only when a validation runs (it may decompose a mesh).
+    notes : list of str
+        Things the user should know (fallbacks taken).
+    """
+
+    label: str
+    cloud: Points3
+    test_points: Points3
+    test_normals: Points3
+    pieces: Callable[[], dict[str, Points3]]
+    notes: list[str]
+
+
+def default_kitchen_dir() -> Path:
+    """Return the checkout's ``envs/default_kitchen/`` folder."""
+    import afford_sim
+
+    path = Path(afford_sim.__file__).resolve().parents[1] / "envs" / "default_kitchen"
+    if not (path / "scene.xml").is_file():
+        raise InputFileError(
+            f"{path}: the default kitchen is not there; it ships in the checkout's envs/ "
+            "folder (install with `pip install -e .` from a checkout) or pass --scene PATH",
+            path=str(path),
+        )
+    return path
+
+
+def _folder_pieces(folder: Path) -> Callable[[], dict[str, Points3]]:
+    def pieces() -> dict[str, Points3]:
+        from afford_sim.validation.scene_input import pieces_from_mjcf
+
+        return pieces_from_mjcf(folder / "scene.xml")
+
+    return pieces
+
+
+def load_default_kitchen(
+    rng: np.random.Generator, n_test_points: int, *, views: int = 8
+) -> DemoScene:
+    """Scan the default kitchen (or sample its mesh without OpenGL) and pick test points.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Source of the scan noise, the camera jitter and the test points.
+    n_test_points : int
+        Number of test points, drawn uniformly from the scene cloud.
+    views : int
+        Cameras of the simulated scan.
+
+    Returns
+    -------
+    scene : DemoScene
+    """
+    import json
+
+    from afford_sim.io import read_geometry
+
+    folder = default_kitchen_dir()
+    notes: list[str] = []
+    try:
+        from afford_sim.envs.scan import ScanConfig, obstacles_from_annotations, simulate_scan
+
+        doc = json.loads((folder / "annotations.json").read_text(encoding="utf-8"))
+        scan = simulate_scan(
+            (folder / "scene.xml").read_text(encoding="utf-8"), doc["room_size_m"],
+            obstacles_from_annotations(doc), ScanConfig(n_views=views), rng,
+        )  # fmt: skip
+    except (DependencyNotInstalled, ImportError, RuntimeError) as err:
+        log.info("scan unavailable: %s", err)
+        notes.append(
+            f"no simulated scan ({str(err).splitlines()[0]}); the kitchen mesh was sampled instead"
+        )
+        mesh = read_geometry(folder / "scene.ply")
+        return _from_mesh_samples(mesh, rng, n_test_points, "default kitchen (mesh samples)",
+                                  _folder_pieces(folder), notes)  # fmt: skip
+    from afford_sim.geometry.normals import fit_local_planes
+
+    cloud = scan.points_world
+    pick = rng.choice(len(cloud), size=min(n_test_points, len(cloud)), replace=False)
+    cameras = np.stack([v.T_world_camera[:3, 3] for v in scan.views])
+    normals, on_plane = fit_local_planes(cloud, cloud[pick], cameras[scan.view_index[pick]], k=32)
+    label = f"default kitchen, simulated scan ({views} views, {len(cloud):,} points)"
+    return DemoScene(label, cloud, on_plane, normals, _folder_pieces(folder), notes)
+
+
+def _from_mesh_samples(
+    mesh: object,
+    rng: np.random.Generator,
+    n_test_points: int,
+    label: str,
+    pieces: Callable[[], dict[str, Points3]],
+    notes: list[str],
+    dense_points: int = 1_000_000,
+) -> DemoScene:
+    from afford_sim.geometry.mesh import TriangleMesh, triangle_normals
+    from afford_sim.geometry.sampling import sample_surface
+
+    assert isinstance(mesh, TriangleMesh)
+    sample = sample_surface(mesh, dense_points, rng)
+    pick = rng.choice(len(sample.points), size=min(n_test_points, dense_points), replace=False)
+    normals = triangle_normals(mesh.vertices, mesh.faces)[sample.face_index[pick]]
+    return DemoScene(label, sample.points, sample.points[pick], normals, pieces, notes)
+
+
+def load_scene_file(
+    path: str | Path,
+    rng: np.random.Generator,
+    n_test_points: int,
+    *,
+    dense_points: int = 2_000_000,
+) -> DemoScene:
+    """Load a scan or mesh file as a demo scene.
+
+    Parameters
+    ----------
+    path : str or Path
+        PLY/PCD/OBJ/STL file (a mesh or a point cloud), world frame z up, metres.
+    rng : numpy.random.Generator
+        Source of the dense samples and of the test points.
+    n_test_points : int
+        Number of test points (mesh vertices or cloud points, drawn uniformly).
+    dense_points : int
+        Surface samples of a mesh used for nearest-neighbour searches.
+
+    Returns
+    -------
+    scene : DemoScene
+
+    Raises
+    ------
+    InputFileError
+        A missing or unreadable file (from :func:`afford_sim.io.read_geometry`).
+    """
+    from afford_sim.geometry.mesh import TriangleMesh, vertex_normals
+    from afford_sim.geometry.sampling import sample_surface
+    from afford_sim.io import read_geometry
+
+    p = Path(path)
+    if p.is_dir():
+        raise InputFileError(
+            f"{p}: is a folder; --scene takes a scan or mesh file (PLY, PCD, OBJ, STL)",
+            path=str(p),
+        )
+    geometry = read_geometry(p)
+    notes: list[str] = []
+    if isinstance(geometry, TriangleMesh):
+
+        def mesh_pieces() -> dict[str, Points3]:
+            from afford_sim.validation.scene_input import pieces_from_geometry
+
+            return pieces_from_geometry(geometry)
+
+        dense = sample_surface(geometry, dense_points, rng).points
+        pick = rng.choice(len(geometry.vertices), size=min(n_test_points, len(geometry.vertices)),
+                          replace=False)  # fmt: skip
+        normals = vertex_normals(geometry.vertices, geometry.faces)[pick]
+        label = f"{p.name} (mesh, {len(geometry.vertices):,} vertices)"
+        return DemoScene(label, dense, geometry.vertices[pick], normals, mesh_pieces, notes)
+    from afford_sim.geometry.normals import fit_local_planes
+
+    cloud = geometry.points
+    pick = rng.choice(len(cloud), size=min(n_test_points, len(cloud)), replace=False)
+    normals, on_plane = fit_local_planes(cloud, cloud[pick], cloud.mean(axis=0), k=32)
+    if geometry.normals is not None:
+        normals = geometry.normals[pick]
+    else:
+        notes.append("the cloud has no normals: fitted ones are turned toward its centre")
+
+    def cloud_pieces() -> dict[str, Points3]:
+        from afford_sim.validation.scene_input import pieces_from_geometry
+
+        return pieces_from_geometry(geometry)  # surface reconstruction (open3d), then CoACD
+
+    label = f"{p.name} (point cloud, {len(cloud):,} points)"
+    return DemoScene(label, cloud, on_plane, normals, cloud_pieces, notes)

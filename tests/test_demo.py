@@ -1,0 +1,94 @@
+"""``afford-sim demo``: refusals before any work, the choice of checks, and the run end to end."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_cli import assert_one_line_error, run
+
+from afford_sim.demo_run import DEMO_FILES, _choose_checks, _prepare_out
+from afford_sim.descriptors.detection import Detection
+
+
+def test_demo_out_pointing_at_a_file(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    target = tmp_path / "not_a_folder"
+    target.write_text("x", encoding="utf-8")
+    code, _, err = run(capsys, "demo", "--out", target, "-q")
+    assert_one_line_error(code, err, str(target), "folder")
+    assert target.read_text(encoding="utf-8") == "x"
+
+
+@pytest.mark.parametrize("name", ["detections.json", "demo.png", "place_bowl.npz"])
+def test_demo_refuses_foreign_files(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, name: str
+) -> None:
+    (tmp_path / name).write_bytes(b"mine")
+    code, _, err = run(capsys, "demo", "--out", tmp_path, "-q")
+    assert_one_line_error(code, err, name, "--force")
+    assert (tmp_path / name).read_bytes() == b"mine"
+
+
+def test_demo_unreadable_scene(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    bad = tmp_path / "scan.ply"
+    bad.write_text("not a ply", encoding="utf-8")
+    code, _, err = run(capsys, "demo", "--out", tmp_path / "o", "--scene", bad, "-q")
+    assert_one_line_error(code, err, "scan.ply")
+
+
+def _det(affordance: str, obj: str, score: float) -> Detection:
+    return Detection(affordance, obj, np.zeros(3), 0, 0.0, score, np.eye(4))
+
+
+def test_choose_checks_takes_the_best_of_each_checkable_affordance() -> None:
+    dets = [
+        _det("Place", "bowl", 0.95), _det("Sit", "human-sitting", 0.94),
+        _det("Place", "bowl", 0.93), _det("Hang", "mug", 0.90), _det("Fill", "cup", 0.80),
+        _det("Place", "mug", 0.75),
+    ]  # fmt: skip
+    assert _choose_checks(dets, per_affordance=1, max_checks=10) == [0, 3, 4, 5]
+    assert _choose_checks(dets, per_affordance=2, max_checks=10) == [0, 2, 3, 4, 5]
+    assert _choose_checks(dets, per_affordance=1, max_checks=2) == [0, 3]
+
+
+@pytest.mark.slow
+@pytest.mark.render
+def test_demo_end_to_end(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    from rerun.chunk import RrdReader
+
+    out = tmp_path / "demo"
+    code, stdout, _ = run(capsys, "demo", "--out", out, "--points", "12", "--max-checks", "3", "-q")
+    assert code == 0, stdout
+    for name in DEMO_FILES:
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    detections = json.loads((out / "detections.json").read_text(encoding="utf-8"))["detections"]
+    verdicts = json.loads((out / "verdicts.json").read_text(encoding="utf-8"))
+    assert summary["n_affordances"] >= 84 and summary["n_test_points"] == 12
+    assert len(detections) == summary["n_detections"]
+    assert len(verdicts["verdicts"]) == summary["n_checked"] <= 3
+    for v in verdicts["verdicts"]:  # each verdict points at its detection
+        d = detections[v["index"]]
+        assert (v["affordance"], v["object"]) == (d["affordance"], d["object"])
+        assert v["verdict"] in ("stable", "unstable", "penetrating", "invalid")
+    assert verdicts["summary"]["n"] == summary["n_checked"]
+    assert (out / "demo.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    paths = {chunk.entity_path for chunk in RrdReader(out / "demo.rrd").stream()}
+    assert "/world/scene" in paths and "/world/test_points" in paths
+    assert "what can I do here?" in stdout and "affordance" in stdout
+    _prepare_out(out, force=False)  # the demo's own folder needs no --force
+
+
+@pytest.mark.slow
+@pytest.mark.real_data
+def test_demo_on_kitchen5(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, real_data_dir: Path
+) -> None:
+    out = tmp_path / "k5"
+    code, stdout, _ = run(capsys, "demo", "--out", out, "--scene", real_data_dir / "kitchen5.ply",
+                          "--points", "8", "--max-checks", "2", "-q")  # fmt: skip
+    assert code == 0, stdout
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["scene"].startswith("kitchen5.ply (mesh") and summary["n_test_points"] == 8
