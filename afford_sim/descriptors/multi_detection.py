@@ -8,6 +8,13 @@ summed per (affordance, orientation) and divided by that group's weight sum, giv
 diagonal. Accepted: per affordance the best orientation with score ``>= threshold`` (0.7 for plain
 agglomeration, the paper's human-study threshold), then the free-space check of
 :mod:`afford_sim.descriptors.free_space` (our addition; ``free_space=False`` turns it off).
+
+Three nearest-neighbour paths: ``"reference"`` (crop + KD-tree per test point, like the
+original), ``"fast"`` (the same search batched in a thread pool; equal scores) and
+``"compiled"`` (a numba kernel over a bucket grid of the whole scene, searching each cell only
+within the distance where its entries can still score; scores are exact for every cell searched
+and low by less than ``exp(-bound_sigmas^2 / 2)`` otherwise; the argument is in
+:mod:`afford_sim.descriptors._multi_kernel`). ``"compiled"`` needs numba.
 """
 
 from __future__ import annotations
@@ -29,12 +36,16 @@ from afford_sim.descriptors.detection import (
     map_placed_batches,
 )
 from afford_sim.descriptors.free_space import count_blocking_points
-from afford_sim.descriptors.scoring import SCORE_KINDS, entry_terms
+from afford_sim.descriptors.scoring import _MIN_MAGNITUDE_M, SCORE_KINDS, entry_terms
 from afford_sim.errors import ConfigError
+from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.rotations import yaw_matrices
 
-__all__ = ["MultiDetectionConfig", "detect_affordances", "score_multi"]
+__all__ = ["MULTI_METHODS", "MultiDetectionConfig", "detect_affordances", "score_multi"]
+
+MULTI_METHODS = (*METHODS, "compiled")
+"""Nearest-neighbour paths of multi-affordance detection (``"compiled"`` needs numba)."""
 
 
 @dataclass(frozen=True)
@@ -49,10 +60,17 @@ class MultiDetectionConfig:
         Base tolerance of the code's score (0.4).
     score : {"code", "paper"}
         Score formula.
-    method : {"fast", "reference"}
-        Nearest-neighbour path (same scores).
+    method : {"fast", "reference", "compiled"}
+        Nearest-neighbour path: ``"fast"`` and ``"reference"`` give the same scores;
+        ``"compiled"`` (numba) gives them within ``exp(-bound_sigmas^2 / 2)``, never higher.
     batch_size : int
-        Test points per task of the fast path's thread pool.
+        Test points per task of the fast path's thread pool, and per progress report of the
+        compiled path (times 16).
+    bound_sigmas : float
+        Compiled path: a cell is searched only within ``max (1 + bound_sigmas sigma) |v|`` over
+        its entries; beyond it every term is below ``exp(-bound_sigmas^2 / 2)`` and is dropped.
+    bucket_m : float
+        Compiled path: bucket edge of the scene grid, metres.
     free_space : bool
         Apply the free-space check to accepted placements.
     free_space_min_points : int
@@ -64,14 +82,27 @@ class MultiDetectionConfig:
     score: str = "code"
     method: str = "fast"
     batch_size: int = 4
+    bound_sigmas: float = 4.0
+    bucket_m: float = 0.03
     free_space: bool = True
     free_space_min_points: int = 5
 
     def __post_init__(self) -> None:
         if self.score not in SCORE_KINDS:
             raise ConfigError(f"score: expected one of {SCORE_KINDS}, found {self.score!r}")
-        if self.method not in METHODS:
-            raise ConfigError(f"method: expected one of {METHODS}, found {self.method!r}")
+        if self.method not in MULTI_METHODS:
+            raise ConfigError(
+                f"method: expected one of {MULTI_METHODS}, found {self.method!r}"
+            )
+        if not self.bound_sigmas >= 3.0:
+            raise ConfigError(
+                f"bound_sigmas: expected a value >= 3 (error bound exp(-k^2/2) <= 0.011), "
+                f"found {self.bound_sigmas}"
+            )
+        if not self.bucket_m > 0:
+            raise ConfigError(
+                f"bucket_m: expected a positive edge in metres, found {self.bucket_m}"
+            )
         if not 0.0 <= self.threshold <= 1.0:
             raise ConfigError(f"threshold: expected a value in [0, 1], found {self.threshold}")
 
@@ -99,6 +130,7 @@ def score_multi(
     config: MultiDetectionConfig | None = None,
     *,
     progress: Callable[[int], None] | None = None,
+    grid: BucketGrid | None = None,
 ) -> Array:
     """Score every affordance and orientation at every test point.
 
@@ -114,14 +146,24 @@ def score_multi(
         Detection parameters.
     progress : callable, optional
         Called with the number of test points finished since the last call.
+    grid : BucketGrid, optional
+        Compiled path: the scene's bucket grid (:func:`build_bucket_grid` of ``scene.points``
+        with ``config.bucket_m``); built here when not given.
 
     Returns
     -------
     scores : (n, n_affordances, n_orientations) float64
         Normalised scores in [0, 1].
+
+    Raises
+    ------
+    DependencyNotInstalled
+        If ``config.method == "compiled"`` and numba is not installed.
     """
     config = MultiDetectionConfig() if config is None else config
     pts = check_points(test_points, "test_points")
+    if config.method == "compiled":
+        return _score_compiled(scene, pts, desc, config, progress, grid)
     v_rot, weights, group, norm = _entry_tables(desc, config.score)
     cells = desc.entry_cells
     n_groups = len(norm)
@@ -146,6 +188,71 @@ def score_multi(
     return scores
 
 
+def _morton_order(offsets: Array) -> NDArray[np.int64]:
+    """Order of rows along a Morton (Z-order) curve of 1,024 steps per axis."""
+    lo = offsets.min(axis=0)
+    span = float(np.max(offsets.max(axis=0) - lo)) or 1.0
+    q = np.minimum((offsets - lo) / span * 1024.0, 1023.0).astype(np.uint64)
+    code = np.zeros(len(offsets), dtype=np.uint64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
+    return np.argsort(code, kind="stable").astype(np.int64)
+
+
+def _compiled_tables(
+    desc: AgglomeratedDescriptor, config: MultiDetectionConfig
+) -> tuple[tuple[Array, Array, Array, Array, NDArray[np.int64]], Array, Array]:
+    """Entry tables of the compiled kernel, each cell's search bound and the groups' normaliser."""
+    v_rot, weights, group, norm = _entry_tables(desc, config.score)
+    mag = np.maximum(np.linalg.norm(v_rot, axis=1), _MIN_MAGNITUDE_M)
+    positive = weights > 0
+    if config.score == "code":
+        sigma = config.alpha * (1.0 + weights)
+        amp = weights.astype(np.float64)
+        active = np.ones(len(weights), dtype=bool)
+    else:
+        sigma = np.where(positive, weights, 1.0)
+        amp = np.where(positive, 1.0 / sigma, 0.0)
+        active = positive
+    rate = 1.0 / (2.0 * sigma**2)
+    reach = np.where(active, (1.0 + config.bound_sigmas * sigma) * mag, 0.0)
+    bound = np.zeros(len(desc.counts))
+    np.maximum.at(bound, desc.entry_cells, reach)
+    tables = (np.ascontiguousarray(v_rot), 1.0 / mag**2, amp, rate, group)
+    return tables, bound, norm
+
+
+def _score_compiled(
+    scene: SceneIndex,
+    pts: Points3,
+    desc: AgglomeratedDescriptor,
+    config: MultiDetectionConfig,
+    progress: Callable[[int], None] | None,
+    grid: BucketGrid | None,
+) -> Array:
+    """Scores by the compiled kernel (see :mod:`afford_sim.descriptors._multi_kernel`)."""
+    from afford_sim.descriptors._multi_kernel import load_kernels, score_cells_compiled
+
+    load_kernels()  # fail early, before building anything, when numba is missing
+    grid = build_bucket_grid(scene.points, bucket_m=config.bucket_m) if grid is None else grid
+    tables, bound, norm = _compiled_tables(desc, config)
+    order = _morton_order(desc.centroids)
+    n_groups = len(norm)
+    safe_norm = np.where(norm > 0, norm, 1.0)
+    scores = np.zeros((len(pts), n_groups))
+    step = max(1, config.batch_size) * 16
+    for start in range(0, len(pts), step):
+        sums, _ = score_cells_compiled(
+            grid, pts[start : start + step], desc.centroids[order], bound[order],
+            desc.starts[order], desc.counts[order], tables, n_groups, desc.crop_radius_m,
+        )  # fmt: skip
+        scores[start : start + step] = np.where(norm > 0, sums / safe_norm, 0.0)
+        if progress is not None:
+            progress(len(sums))
+    return scores.reshape(len(pts), desc.n_affordances, desc.n_orientations)
+
+
 def detect_affordances(
     scene: SceneIndex,
     test_points: Points3,
@@ -153,6 +260,7 @@ def detect_affordances(
     config: MultiDetectionConfig | None = None,
     *,
     progress: Callable[[int], None] | None = None,
+    grid: BucketGrid | None = None,
 ) -> DetectionResult:
     """Detect every affordance of a multi-affordance descriptor at the given test points.
 
@@ -168,6 +276,8 @@ def detect_affordances(
         Detection parameters.
     progress : callable, optional
         Called with the number of test points finished since the last call.
+    grid : BucketGrid, optional
+        Compiled path: the scene's bucket grid (built when not given).
 
     Returns
     -------
@@ -178,7 +288,7 @@ def detect_affordances(
     config = MultiDetectionConfig() if config is None else config
     pts = check_points(test_points, "test_points")
     t0 = time.perf_counter()
-    scores = score_multi(scene, pts, desc, config, progress=progress)
+    scores = score_multi(scene, pts, desc, config, progress=progress, grid=grid)
     elapsed = time.perf_counter() - t0
     best = scores.argmax(axis=2)
     best_score = np.take_along_axis(scores, best[..., None], axis=2)[..., 0]

@@ -22,6 +22,7 @@ from afford_sim.descriptors.tensor import (
     place_on_anchor,
 )
 from afford_sim.errors import ConfigError
+from afford_sim.geometry.bucket_grid import build_bucket_grid
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.primitives import bowl_mesh, box_mesh
@@ -88,6 +89,76 @@ def test_paper_score_fast_equals_reference(desc: AgglomeratedDescriptor) -> None
         scene, test_points, desc, MultiDetectionConfig(score="paper", method="reference")
     )
     np.testing.assert_allclose(fast, ref, atol=1e-12, rtol=0)
+
+
+def _compiled_matches_reference(
+    desc: AgglomeratedDescriptor, seed: int, score: str, bound_sigmas: float
+) -> None:
+    """The compiled path's claim: never above the reference, below it by < exp(-k^2 / 2)."""
+    pytest.importorskip("numba")
+    scene, test_points = _random_scene(seed)
+    config = MultiDetectionConfig(method="compiled", score=score, bound_sigmas=bound_sigmas,
+                                  bucket_m=0.03)  # fmt: skip
+    got = score_multi(scene, test_points, desc, config)
+    ref = score_multi(scene, test_points, desc, MultiDetectionConfig(score=score,
+                                                                     method="reference"))
+    assert got.shape == ref.shape == (8, 2, 8)
+    assert ref.max() > 0.05
+    assert np.all(got <= ref + 1e-12)
+    assert np.all(ref - got < np.exp(-(bound_sigmas**2) / 2.0))
+    for threshold in (0.3, 0.5, 0.7):
+        np.testing.assert_array_equal(got >= threshold, ref >= threshold)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_path_within_its_bound_of_reference(
+    desc: AgglomeratedDescriptor, seed: int
+) -> None:
+    _compiled_matches_reference(desc, seed, "code", 4.0)
+
+
+def test_compiled_paper_score_and_loose_bound(desc: AgglomeratedDescriptor) -> None:
+    _compiled_matches_reference(desc, 3, "paper", 4.0)
+    _compiled_matches_reference(desc, 4, "code", 3.0)
+
+
+def test_compiled_detections_equal_reference_detections(desc: AgglomeratedDescriptor) -> None:
+    pytest.importorskip("numba")
+    scene, test_points = _random_scene(5)
+    ref = detect_affordances(scene, test_points, desc, MultiDetectionConfig(0.3, method="fast"))
+    config = MultiDetectionConfig(0.3, method="compiled", bucket_m=0.03)
+    grid = build_bucket_grid(scene.points, bucket_m=0.03)
+    got = detect_affordances(scene, test_points, desc, config, grid=grid)
+    assert ref.detections
+    assert [(d.affordance, d.orientation) for d in got.detections] == [
+        (d.affordance, d.orientation) for d in ref.detections
+    ]
+    for a, b in zip(got.detections, ref.detections, strict=True):
+        np.testing.assert_array_equal(a.T_world_object, b.T_world_object)
+        assert a.score == pytest.approx(b.score, abs=1e-3)
+    done: list[int] = []
+    small = MultiDetectionConfig(method="compiled", bucket_m=0.03, batch_size=0)
+    score_multi(scene, test_points, desc, small, progress=done.append, grid=grid)
+    assert sum(done) == len(test_points) and len(done) == 1
+    assert score_multi(scene, np.zeros((0, 3)), desc, small, grid=grid).shape == (0, 2, 8)
+
+
+def test_compiled_path_honours_the_crop() -> None:
+    """A nearer point just outside the crop must not be used (the crop rule binds)."""
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(9)
+    box = box_mesh([-0.04, -0.03, 0.0], [0.04, 0.03, 0.05])
+    tensor, table = _train(box, 3_000, "box", 2)
+    one = agglomerate([tensor], AgglomerationConfig(cell_m=0.01))
+    radius = one.crop_radius_m
+    far = table + np.array([radius + 0.02, 0.0, 0.0])
+    scene = SceneIndex(np.concatenate([table, far]))
+    test_points = table[rng.choice(len(table), 6, replace=False)]
+    test_points[:, 0] = np.clip(test_points[:, 0], 0.1, None)  # crops that reach ``far``
+    ref = score_multi(scene, test_points, one, MultiDetectionConfig(method="reference"))
+    got = score_multi(scene, test_points, one, MultiDetectionConfig(method="compiled"))
+    assert np.all(got <= ref + 1e-12)
+    assert np.all(ref - got < np.exp(-8.0))
 
 
 def test_detections_carry_poses_best_orientation_and_threshold(
@@ -165,7 +236,13 @@ def test_no_test_points(desc: AgglomeratedDescriptor) -> None:
 
 @pytest.mark.parametrize(
     ("kwargs", "field"),
-    [({"score": "x"}, "score"), ({"method": "gpu"}, "method"), ({"threshold": 1.5}, "threshold")],
+    [
+        ({"score": "x"}, "score"),
+        ({"method": "gpu"}, "method"),
+        ({"threshold": 1.5}, "threshold"),
+        ({"bound_sigmas": 2.0}, "bound_sigmas"),
+        ({"bucket_m": 0.0}, "bucket_m"),
+    ],
 )
 def test_config_rejects_bad_values(kwargs: dict[str, object], field: str) -> None:
     with pytest.raises(ConfigError, match=field):

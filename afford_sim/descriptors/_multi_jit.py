@@ -1,0 +1,169 @@
+"""numba kernels of :mod:`afford_sim.descriptors._multi_kernel` (imported only through it).
+
+Module-level so that numba caches the compiled code beside this file (``cache=True``): the
+first use on a machine compiles for about ten seconds, later processes load in well under one.
+"""
+
+# mypy: disable-error-code="no-untyped-def"
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["nearest_many", "score_points"]
+
+
+@njit(inline="always", cache=True)
+def box_d2(yx, yy, yz, lo, hi, c):
+    d = 0.0
+    t = lo[c, 0] - yx
+    if t > 0.0:
+        d += t * t
+    else:
+        t = yx - hi[c, 0]
+        if t > 0.0:
+            d += t * t
+    t = lo[c, 1] - yy
+    if t > 0.0:
+        d += t * t
+    else:
+        t = yy - hi[c, 1]
+        if t > 0.0:
+            d += t * t
+    t = lo[c, 2] - yz
+    if t > 0.0:
+        d += t * t
+    else:
+        t = yz - hi[c, 2]
+        if t > 0.0:
+            d += t * t
+    return d
+
+@njit(inline="always", cache=True)
+def scan(c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart):
+    for k in range(bstart[c], bstart[c + 1]):
+        dx = pts[k, 0] - yx
+        dy = pts[k, 1] - yy
+        dz = pts[k, 2] - yz
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 < best2:
+            cx = pts[k, 0] - px
+            cy = pts[k, 1] - py
+            cz = pts[k, 2] - pz
+            if cx * cx + cy * cy + cz * cz <= r2:
+                best2 = d2
+                best_k = k
+    return best2, best_k
+
+@njit(inline="always", cache=True)
+def axis_range(v, r, o, size, n):
+    lo = np.floor((v - r - o) / size)
+    hi = np.floor((v + r - o) / size)
+    i0 = 0 if lo < 0.0 else (n if lo > n else int(lo))
+    i1 = -1 if hi < 0.0 else (n - 1 if hi > n - 1 else int(hi))
+    return i0, i1
+
+@njit(nogil=True, cache=True)
+def nearest(
+    yx, yy, yz, px, py, pz, r2, best2, best_k,
+    origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart, sbuckets, slo, shi,
+):  # fmt: skip
+    r = np.sqrt(best2)
+    if r <= 1.5 * b:
+        x0, x1 = axis_range(yx, r, origin[0], b, dims[0])
+        y0, y1 = axis_range(yy, r, origin[1], b, dims[1])
+        z0, z1 = axis_range(yz, r, origin[2], b, dims[2])
+        for ix in range(x0, x1 + 1):
+            for iy in range(y0, y1 + 1):
+                base = (ix * dims[1] + iy) * dims[2]
+                for iz in range(z0, z1 + 1):
+                    c = bucket_of[base + iz]
+                    if c < 0 or box_d2(yx, yy, yz, blo, bhi, c) >= best2:
+                        continue
+                    best2, best_k = scan(
+                        c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart
+                    )
+        return best2, best_k
+    s = b * sf
+    x0, x1 = axis_range(yx, r, origin[0], s, sdims[0])
+    y0, y1 = axis_range(yy, r, origin[1], s, sdims[1])
+    z0, z1 = axis_range(yz, r, origin[2], s, sdims[2])
+    for ix in range(x0, x1 + 1):
+        for iy in range(y0, y1 + 1):
+            base = (ix * sdims[1] + iy) * sdims[2]
+            for iz in range(z0, z1 + 1):
+                q = base + iz
+                if sstart[q] == sstart[q + 1] or box_d2(yx, yy, yz, slo, shi, q) >= best2:
+                    continue
+                for m in range(sstart[q], sstart[q + 1]):
+                    c = sbuckets[m]
+                    if box_d2(yx, yy, yz, blo, bhi, c) >= best2:
+                        continue
+                    best2, best_k = scan(
+                        c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart
+                    )
+    return best2, best_k
+
+@njit(parallel=True, nogil=True, cache=True)
+def nearest_many(
+    queries, centres, r2, bound2,
+    origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart, sbuckets, slo, shi,
+    out_k, out_d2,
+):  # fmt: skip
+    for i in prange(queries.shape[0]):
+        d2, k = nearest(
+            queries[i, 0], queries[i, 1], queries[i, 2],
+            centres[i, 0], centres[i, 1], centres[i, 2], r2, bound2[i], -1,
+            origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart,
+            sbuckets, slo, shi,
+        )  # fmt: skip
+        out_k[i] = k
+        out_d2[i] = d2
+
+@njit(parallel=True, nogil=True, cache=True)
+def score_points(
+    tests, offsets, bound2, cstart, ccount, vrot, inv_mag2, amp, rate, group, r2,
+    origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart, sbuckets, slo, shi,
+    out, n_found,
+):  # fmt: skip
+    for i in prange(tests.shape[0]):
+        px = tests[i, 0]
+        py = tests[i, 1]
+        pz = tests[i, 2]
+        seed = -1
+        found = 0
+        for j in range(offsets.shape[0]):
+            yx = px + offsets[j, 0]
+            yy = py + offsets[j, 1]
+            yz = pz + offsets[j, 2]
+            best2 = bound2[j]
+            best_k = -1
+            if seed >= 0:
+                dx = pts[seed, 0] - yx
+                dy = pts[seed, 1] - yy
+                dz = pts[seed, 2] - yz
+                s2 = dx * dx + dy * dy + dz * dz
+                if s2 < best2:
+                    best2 = s2
+                    best_k = seed
+            best2, best_k = nearest(
+                yx, yy, yz, px, py, pz, r2, best2, best_k,
+                origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart,
+                sbuckets, slo, shi,
+            )  # fmt: skip
+            if best_k < 0:
+                continue
+            seed = best_k
+            found += 1
+            tx = pts[best_k, 0] - yx
+            ty = pts[best_k, 1] - yy
+            tz = pts[best_k, 2] - yz
+            for e in range(cstart[j], cstart[j] + ccount[j]):
+                dx = tx - vrot[e, 0]
+                dy = ty - vrot[e, 1]
+                dz = tz - vrot[e, 2]
+                u = (dx * dx + dy * dy + dz * dz) * inv_mag2[e] * rate[e]
+                if u < 40.0:  # beyond, the term is below 4.3e-18 of its amplitude: dropped
+                    out[i, group[e]] += amp[e] * np.exp(-u)
+        n_found[i] = found

@@ -1,0 +1,180 @@
+"""Compiled (numba) kernel of multi-affordance detection: crop nearest neighbours and scores, fused.
+
+Used by :func:`afford_sim.descriptors.multi_detection.score_multi` with ``method="compiled"``.
+numba is optional: :func:`load_kernels` raises :class:`~afford_sim.errors.DependencyNotInstalled`
+without it, and nothing here imports numba at module import time.
+
+What the kernel computes, and why each shortcut is exact or has a bounded error:
+
+1. **Nearest crop point, exactly.** For a placed centroid ``y`` of test point ``p`` the search
+   runs over a :class:`~afford_sim.geometry.bucket_grid.BucketGrid` of the whole scene, keeping
+   only points with ``|x - p|^2 <= r^2`` (the crop rule of
+   :meth:`~afford_sim.geometry.neighbours.SceneIndex.crop_indices`, same arithmetic), so no crop
+   or per-crop tree is built. Buckets and super-cells are skipped when the distance from ``y`` to
+   the tight box of their points is not below the best squared distance so far: a box distance
+   is a lower bound, so the result is the exact crop nearest neighbour (ties between equidistant
+   points aside, as for the KD-tree).
+2. **Seeded upper bound.** Queries are visited in Morton order of the centroids, and the search
+   starts with the previous query's nearest point as its candidate: a real crop point, so its
+   distance is a valid upper bound (exactness unchanged), and a tight one because consecutive
+   centroids are millimetres apart.
+3. **Bounded search (the only approximation).** Each cell is searched within
+   ``B_c = max_e (1 + k sigma_e) |v_e|`` over its entries (``k`` = ``bound_sigmas``,
+   ``sigma_e = alpha (1 + w_e)`` for the code's score, ``w_e`` for the paper's). If no crop point
+   lies closer than ``B_c`` then ``|t| >= B_c`` and
+   ``Delta_e >= (|t| - |v_e|) / |v_e| >= k sigma_e`` for every entry, so each dropped term is
+   below ``exp(-k^2 / 2)`` times that entry's share of the group's normaliser (``w_e`` of
+   ``sum w`` for the code's score, ``1 / w_e`` of ``sum 1 / w`` for the paper's): every score is
+   low by less than ``exp(-k^2 / 2)`` (k = 4: 3.4e-4), never high. Cells with a crop point
+   inside their bound are scored exactly.
+4. **Fused scoring.** The test vector ``t = x - y`` is compared with the cell's entries at once
+   and the terms are summed per (affordance, orientation); the formulas are those of
+   :func:`afford_sim.descriptors.scoring.entry_terms` rewritten as
+   ``amp * exp(-u)``, ``u = |t - v|^2 / |v|^2 * rate`` (equal up to rounding, ~1e-16); a term with
+   ``u >= 40`` is below ``4.3e-18 amp`` and is skipped, which moves no score by more than that.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from afford_sim._typing import Array
+from afford_sim.errors import DependencyNotInstalled
+from afford_sim.geometry.bucket_grid import BucketGrid
+
+__all__ = ["load_kernels", "nearest_in_crops_compiled", "score_cells_compiled"]
+
+NUMBA_REQUIREMENT = "numba>=0.68"
+"""Tested with numba 0.68.1 and numpy 2.4."""
+
+
+def _grid_args(grid: BucketGrid) -> tuple[Any, ...]:
+    return (
+        grid.origin, float(grid.bucket_m), grid.dims, int(grid.super_factor), grid.super_dims,
+        grid.points, grid.bucket_of, grid.bucket_start, grid.bucket_lo, grid.bucket_hi,
+        grid.super_start, grid.super_buckets, grid.super_lo, grid.super_hi,
+    )  # fmt: skip
+
+
+@functools.cache
+def load_kernels() -> dict[str, Callable[..., Any]]:
+    """Import numba and compile the kernels (once per process, on first use).
+
+    Returns
+    -------
+    kernels : dict
+        ``"nearest_many"`` and ``"score_points"``.
+
+    Raises
+    ------
+    DependencyNotInstalled
+        If numba cannot be imported.
+    """
+    try:
+        _multi_jit = importlib.import_module("afford_sim.descriptors._multi_jit")
+    except ImportError as err:
+        raise DependencyNotInstalled(
+            f'method="compiled" needs numba, which is not installed; run '
+            f'`pip install "{NUMBA_REQUIREMENT}"` or use method="fast"'
+        ) from err
+    return {"nearest_many": _multi_jit.nearest_many, "score_points": _multi_jit.score_points}
+
+
+def nearest_in_crops_compiled(
+    grid: BucketGrid,
+    queries: Array,
+    centres: Array,
+    radius_m: float,
+    bound_m: Array | None = None,
+) -> tuple[NDArray[np.int64], Array]:
+    """Exact nearest crop point of each query, searched within a bound (no seeds).
+
+    Parameters
+    ----------
+    grid : BucketGrid
+        Scene grid, world frame.
+    queries : (q, 3) float64
+        Query points, metres.
+    centres : (q, 3) float64
+        Crop centre (test point) of each query, metres.
+    radius_m : float
+        Crop radius, metres (inclusive, as :meth:`SceneIndex.crop_indices`).
+    bound_m : (q,) float64, optional
+        Search bound of each query, metres; ``None`` means unbounded.
+
+    Returns
+    -------
+    index : (q,) int64
+        Index into the grid's input cloud of each nearest crop point, -1 where none lies
+        strictly closer than the bound (or the crop is empty).
+    distance2 : (q,) float64
+        Squared distance to it, square metres (the squared bound where none).
+    """
+    kernels = load_kernels()
+    q = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+    c = np.ascontiguousarray(centres, dtype=np.float64).reshape(-1, 3)
+    bound2 = np.full(len(q), np.inf) if bound_m is None else np.asarray(bound_m, float) ** 2
+    out_k = np.full(len(q), -1, dtype=np.int64)
+    out_d2 = np.zeros(len(q))
+    kernels["nearest_many"](q, c, float(radius_m) ** 2, bound2, *_grid_args(grid), out_k, out_d2)
+    index = np.where(out_k >= 0, grid.order[np.maximum(out_k, 0)], -1)
+    return index.astype(np.int64), out_d2
+
+
+def score_cells_compiled(
+    grid: BucketGrid,
+    test_points: Array,
+    offsets: Array,
+    bound_m: Array,
+    cell_start: NDArray[np.int64],
+    cell_count: NDArray[np.int64],
+    entry_tables: tuple[Array, Array, Array, Array, NDArray[np.int64]],
+    n_groups: int,
+    radius_m: float,
+) -> tuple[Array, NDArray[np.int64]]:
+    """Unnormalised group sums of every test point (the fused kernel).
+
+    Parameters
+    ----------
+    grid : BucketGrid
+        Scene grid, world frame.
+    test_points : (n, 3) float64
+        Test points (crop centres), world frame, metres.
+    offsets : (r, 3) float64
+        Cell centroids relative to the anchor, in search order (Morton), metres.
+    bound_m : (r,) float64
+        Search bound of each cell, metres.
+    cell_start, cell_count : (r,) int64
+        Entry rows of each cell, in the same order.
+    entry_tables : tuple of arrays
+        Per entry: rotated vectors ``(e, 3)`` (metres), ``1 / |v|^2`` (1/m^2), amplitude,
+        rate (``amp * exp(-|t - v|^2 / |v|^2 * rate)`` is the term) and group index.
+    n_groups : int
+        Number of (affordance, orientation) groups.
+    radius_m : float
+        Crop radius, metres.
+
+    Returns
+    -------
+    sums : (n, n_groups) float64
+        Sum of the terms of each group.
+    n_found : (n,) int64
+        Cells of each test point with a crop point inside their bound.
+    """
+    kernels = load_kernels()
+    vrot, inv_mag2, amp, rate, group = entry_tables
+    tests = np.ascontiguousarray(test_points, dtype=np.float64)
+    out = np.zeros((len(tests), n_groups))
+    n_found = np.zeros(len(tests), dtype=np.int64)
+    kernels["score_points"](
+        tests, np.ascontiguousarray(offsets), np.asarray(bound_m, float) ** 2, cell_start,
+        cell_count, vrot, inv_mag2, amp, rate, group, float(radius_m) ** 2, *_grid_args(grid),
+        out, n_found,
+    )  # fmt: skip
+    return out, n_found
