@@ -18,7 +18,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from afford_sim._version import __version__
-from afford_sim.commands._output import fraction
+from afford_sim.commands._output import add_rerun_options, fraction, log_run_to_rerun
 from afford_sim.commands._output import positive_int as _positive_int
 from afford_sim.errors import AffordSimError, InputFileError
 
@@ -202,10 +202,17 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     idx = select_test_points(len(candidates), fraction=fraction, count=args.points, rng=rng)
     test_points = candidates[idx]
     test_normals = None if cand_normals is None or args.no_normal_check else cand_normals[idx]
+    method = args.method or ("compiled" if multi else "fast")
+    if method == "compiled" and not multi:
+        raise InputFileError(
+            f"{args.descriptor}: --method compiled is for agglomerated (multi-affordance) "
+            "descriptors; use fast or reference for a single iT",
+            path=str(args.descriptor),
+        )
     params: dict[str, Any] = {
         "threshold": threshold,
         "score": args.score,
-        "method": args.method,
+        "method": method,
         "free_space": not args.no_free_space,
         "normal_check": test_normals is not None,
         "crop_radius_m": descriptor.crop_radius_m,
@@ -214,7 +221,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     if multi:
         assert isinstance(descriptor, AgglomeratedDescriptor)
         mconfig = MultiDetectionConfig(
-            threshold=threshold, score=args.score, method=args.method,
+            threshold=threshold, score=args.score, method=method,
             free_space=not args.no_free_space,
         )  # fmt: skip
         label = f"{descriptor.n_affordances} affordances"
@@ -228,7 +235,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         assert not isinstance(descriptor, AgglomeratedDescriptor)
         config = DetectionConfig(
             threshold=threshold, score=args.score, mode=args.mode, sampler=args.sampler,
-            method=args.method, free_space=not args.no_free_space,
+            method=method, free_space=not args.no_free_space,
         )  # fmt: skip
         label = f"{descriptor.affordance}-{descriptor.object_name}"
         params.update(
@@ -256,6 +263,8 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         "pose_convention": "T_world_object, 4x4 row-major, column vectors",
     }
     write_detections(args.output, result.detections, meta)
+    log_run_to_rerun(args, "afford-sim-detect", scene_points=nn_points, test_points=test_points,
+                     detections=result.detections)  # fmt: skip
     rate = result.stats["test_points_per_s"]
     print(
         f"wrote {args.output}: {len(result.detections)} detections of {label} at "
@@ -343,8 +352,10 @@ def _build_parser() -> argparse.ArgumentParser:
                     help="score formula: the authors' code (default) or the paper's Eq. 1")
     de.add_argument("--sampler", choices=("uniform", "weighted"), default="uniform",
                     help="keypoint set (default uniform, as the authors' test)")
-    de.add_argument("--method", choices=("fast", "reference"), default="fast",
-                    help="nearest-neighbour path (same scores)")
+    de.add_argument("--method", choices=("fast", "reference", "compiled"), default=None,
+                    help="nearest-neighbour path: fast (default for one iT) and reference give "
+                    "the same scores; compiled (numba, default for an agglomerated descriptor, "
+                    "about 16x faster) is within 4e-4 of them")
     de.add_argument("--no-free-space", action="store_true",
                     help="accept by score alone, as the authors (skip the free-space check)")
     de.add_argument("--no-normal-check", action="store_true",
@@ -355,6 +366,7 @@ def _build_parser() -> argparse.ArgumentParser:
     de.add_argument("--seed", type=int, default=_DEFAULT_SEED, help="random seed (default 0)")
     de.add_argument("-o", "--output", required=True, metavar="DET.json", help="detections file")
     de.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    add_rerun_options(de)
     de.set_defaults(func=_cmd_detect)
 
     import importlib

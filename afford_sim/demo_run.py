@@ -182,8 +182,8 @@ def run_demo(
     say(f"[3/5] detecting every affordance at {len(demo_scene.test_points)} test points")
     update, close = progress(len(demo_scene.test_points), "detect")
     try:
-        result = detect_affordances(index, demo_scene.test_points, desc, MultiDetectionConfig(),
-                                    progress=update)  # fmt: skip
+        config = MultiDetectionConfig(method="compiled")  # numba; within 4e-4 of the reference
+        result = detect_affordances(index, demo_scene.test_points, desc, config, progress=update)
     finally:
         close()
     timings["detect"] = result.stats["score_time_s"]

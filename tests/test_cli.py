@@ -203,6 +203,19 @@ def test_detect_writes_the_documented_schema(
     assert params["dense_points"] is None
 
 
+def test_detect_rrd_logs_scene_points_and_detections(
+    capsys: pytest.CaptureFixture[str], files: Path, descriptor: Path, tmp_path: Path
+) -> None:
+    from rerun.chunk import RrdReader
+
+    rrd = tmp_path / "det.rrd"
+    args = _detect(files, descriptor, tmp_path / "det.json", "--points", "12", "--rrd", rrd)
+    code, _, _ = run(capsys, *args)
+    assert code == 0 and rrd.is_file()
+    paths = {c.entity_path for c in RrdReader(rrd).stream()}
+    assert {"/world/scene", "/world/test_points"} <= paths
+
+
 def test_detect_is_seeded(
     capsys: pytest.CaptureFixture[str], files: Path, descriptor: Path, tmp_path: Path
 ) -> None:

@@ -232,3 +232,27 @@ def test_point_cloud_scene_is_reconstructed(tmp_path: Path) -> None:
     verdicts = json.loads(out.read_text(encoding="utf-8"))["verdicts"]
     assert [v["verdict"] for v in verdicts] == ["stable", "unstable"], verdicts
     assert verdicts[0]["support"] == "scene"
+
+
+def test_rrd_holds_verdict_coloured_objects_and_trajectories(
+    kitchen: tuple[Path, dict[str, Any]], tmp_path: Path
+) -> None:
+    from rerun.chunk import RrdReader
+
+    scene, doc = kitchen
+    rrd = tmp_path / "run.rrd"
+    code, _ = _run(tmp_path, scene, _good(doc), "--rrd", str(rrd))
+    assert code == 0 and rrd.is_file()
+    chunks = list(RrdReader(rrd).stream())
+    paths = {c.entity_path for c in chunks}
+    assert "/world/scene" in paths and "/world/detections" in paths
+    # simulated drops on the sim_time timeline, one per simulated detection (not the penetrating)
+    timed = {c.entity_path for c in chunks if "sim_time" in c.timeline_names}
+    assert any(p.startswith("/world/trajectories/0/") for p in timed), sorted(timed)
+    assert not any(p.startswith("/world/trajectories/2/") for p in timed)
+
+
+def test_no_rrd_without_the_option(kitchen: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
+    scene, doc = kitchen
+    code, _ = _run(tmp_path, scene, _good(doc)[:1])
+    assert code == 0 and not list(tmp_path.glob("*.rrd"))

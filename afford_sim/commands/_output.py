@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from afford_sim.errors import InputFileError
 
@@ -92,3 +94,48 @@ def fraction(text: str) -> float:
     if not 0.0 < value <= 1.0:
         raise argparse.ArgumentTypeError(f"expected a fraction in (0, 1], found {value}")
     return value
+
+
+def add_rerun_options(parser: Any) -> None:
+    """Add ``--rrd PATH`` and ``--spawn`` (rerun recording of the run) to a subcommand parser."""
+    parser.add_argument("--rrd", default=None, metavar="PATH",
+                        help="save a rerun recording of the run (open it with `rerun PATH`)")
+    parser.add_argument("--spawn", action="store_true",
+                        help="stream the run to a rerun viewer (needs a display)")
+
+
+def log_run_to_rerun(
+    args: Any,
+    application_id: str,
+    *,
+    scene_points: Any,
+    test_points: Any,
+    detections: Sequence[Any],
+    verdicts: Any = None,
+    trajectories: Any = None,
+) -> None:
+    """Log a detection (and validation) run when ``--rrd`` or ``--spawn`` asked for it.
+
+    Object meshes are the library objects named by the detections (others get their pose only).
+    The recording file appears only when everything is logged (written atomically).
+    """
+    if getattr(args, "rrd", None) is None and not getattr(args, "spawn", False):
+        return
+    from afford_sim.scenes import build_object, object_names
+    from afford_sim.viz import close_recording, log_detection_run, recording_from_args
+
+    known = set(object_names())
+    names = {getattr(d, "object_name", None) or d.get("object") for d in detections}
+    meshes = {n: build_object(n) for n in names if n in known}
+    rec = recording_from_args(args, application_id)
+    try:
+        log_detection_run(
+            rec, scene_points=scene_points, test_points=test_points, detections=detections,
+            meshes=meshes, verdicts=verdicts, trajectories=trajectories,
+        )  # fmt: skip
+    except BaseException:
+        if rec is not None:
+            close_recording(rec, discard=True)
+        raise
+    if rec is not None:
+        close_recording(rec)

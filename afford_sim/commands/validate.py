@@ -56,7 +56,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from afford_sim.commands._output import check_output_file
+from afford_sim.commands._output import add_rerun_options, check_output_file, log_run_to_rerun
 from afford_sim.errors import AffordSimError, FileFormatError, InputFileError
 
 if TYPE_CHECKING:
@@ -72,7 +72,8 @@ ENGINES = ("mujoco", "bullet")
 SCHEMA = "afford_sim.verdicts/1"
 """Schema tag of the verdicts file."""
 
-Checker = Callable[["Pose", str], "PoseValidation"]
+Checker = Callable[["Pose", str, Any], "PoseValidation"]
+"""``checker(T_world_object, affordance, trajectory_or_None)``."""
 """Validates one pose (world frame) for one affordance in a compiled model."""
 
 
@@ -170,11 +171,11 @@ def _make_checker(
 
         scene = build_bullet_scene(pieces, mesh, config, density_kg_m3=density,
                                    cache_dir=cache_dir)  # fmt: skip
-        return lambda T, aff: validate_pose_bullet_in(scene, T, aff, config)
+        return lambda T, aff, tr: validate_pose_bullet_in(scene, T, aff, config, trajectory=tr)
     from afford_sim.validation import build_physics_scene, validate_pose_in
 
     physics = build_physics_scene(pieces, mesh, config, density_kg_m3=density, cache_dir=cache_dir)
-    return lambda T, aff: validate_pose_in(physics, T, aff, config)
+    return lambda T, aff, tr: validate_pose_in(physics, T, aff, config, trajectory=tr)
 
 
 def summarise(verdicts: list[dict[str, Any]]) -> dict[str, Any]:
@@ -213,8 +214,12 @@ def validate_detections(
     base: Path = Path("."),
     cache_dir: str | Path | None = None,
     on_verdict: Callable[[dict[str, Any]], None] | None = None,
+    trajectories: dict[int, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """Validate detections in order; ``on_verdict`` sees each verdict entry as it is computed.
+
+    With ``trajectories`` (a dict), the object's pose over simulation time of detection ``i`` is
+    recorded into ``trajectories[i]`` (an :class:`~afford_sim.validation.Trajectory`).
 
     Raises
     ------
@@ -238,7 +243,12 @@ def validate_detections(
                 mesh, catalogue_density = _object_mesh(label, mesh_path)
                 rho = density if density is not None else catalogue_density
                 checkers[key] = _make_checker(engine, pieces, mesh, config, rho, cache_dir)
-            result = checkers[key](T, affordance)
+            trajectory = None
+            if trajectories is not None:
+                from afford_sim.validation import Trajectory
+
+                trajectory = trajectories[i] = Trajectory()
+            result = checkers[key](T, affordance, trajectory)
         except AffordSimError as err:
             raise _retyped(err, f"detection {i} ({label}): {err}") from err
         verdict = {"index": i, "affordance": affordance, "object": label, **result.to_dict()}
@@ -290,10 +300,12 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             out["error"] = error
         return out
 
+    wants_log = args.rrd is not None or args.spawn
+    trajectories: dict[int, Any] | None = {} if wants_log else None
     try:
         validate_detections(
             doc["detections"], pieces, config, engine=args.engine, base=det_path.parent,
-            cache_dir=args.cache_dir, on_verdict=verdicts.append,
+            cache_dir=args.cache_dir, on_verdict=verdicts.append, trajectories=trajectories,
         )  # fmt: skip
     except AffordSimError as err:
         _write_json(output, document(False, str(err)))
@@ -303,6 +315,15 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         _write_json(output, document(False, "interrupted"))
         raise
     _write_json(output, document(True))
+    if trajectories is not None:
+        import numpy as np
+
+        scene_points = np.concatenate(list(pieces.values())) if pieces else np.zeros((0, 3))
+        log_run_to_rerun(
+            args, "afford-sim-validate", scene_points=scene_points,
+            test_points=np.zeros((0, 3)), detections=_as_detections(doc["detections"]),
+            verdicts={v["index"]: v for v in verdicts}, trajectories=trajectories,
+        )  # fmt: skip
     counts = summarise(verdicts)["by_verdict"]
     shown = ", ".join(f"{n} {v}" for v, n in counts.items() if n)
     per = (time.perf_counter() - t0 - t_scene) / max(1, len(verdicts))
@@ -311,6 +332,18 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         f"{len(pieces)} scene pieces; {time.perf_counter() - t0:.1f} s ({per:.2f} s each)"
     )
     return 0
+
+
+def _as_detections(entries: list[Any]) -> list[dict[str, Any]]:
+    """Detections-file entries in the form the rerun log reads (point from the pose if absent)."""
+    out = []
+    for e in entries:
+        pose = e["pose"]
+        out.append({"affordance": e["affordance"], "object": e.get("object", "object"),
+                    "point": e.get("point", [row[3] for row in pose[:3]]),
+                    "orientation": e.get("orientation", 0), "yaw": e.get("yaw", 0.0),
+                    "score": e.get("score", 0.0), "pose": pose})  # fmt: skip
+    return out
 
 
 def _finite_seed(text: str) -> int:
@@ -342,5 +375,6 @@ def register(subparsers: Any) -> None:
     v.add_argument("--cache-dir", default=None, metavar="DIR",
                    help="cache of convex decompositions (default: the system temp folder)")
     v.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    add_rerun_options(v)
     v.set_defaults(func=_cmd_validate)
 
