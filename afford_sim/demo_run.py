@@ -110,7 +110,7 @@ def run_demo(
     seed: int = 0,
     force: bool = False,
     scene: str | Path | None = None,
-    n_points: int = 160,
+    n_points: int = 800,
     per_affordance: int = 1,
     max_checks: int = 24,
     library: str | Path | None = None,

@@ -10,8 +10,9 @@
   convex pieces (``scene.xml``). Without an OpenGL backend (no ``libegl1``), the scan cannot be
   rendered: the scene mesh is then area-sampled instead, and the demo says so.
 - **A mesh file** (``--scene kitchen5.ply``): test points are its vertices (as the authors), the
-  nearest-neighbour cloud is dense area samples, normals are vertex normals; physics uses its
-  CoACD decomposition (cached; about a minute the first time for kitchen5).
+  nearest-neighbour cloud is dense area samples, normals are vertex normals; physics uses the
+  CoACD decomposition of a closed mesh, or, for an open scan mesh like kitchen5, the surface
+  reconstructed from its vertices with a shell behind it (cached; about 30 s the first time).
 - **A point cloud**: test points are cloud points moved onto their local planes; normals come
   from the file or are fitted and turned toward the cloud's centre (a heuristic for room scans, see
   :mod:`afford_sim.geometry.normals`); physics reconstructs a surface first (open3d, the
@@ -156,6 +157,14 @@ def _from_mesh_samples(
     return DemoScene(label, sample.points, sample.points[pick], normals, pieces, notes)
 
 
+def _is_closed(mesh: object) -> bool:
+    """Whether every edge of a triangle mesh is shared by exactly two faces."""
+    faces = np.asarray(mesh.faces)  # type: ignore[attr-defined]
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return bool(len(counts)) and bool(np.all(counts == 2))
+
+
 def load_scene_file(
     path: str | Path,
     rng: np.random.Generator,
@@ -200,9 +209,14 @@ def load_scene_file(
     if isinstance(geometry, TriangleMesh):
 
         def mesh_pieces() -> dict[str, Points3]:
+            from afford_sim.geometry.mesh import PointCloud
             from afford_sim.validation.scene_input import pieces_from_geometry
 
-            return pieces_from_geometry(geometry)
+            if _is_closed(geometry):
+                return pieces_from_geometry(geometry)
+            # an open scan mesh: CoACD's remeshing thickens its surfaces by millimetres (every
+            # pose "penetrating"), so reconstruct a shelled surface from its vertices instead
+            return pieces_from_geometry(PointCloud(geometry.vertices))
 
         dense = sample_surface(geometry, dense_points, rng).points
         pick = rng.choice(len(geometry.vertices), size=min(n_test_points, len(geometry.vertices)),

@@ -92,3 +92,20 @@ def test_demo_on_kitchen5(
     assert code == 0, stdout
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["scene"].startswith("kitchen5.ply (mesh") and summary["n_test_points"] == 8
+
+
+def test_without_opengl_the_kitchen_mesh_is_sampled(monkeypatch: pytest.MonkeyPatch) -> None:
+    from afford_sim.demo_scene import load_default_kitchen
+    from afford_sim.envs import scan
+    from afford_sim.errors import DependencyNotInstalled
+
+    def no_gl(*args: object, **kwargs: object) -> None:
+        raise DependencyNotInstalled("no OpenGL backend for MuJoCo rendering")
+
+    monkeypatch.setattr(scan, "simulate_scan", no_gl)
+    scene = load_default_kitchen(np.random.default_rng(0), 20)
+    assert "mesh samples" in scene.label and "no simulated scan" in scene.notes[0]
+    assert scene.test_points.shape == scene.test_normals.shape == (20, 3)
+    assert np.allclose(np.linalg.norm(scene.test_normals, axis=1), 1.0)
+    pieces = scene.pieces()
+    assert any(name.startswith("floor") for name in pieces)

@@ -29,6 +29,14 @@ def _progress(quiet: bool) -> Any:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
+    import ctypes.util
+    import os
+
+    # Headless MuJoCo renders the simulated scan through EGL. Set it only where libEGL exists:
+    # with the variable set and the library missing, even `import mujoco` fails, and the demo
+    # can still run without a scan (it samples the kitchen mesh instead, and says so).
+    if "MUJOCO_GL" not in os.environ and ctypes.util.find_library("EGL"):
+        os.environ["MUJOCO_GL"] = "egl"
     from afford_sim.demo_run import run_demo
 
     def say(text: str) -> None:
@@ -80,8 +88,8 @@ def register(subparsers: Any) -> None:
     dm.add_argument("--out", default="afford-sim-out", help="output folder (./afford-sim-out)")
     dm.add_argument("--scene", default=None, metavar="PATH",
                     help="a scan or mesh file instead of the default kitchen (e.g. kitchen5.ply)")
-    dm.add_argument("--points", type=positive_int, default=160, metavar="N",
-                    help="test points (160)")
+    dm.add_argument("--points", type=positive_int, default=800, metavar="N",
+                    help="test points (800)")
     dm.add_argument("--per-affordance", type=positive_int, default=1, metavar="K",
                     help="best detections of each affordance checked in MuJoCo (1)")
     dm.add_argument("--max-checks", type=positive_int, default=24, metavar="N",
