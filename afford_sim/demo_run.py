@@ -192,12 +192,14 @@ def run_demo(
     chosen = _choose_checks(detections, per_affordance, max_checks)
     say(f"[4/5] physics: dropping the best {len(chosen)} detections in MuJoCo")
     t0 = time.perf_counter()
-    pieces = demo_scene.pieces() if chosen else {}
+    concave = demo_scene.concave
+    pieces = demo_scene.pieces() if chosen and not concave else {}
     update, close = progress(len(chosen), "validate")
     try:
         verdicts = validate_detections(
             [detections[i].to_dict() for i in chosen], pieces, ValidationConfig(),
-            cache_dir=_collision_cache(), on_verdict=lambda v: update(1),
+            engine="bullet" if concave else "mujoco", cache_dir=_collision_cache(),
+            on_verdict=lambda v: update(1), concave_pieces=concave,
         )  # fmt: skip
     finally:
         close()
@@ -318,6 +320,7 @@ def _summary(
         "n_detections": len(result.detections),
         "n_checked": len(verdicts),
         "n_stable": sum(v["verdict"] == "stable" for v in verdicts),
+        "physics_engine": "pybullet" if demo_scene.concave else "mujoco",
         "test_points_per_s": result.stats["test_points_per_s"],
         "timings_s": timings,
         "affordances": dict(sorted(per.items(), key=lambda kv: -kv[1]["best_score"])),

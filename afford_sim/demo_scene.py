@@ -11,8 +11,9 @@
   rendered: the scene mesh is then area-sampled instead, and the demo says so.
 - **A mesh file** (``--scene kitchen5.ply``): test points are its vertices (as the authors), the
   nearest-neighbour cloud is dense area samples, normals are vertex normals; physics uses the
-  CoACD decomposition of a closed mesh, or, for an open scan mesh like kitchen5, the surface
-  reconstructed from its vertices with a shell behind it (cached; about 30 s the first time).
+  CoACD decomposition of a closed mesh; an open scan mesh like kitchen5 is collided as it is in
+  PyBullet (a static concave mesh; the ``bullet`` extra), or else, in MuJoCo, through the surface
+  reconstructed from its vertices with a shell behind it (coarse; cached).
 - **A point cloud**: test points are cloud points moved onto their local planes; normals come
   from the file or are fitted and turned toward the cloud's centre (a heuristic for room scans, see
   :mod:`afford_sim.geometry.normals`); physics reconstructs a surface first (open3d, the
@@ -30,6 +31,7 @@ import numpy as np
 
 from afford_sim._typing import Points3
 from afford_sim.errors import DependencyNotInstalled, InputFileError
+from afford_sim.geometry.mesh import TriangleMesh
 
 __all__ = ["DemoScene", "default_kitchen_dir", "load_default_kitchen", "load_scene_file"]
 
@@ -55,6 +57,9 @@ class DemoScene:
         called only when a validation runs (it may decompose a mesh).
     notes : list of str
         Things the user should know (fallbacks taken).
+    concave : dict of str to TriangleMesh, optional
+        An open scan mesh to collide as it is (PyBullet's static concave meshes) instead of
+        ``pieces``.
     """
 
     label: str
@@ -63,6 +68,7 @@ class DemoScene:
     test_normals: Points3
     pieces: Callable[[], dict[str, Points3]]
     notes: list[str]
+    concave: dict[str, TriangleMesh] | None = None
 
 
 def default_kitchen_dir() -> Path:
@@ -157,14 +163,6 @@ def _from_mesh_samples(
     return DemoScene(label, sample.points, sample.points[pick], normals, pieces, notes)
 
 
-def _is_closed(mesh: object) -> bool:
-    """Whether every edge of a triangle mesh is shared by exactly two faces."""
-    faces = np.asarray(mesh.faces)  # type: ignore[attr-defined]
-    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    return bool(len(counts)) and bool(np.all(counts == 2))
-
-
 def load_scene_file(
     path: str | Path,
     rng: np.random.Generator,
@@ -194,7 +192,7 @@ def load_scene_file(
     InputFileError
         A missing or unreadable file (from :func:`afford_sim.io.read_geometry`).
     """
-    from afford_sim.geometry.mesh import TriangleMesh, vertex_normals
+    from afford_sim.geometry.mesh import is_closed, vertex_normals
     from afford_sim.geometry.sampling import sample_surface
     from afford_sim.io import read_geometry
 
@@ -209,21 +207,39 @@ def load_scene_file(
     if isinstance(geometry, TriangleMesh):
 
         def mesh_pieces() -> dict[str, Points3]:
-            from afford_sim.geometry.mesh import PointCloud
+            from afford_sim.geometry.mesh import PointCloud, is_closed
             from afford_sim.validation.scene_input import pieces_from_geometry
 
-            if _is_closed(geometry):
+            if is_closed(geometry.faces):
                 return pieces_from_geometry(geometry)
             # an open scan mesh: CoACD's remeshing thickens its surfaces by millimetres (every
             # pose "penetrating"), so reconstruct a shelled surface from its vertices instead
             return pieces_from_geometry(PointCloud(geometry.vertices))
+
+        concave = None
+        if not is_closed(geometry.faces):
+            try:
+                import pybullet  # noqa: F401
+
+                concave = {"scene": geometry}
+                notes.append(
+                    "an open scan mesh: physics in PyBullet, which collides the mesh as it is "
+                    "(MuJoCo's convex pieces of a whole room are centimetres coarse)"
+                )
+            except ImportError:
+                notes.append(
+                    "an open scan mesh checked in MuJoCo through a coarse surface "
+                    "reconstruction; `pip install -e '.[bullet]'` to collide the mesh itself "
+                    "in PyBullet"
+                )
 
         dense = sample_surface(geometry, dense_points, rng).points
         pick = rng.choice(len(geometry.vertices), size=min(n_test_points, len(geometry.vertices)),
                           replace=False)  # fmt: skip
         normals = vertex_normals(geometry.vertices, geometry.faces)[pick]
         label = f"{p.name} (mesh, {len(geometry.vertices):,} vertices)"
-        return DemoScene(label, dense, geometry.vertices[pick], normals, mesh_pieces, notes)
+        return DemoScene(label, dense, geometry.vertices[pick], normals, mesh_pieces, notes,
+                         concave)  # fmt: skip
     from afford_sim.geometry.normals import fit_local_planes
 
     cloud = geometry.points

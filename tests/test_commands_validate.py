@@ -256,3 +256,32 @@ def test_no_rrd_without_the_option(kitchen: tuple[Path, dict[str, Any]], tmp_pat
     scene, doc = kitchen
     code, _ = _run(tmp_path, scene, _good(doc)[:1])
     assert code == 0 and not list(tmp_path.glob("*.rrd"))
+
+
+def test_bullet_collides_an_open_scan_mesh_as_it_is(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("pybullet")
+    # an open, unevenly wound "scan": a 2 x 2 m floor of 8 x 8 quads, every other one flipped
+    n = 8
+    xs = np.linspace(-1.0, 1.0, n + 1)
+    grid = np.array([[x, y, 0.0] for y in xs for x in xs])
+    faces = []
+    for j in range(n):
+        for i in range(n):
+            a, b = j * (n + 1) + i, j * (n + 1) + i + 1
+            c, d = b + n + 1, a + n + 1
+            tris = [[a, b, c], [a, c, d]] if (i + j) % 2 == 0 else [[a, c, b], [a, d, c]]
+            faces += tris
+    write_mesh(tmp_path / "scan.ply", TriangleMesh(grid, np.array(faces, dtype=np.int64)))
+    write_mesh(tmp_path / "cube.ply", box_mesh([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1]))
+    detections = [
+        {"affordance": "Place", "object_mesh": "cube.ply", "pose": _pose(0.3, 0.2, LIFT_M)},
+        {"affordance": "Place", "object_mesh": "cube.ply", "pose": _pose(0.3, 0.2, 0.05)},
+        {"affordance": "Place", "object_mesh": "cube.ply", "pose": _pose(0.3, 0.2, -0.02)},
+    ]
+    code, out = _run(tmp_path, tmp_path / "scan.ply", detections, "--engine", "bullet")
+    assert code == 0
+    assert "concave mesh" in capsys.readouterr().out
+    verdicts = json.loads(out.read_text(encoding="utf-8"))["verdicts"]
+    assert [v["verdict"] for v in verdicts] == ["stable", "unstable", "penetrating"], verdicts

@@ -62,7 +62,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print(
         f"  {summary['n_detections']} detections of {len(rows)} of {summary['n_affordances']} "
         f"affordances at {summary['n_test_points']} test points; {summary['n_stable']} of "
-        f"{summary['n_checked']} checked placements stable in MuJoCo"
+        f"{summary['n_checked']} checked placements stable in "
+        f"{'PyBullet' if summary['physics_engine'] == 'pybullet' else 'MuJoCo'}"
     )
     print(
         f"  time: scene {t['scene']:.1f} s, descriptor {t['descriptor']:.1f} s, detect "

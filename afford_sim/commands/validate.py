@@ -94,6 +94,25 @@ def read_scene_pieces(
     return read_pieces(scene, config, cache_dir, read_geometry=read_geometry)
 
 
+def _concave_scan(scene: str | Path) -> dict[str, TriangleMesh] | None:
+    """Return an open scene mesh file as PyBullet's static concave mesh (None: convex pieces).
+
+    A whole scanned room decomposed by CoACD is centimetres coarse (its threshold is relative to
+    the mesh's size), so every placement on kitchen5 starts "penetrating" in MuJoCo; PyBullet
+    collides a static triangle mesh as it is.
+    """
+    from afford_sim.geometry.mesh import TriangleMesh, is_closed
+    from afford_sim.io import read_geometry
+
+    path = Path(scene)
+    if path.is_dir():
+        return None
+    geometry = read_geometry(path)
+    if not isinstance(geometry, TriangleMesh) or is_closed(geometry.faces):
+        return None
+    return {"scene": geometry}
+
+
 def _read_mesh(path: Path, what: str) -> TriangleMesh:
     from afford_sim.geometry.mesh import TriangleMesh
     from afford_sim.io import read_geometry
@@ -165,12 +184,13 @@ def _make_checker(
     config: ValidationConfig,
     density: float | None,
     cache_dir: str | Path | None,
+    concave_pieces: dict[str, TriangleMesh] | None = None,
 ) -> Checker:
     if engine == "bullet":
         from afford_sim.validation.bullet import build_bullet_scene, validate_pose_bullet_in
 
         scene = build_bullet_scene(pieces, mesh, config, density_kg_m3=density,
-                                   cache_dir=cache_dir)  # fmt: skip
+                                   cache_dir=cache_dir, concave_pieces=concave_pieces)  # fmt: skip
         return lambda T, aff, tr: validate_pose_bullet_in(scene, T, aff, config, trajectory=tr)
     from afford_sim.validation import build_physics_scene, validate_pose_in
 
@@ -215,11 +235,13 @@ def validate_detections(
     cache_dir: str | Path | None = None,
     on_verdict: Callable[[dict[str, Any]], None] | None = None,
     trajectories: dict[int, Any] | None = None,
+    concave_pieces: dict[str, TriangleMesh] | None = None,
 ) -> list[dict[str, Any]]:
     """Validate detections in order; ``on_verdict`` sees each verdict entry as it is computed.
 
     With ``trajectories`` (a dict), the object's pose over simulation time of detection ``i`` is
     recorded into ``trajectories[i]`` (an :class:`~afford_sim.validation.Trajectory`).
+    ``concave_pieces`` (PyBullet only) are static triangle meshes collided as they are.
 
     Raises
     ------
@@ -242,7 +264,8 @@ def validate_detections(
             if key not in checkers:
                 mesh, catalogue_density = _object_mesh(label, mesh_path)
                 rho = density if density is not None else catalogue_density
-                checkers[key] = _make_checker(engine, pieces, mesh, config, rho, cache_dir)
+                checkers[key] = _make_checker(engine, pieces, mesh, config, rho, cache_dir,
+                                              concave_pieces)  # fmt: skip
             trajectory = None
             if trajectories is not None:
                 from afford_sim.validation import Trajectory
@@ -279,7 +302,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     det_path = Path(args.detections)
     doc = read_detections(det_path)
     config = ValidationConfig()
-    pieces = read_scene_pieces(args.scene, config, args.cache_dir)
+    concave = _concave_scan(args.scene) if args.engine == "bullet" else None
+    pieces = {} if concave else read_scene_pieces(args.scene, config, args.cache_dir)
     t_scene = time.perf_counter() - t0
     verdicts: list[dict[str, Any]] = []
 
@@ -306,6 +330,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         validate_detections(
             doc["detections"], pieces, config, engine=args.engine, base=det_path.parent,
             cache_dir=args.cache_dir, on_verdict=verdicts.append, trajectories=trajectories,
+            concave_pieces=concave,
         )  # fmt: skip
     except AffordSimError as err:
         _write_json(output, document(False, str(err)))
@@ -318,7 +343,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     if trajectories is not None:
         import numpy as np
 
-        scene_points = np.concatenate(list(pieces.values())) if pieces else np.zeros((0, 3))
+        parts = [*pieces.values(), *(m.vertices for m in (concave or {}).values())]
+        scene_points = np.concatenate(parts) if parts else np.zeros((0, 3))
         log_run_to_rerun(
             args, "afford-sim-validate", scene_points=scene_points,
             test_points=np.zeros((0, 3)), detections=_as_detections(doc["detections"]),
@@ -329,7 +355,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     per = (time.perf_counter() - t0 - t_scene) / max(1, len(verdicts))
     print(
         f"wrote {output}: {len(verdicts)} detections ({shown or 'none'}) with {args.engine}, "
-        f"{len(pieces)} scene pieces; {time.perf_counter() - t0:.1f} s ({per:.2f} s each)"
+        f"{'the scan mesh as a concave mesh' if concave else f'{len(pieces)} scene pieces'}; "
+        f"{time.perf_counter() - t0:.1f} s ({per:.2f} s each)"
     )
     return 0
 

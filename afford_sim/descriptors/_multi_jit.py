@@ -8,6 +8,12 @@ first use on a machine compiles for about ten seconds, later processes load in w
 
 from __future__ import annotations
 
+import os
+
+# numba tries TBB first; an old libtbb on the path (one ships beside some wheels) makes it warn
+# on every run before falling back. OpenMP, then numba's own work queue, always work here.
+os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
+
 import numpy as np
 from numba import njit, prange
 

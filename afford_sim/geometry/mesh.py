@@ -181,3 +181,24 @@ def vertex_normals(vertices: Points3, faces: NDArray[np.int64]) -> Points3:
     scale = np.linalg.norm(face_n, axis=1).max() if len(face_n) else 0.0
     ok = length > 1e-9 * max(scale, 1e-300)
     return np.divide(out, length, out=np.zeros_like(out), where=ok)
+
+
+def is_closed(faces: NDArray[np.int64]) -> bool:
+    """Return whether every edge of a triangle mesh is shared by exactly two faces.
+
+    Parameters
+    ----------
+    faces : (m, 3) int
+        Triangles.
+
+    Returns
+    -------
+    closed : bool
+        False for an open surface such as a scan mesh (or no faces at all).
+    """
+    f = np.asarray(faces)
+    if len(f) == 0:
+        return False
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return bool(np.all(counts == 2))

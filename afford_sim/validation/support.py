@@ -69,12 +69,16 @@ class SceneHulls:
     @classmethod
     def from_pieces(cls, pieces_world: Mapping[str, Points3]) -> SceneHulls:
         """Build from convex pieces ``name -> (n, 3)`` vertices (world frame, metres)."""
-        from scipy.spatial import ConvexHull
+        from scipy.spatial import ConvexHull, QhullError
 
         names, normals, offsets, starts = [], [], [], []
         total = 0
         for name, vertices in pieces_world.items():
-            eq = ConvexHull(np.asarray(vertices, dtype=np.float64)).equations
+            v = np.asarray(vertices, dtype=np.float64)
+            try:
+                eq = ConvexHull(v).equations
+            except QhullError:  # a flat piece (a scanned floor patch): joggle it into a slab
+                eq = ConvexHull(v, qhull_options="QJ").equations
             names.append(str(name))
             normals.append(eq[:, :3])
             offsets.append(eq[:, 3])
