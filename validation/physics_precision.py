@@ -23,8 +23,8 @@ For every (scene, affordance):
    the anchor frame) aligned onto each candidate's crop from 8 yaw starts; rank = best inlier
    fraction; pose = the best alignment composed with the example's ``T_anchor_object``.
 4. The ``--k`` best of each method are validated in the scene's exact collision geometry
-   (generated scenes: their convex pieces; kitchen5: the surface reconstructed from its vertices,
-   given a 2 cm shell and decomposed, cached).
+   (generated scenes: their convex pieces in MuJoCo; kitchen5: its scan mesh as a static concave
+   triangle mesh in PyBullet, since convex pieces of a whole room are centimetres coarse).
 
 Usage::
 
@@ -48,7 +48,7 @@ from afford_sim.descriptors.detection import DetectionConfig, detect_affordance
 from afford_sim.descriptors.icp_baseline import IcpConfig, icp_align, icp_scores
 from afford_sim.descriptors.library_build import training_clouds
 from afford_sim.descriptors.tensor import InteractionTensor
-from afford_sim.geometry.mesh import PointCloud, TriangleMesh, triangle_normals, vertex_normals
+from afford_sim.geometry.mesh import TriangleMesh, triangle_normals, vertex_normals
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.rotations import yaw_matrix
 from afford_sim.geometry.sampling import sample_surface
@@ -65,7 +65,11 @@ from afford_sim.validation import (
     scene_pieces,
     validate_pose_in,
 )
-from afford_sim.validation.scene_input import pieces_from_geometry
+from afford_sim.validation.bullet import (
+    BulletScene,
+    build_bullet_scene,
+    validate_pose_bullet_in,
+)
 
 _ROOT = Path(__file__).resolve().parents[1]
 _KITCHEN5 = _ROOT.parent / "shared" / "data" / "real" / "kitchen5.ply"
@@ -104,10 +108,9 @@ def _example_anchor(name: str, tensor: InteractionTensor, seed: int) -> np.ndarr
 
 
 def _validate(physics: Any, poses: list[np.ndarray], affordance: str) -> list[dict[str, Any]]:
-    out = []
-    for T in poses:
-        out.append(validate_pose_in(physics, T, affordance).to_dict())
-    return out
+    if isinstance(physics, BulletScene):
+        return [validate_pose_bullet_in(physics, T, affordance).to_dict() for T in poses]
+    return [validate_pose_in(physics, T, affordance).to_dict() for T in poses]
 
 
 def _rank_icp(
@@ -168,10 +171,10 @@ def main() -> None:
         dense = sample.points
         index = SceneIndex(dense)
         if real:
-            # a scan mesh is open and unevenly wound: CoACD's remeshing of it thickens every
-            # surface by millimetres (everything "penetrating"), so the physics scene is its
-            # vertices' surface reconstruction with a shell behind it (validation.reconstruction)
-            pieces = pieces_from_geometry(PointCloud(mesh.vertices), vconfig)
+            # a whole scanned room cut into convex pieces is centimetres coarse (CoACD's threshold
+            # is relative to the mesh's size): every placement starts "penetrating" in MuJoCo.
+            # PyBullet collides the scan mesh itself as a static concave triangle mesh.
+            pieces = {}
             vnormals = vertex_normals(mesh.vertices, mesh.faces)
         else:
             pieces = scene_pieces(scene)
@@ -194,11 +197,14 @@ def main() -> None:
                                        test_normals=normals)  # fmt: skip
             top = result.detections[: args.k]
             object_mesh = build_object(tensor.object_name)
-            physics = build_physics_scene(pieces, object_mesh, vconfig)
+            physics = (build_bullet_scene({}, object_mesh, vconfig, concave_pieces={"scene": mesh})
+                       if real else build_physics_scene(pieces, object_mesh, vconfig))  # fmt: skip
             it_verdicts = _validate(physics, [d.T_world_object for d in top], aff)
             icp_poses, icp_values = _rank_icp(index, cands, examples[aff], tensor, args.k,
                                               icp_config, rng)  # fmt: skip
             icp_verdicts = _validate(physics, icp_poses, aff)
+            if isinstance(physics, BulletScene):
+                physics.close()
             row = {
                 "scene": label,
                 "affordance": aff,
