@@ -43,7 +43,7 @@ from afford_sim.descriptors.agglomeration import (
     agglomerate,
 )
 from afford_sim.descriptors.detection import DetectionConfig, score_test_points
-from afford_sim.descriptors.multi_detection import score_multi
+from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_multi
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.geometry.neighbours import SceneIndex
 
@@ -108,7 +108,8 @@ def score_scene(
     pred = {}
     for name, desc in descs.items():
         t0 = time.perf_counter()
-        pred[name] = score_multi(scene, test_points, desc)
+        # the compiled path: within 3.4e-4 of the reference, never above it (RESULTS.md)
+        pred[name] = score_multi(scene, test_points, desc, MultiDetectionConfig(method="compiled"))
         times[name] = time.perf_counter() - t0
     return {"gt": gt, "pred": pred, "time_s": times}
 
