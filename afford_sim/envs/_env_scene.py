@@ -28,9 +28,9 @@ from afford_sim.descriptors.agglomeration import (
     AgglomerationConfig,
     agglomerate,
 )
-from afford_sim.envs._local_surface import BallSampler
+from afford_sim.envs._local_surface import BallSampler, CloudBall
 from afford_sim.errors import ConfigError, InputFileError
-from afford_sim.geometry.mesh import TriangleMesh, triangle_normals
+from afford_sim.geometry.mesh import PointCloud, TriangleMesh, triangle_normals
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.scenes.annotations import SceneAnnotations
 from afford_sim.scenes.rooms import ROOM_SIZE_RANGE_M, SCENE_KINDS, WALL_THICKNESS_M, generate_scene
@@ -167,15 +167,17 @@ class EnvScene:
     ----------
     label : str
         ``"kitchen"``, ``"living"``, ``"office"`` or the scene file's path.
-    mesh : TriangleMesh
-        Scene surface, world frame, metres.
+    mesh : TriangleMesh or None
+        Scene surface, world frame, metres (None for a point-cloud scan).
     points : (n_points, 3) float64
-        Area-sampled surface points (the observed ones), world frame, metres.
+        Area-sampled surface points, or points drawn from the scan (the observed ones), world
+        frame, metres.
     normals : (n_points, 3) float64
         Unit normal of the triangle each point lies on (outward for the generated rooms; the
         winding of a scene file decides it there), world frame.
-    sampler : BallSampler
-        Samples the surface inside a ball (the cloud an ask is scored on).
+    sampler : BallSampler or CloudBall
+        Samples the surface inside a ball (the cloud an ask is scored on); for a scan, its own
+        points inside the ball.
     annotations : SceneAnnotations or None
         Supports, hooks, taps and seats of a generated scene; ``None`` for a scene file.
     pieces_fn : callable
@@ -183,13 +185,18 @@ class EnvScene:
     """
 
     label: str
-    mesh: TriangleMesh
+    mesh: TriangleMesh | None
     points: Points3
     normals: Points3
-    sampler: BallSampler
+    sampler: BallSampler | CloudBall
     annotations: SceneAnnotations | None
     pieces_fn: Callable[[], dict[str, Points3]]
     _pieces: dict[str, Points3] | None = field(default=None, repr=False)
+
+    def extent(self) -> tuple[Array, Array]:
+        """(3,) low and high corners of the scene's surface, metres."""
+        v = self.mesh.vertices if self.mesh is not None else self.points
+        return v.min(axis=0), v.max(axis=0)
 
     def physics_pieces(self) -> dict[str, Points3]:
         """Return the static convex pieces, computed once (CoACD for a mesh file, cached)."""
@@ -256,47 +263,61 @@ class FixedScene:
     """
 
     label: str
-    mesh: TriangleMesh
+    mesh: TriangleMesh | None
     pieces_fn: Callable[[], dict[str, Points3]]
-    sampler: BallSampler = field(init=False)
+    cloud: PointCloud | None = None
+    sampler: BallSampler | CloudBall = field(init=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "sampler", BallSampler.from_mesh(self.mesh))
+        sampler = (BallSampler.from_mesh(self.mesh) if self.mesh is not None
+                   else CloudBall.from_cloud(self._cloud()))  # fmt: skip
+        object.__setattr__(self, "sampler", sampler)
+
+    def _cloud(self) -> PointCloud:
+        assert self.cloud is not None
+        return self.cloud
 
     def bounds(self) -> tuple[Array, Array]:
-        """(3,) low and high corners of the mesh with a margin, metres."""
-        v = self.mesh.vertices
+        """(3,) low and high corners of the scene with a margin, metres."""
+        v = self.mesh.vertices if self.mesh is not None else self._cloud().points
         return v.min(axis=0) - BOUNDS_MARGIN_M, v.max(axis=0) + BOUNDS_MARGIN_M
 
     def episode(self, rng: np.random.Generator, n_points: int) -> EnvScene:
         """Resample the observed points from ``rng`` (pieces are shared between episodes)."""
-        points, normals = _observed_points(self.mesh, n_points, rng)
+        if self.mesh is not None:
+            points, normals = _observed_points(self.mesh, n_points, rng)
+        else:
+            assert isinstance(self.sampler, CloudBall)
+            points, normals = self.sampler.observe(n_points, rng)
         return EnvScene(self.label, self.mesh, points, normals, self.sampler, None, self.pieces_fn)
 
 
 def _read_mesh(path: Path) -> TriangleMesh:
-    from afford_sim.io import read_geometry
-
-    geometry = read_geometry(path)
+    geometry = _read_geometry(path)
     if not isinstance(geometry, TriangleMesh):
         raise InputFileError(
-            f"{path}: scene_path holds a point cloud, but the env needs a closed triangle mesh "
-            "(convex pieces for MuJoCo); pass a mesh or a folder written by `afford-sim scene "
-            "generate` (point clouds need surface reconstruction first)",
+            f"{path}: expected the scene folder's triangle mesh, found a point cloud; "
+            "regenerate the folder with `afford-sim scene generate`",
             path=str(path),
         )
     return geometry
 
 
+def _read_geometry(path: Path) -> TriangleMesh | PointCloud:
+    from afford_sim.io import read_geometry
+
+    return read_geometry(path)
+
+
 def load_fixed_scene(scene_path: str | Path) -> FixedScene:
-    """Read a generated scene folder or a closed mesh file.
+    """Read a generated scene folder, a closed mesh file or a point-cloud scan.
 
     Parameters
     ----------
     scene_path : str or Path
         A folder written by ``afford-sim scene generate`` (``scene.ply``, ``scene.xml``,
-        ``annotations.json``; the pieces are its MJCF geoms) or a closed mesh file (pieces by
-        CoACD, cached by content hash).
+        ``annotations.json``; the pieces are its MJCF geoms), a closed mesh file (pieces by
+        CoACD, cached by content hash) or a point cloud (pieces of its reconstructed surface).
 
     Returns
     -------
@@ -306,7 +327,7 @@ def load_fixed_scene(scene_path: str | Path) -> FixedScene:
     Raises
     ------
     InputFileError
-        A missing file, an unreadable file or a point cloud.
+        A missing or unreadable file.
     """
     from afford_sim.validation.config import ValidationConfig
 
@@ -316,7 +337,7 @@ def load_fixed_scene(scene_path: str | Path) -> FixedScene:
             if not (path / name).is_file():
                 raise InputFileError(
                     f"{path / name}: missing; scene_path takes a folder written by "
-                    "`afford-sim scene generate` or a closed mesh file",
+                    "`afford-sim scene generate`, a mesh or a point-cloud scan",
                     path=str(path / name),
                 )
         mesh = _read_mesh(path / "scene.ply")
@@ -330,10 +351,20 @@ def load_fixed_scene(scene_path: str | Path) -> FixedScene:
     if not path.is_file():
         raise InputFileError(
             f"{path}: no such file or folder; scene_path takes a folder written by "
-            "`afford-sim scene generate` or a closed mesh file (.ply, .obj, .stl)",
+            "`afford-sim scene generate`, a mesh or a point-cloud scan (.ply, .pcd, .obj, "
+            ".stl, .npz)",
             path=str(path),
         )
-    mesh = _read_mesh(path)
+    geometry = _read_geometry(path)
+    if isinstance(geometry, PointCloud):
+
+        def cloud_pieces() -> dict[str, Points3]:
+            from afford_sim.validation.scene_input import pieces_from_geometry
+
+            return pieces_from_geometry(geometry)  # surface reconstruction (open3d), then CoACD
+
+        return FixedScene(str(path), None, functools.cache(cloud_pieces), geometry)
+    mesh = geometry
 
     def mesh_pieces() -> dict[str, Points3]:
         from afford_sim.validation.mujoco_scene import object_convex_pieces

@@ -16,13 +16,14 @@ surface inside the ball.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from afford_sim._typing import Array, Points3, Vector3
-from afford_sim.geometry.mesh import TriangleMesh
+from afford_sim.geometry.mesh import PointCloud, TriangleMesh
 
-__all__ = ["BallSampler"]
+__all__ = ["BallSampler", "CloudBall"]
 
 _DEGENERATE_AREA_M2 = 1e-12
 """Triangles smaller than this are skipped, square metres."""
@@ -123,3 +124,50 @@ class BallSampler:
         gram = e @ e.T
         rhs = (points - self.origins[f]) @ e.T
         return np.asarray(np.linalg.solve(gram, rhs.T).T)
+
+
+@dataclass(frozen=True, eq=False)
+class CloudBall:
+    """A scan's own points inside balls (a scan has its own density; nothing is resampled).
+
+    Attributes
+    ----------
+    points : (n, 3) float64
+        The scan, world frame, metres.
+    normals : (n, 3) float64
+        Unit normals: the file's, or fitted to 32 neighbours and turned toward the scan's
+        centre (:mod:`afford_sim.geometry.normals`; a heuristic for room scans).
+    tree : scipy.spatial.cKDTree
+        KD-tree of ``points``.
+    """
+
+    points: Points3
+    normals: Points3
+    tree: Any
+
+    @classmethod
+    def from_cloud(cls, cloud: PointCloud) -> CloudBall:
+        """Index a scan (world frame, metres); normals are fitted when it has none."""
+        from scipy.spatial import cKDTree
+
+        from afford_sim.geometry.normals import estimate_normals
+
+        tree = cKDTree(cloud.points)
+        normals = cloud.normals
+        if normals is None:
+            normals = estimate_normals(cloud.points, cloud.points, cloud.points.mean(axis=0),
+                                       k=32, tree=tree)  # fmt: skip
+        return cls(cloud.points, np.asarray(normals, dtype=np.float64), tree)
+
+    def observe(self, n_points: int, rng: np.random.Generator) -> tuple[Points3, Points3]:
+        """Draw ``n_points`` scan points (with replacement when the scan is smaller) and normals."""
+        replace = n_points > len(self.points)
+        pick = rng.choice(len(self.points), size=n_points, replace=replace)
+        return self.points[pick], self.normals[pick]
+
+    def sample(
+        self, centre: Vector3, radius_m: float, density_m2: float, rng: np.random.Generator
+    ) -> Points3:
+        """Return the scan points within ``radius_m`` of ``centre`` (density and rng unused)."""
+        idx = self.tree.query_ball_point(np.asarray(centre, dtype=np.float64), radius_m)
+        return self.points[np.sort(np.asarray(idx, dtype=np.intp))]

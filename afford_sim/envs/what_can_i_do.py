@@ -126,7 +126,8 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
     | `kind`          | str or None   | None                  | room kind; None draws one of       |
     |                 |               |                       | kitchen, living, office per reset  |
     | `scene_path`    | str or None   | None                  | fixed scene: a `scene generate`    |
-    |                 |               |                       | folder or a closed mesh file       |
+    |                 |               |                       | folder, a mesh or a point-cloud    |
+    |                 |               |                       | scan (PLY/PCD/NPZ; see below)      |
     | `affordances`   | list of str   | the five above        | library names (Place/Hang/Fill)    |
     | `library_dir`   | str or None   | descriptors/library   | folder of the library `.npz` files |
     | `n_points`      | int           | 2048                  | N                                  |
@@ -139,7 +140,10 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
     | `reward_failed` | float         | -0.5                  | reward of any other commit         |
     | `render_width`, `render_height` | int | 320, 240      | picture size, pixels               |
 
-    Every argument is JSON-serialisable.
+    Every argument is JSON-serialisable. A point-cloud scan is observed through its own points
+    (no resampling; its normals from the file, or fitted and turned toward its centre) and an ask
+    is scored on its points inside the crop ball; commits are checked on its reconstructed surface
+    (open3d, the ``recon`` extra; cached).
 
     ```python
     >>> import afford_sim, gymnasium as gym
@@ -370,9 +374,9 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
         if self._physics is None:
             raise ConfigError("render: the env has no episode yet; call reset() first")
         assert self.scene is not None
-        v = self.scene.mesh.vertices  # frame the episode's room, not the largest possible one
+        lo, hi = self.scene.extent()  # frame the episode's room, not the largest possible one
         s = self.settings
-        return self._physics.render(OverviewCamera(v.min(axis=0), v.max(axis=0)), s.render_width,
+        return self._physics.render(OverviewCamera(lo, hi), s.render_width,
                                     s.render_height, self._objects[0])  # fmt: skip
 
     def close(self) -> None:

@@ -1,13 +1,15 @@
 """PLY files (Stanford polygon format): point clouds and triangle meshes.
 
 Reading accepts ``ascii``, ``binary_little_endian`` and ``binary_big_endian`` bodies. The
-``vertex`` element must have scalar ``x``, ``y``, ``z`` properties of any numeric type; its
-other properties (normals, colours, ...) may come in any order and are ignored. An optional
+``vertex`` element must have scalar ``x``, ``y``, ``z`` properties of any numeric type; a
+point cloud's ``nx``, ``ny``, ``nz`` become its (normalised) normals; other properties (colours,
+...) may come in any order and are ignored. An optional
 ``face`` element with a list property ``vertex_indices`` (or ``vertex_index``) of any count and
 index types gives the triangles; polygons with more than three vertices are split into fans.
 Other elements are decoded only to be skipped. Writing produces ``ascii`` or
 ``binary_little_endian`` files with ``float`` (float32, PCL's choice, the default) or ``double``
-coordinates and, for meshes, ``property list uchar int vertex_indices``.
+coordinates (and a cloud's normals as ``nx ny nz``) and, for meshes, ``property list uchar int
+vertex_indices``.
 """
 
 from __future__ import annotations
@@ -165,17 +167,30 @@ def read_ply(path: PathLike) -> TriangleMesh | PointCloud:
     check_finite(points, p, "vertices")
     face = header.element("face")
     if face is None or face.count == 0:
-        return PointCloud(points)
+        return PointCloud(points, _normals(columns, p))
     faces = _faces(face, decoded["face"], len(points), p)
     if len(faces) == 0:
         log.warning("%s: no face has 3 or more vertices; returning the vertices as a cloud", p)
-        return PointCloud(points)
+        return PointCloud(points, _normals(columns, p))
     return TriangleMesh(points, faces)
 
 
-def _header_bytes(encoding: str, n_vertices: int, n_faces: int | None, ptype: str) -> bytes:
+def _normals(columns: dict[str, np.ndarray], path: Path) -> np.ndarray | None:
+    """Return the cloud's ``nx ny nz`` as unit normals (zero rows stay zero: unknown), or None."""
+    if not all(k in columns for k in ("nx", "ny", "nz")):
+        return None
+    n = np.stack([columns[k].astype(np.float64) for k in ("nx", "ny", "nz")], axis=1)
+    check_finite(n, path, "normals (nx ny nz)")
+    length = np.linalg.norm(n, axis=1)
+    return np.asarray(n / np.where(length > 0, length, 1.0)[:, None])
+
+
+def _header_bytes(
+    encoding: str, n_vertices: int, n_faces: int | None, ptype: str, normals: bool = False
+) -> bytes:
     lines = ["ply", f"format {encoding} 1.0", "comment written by afford_sim"]
-    lines += [f"element vertex {n_vertices}"] + [f"property {ptype} {a}" for a in "xyz"]
+    names = "x y z nx ny nz".split() if normals else list("xyz")
+    lines += [f"element vertex {n_vertices}"] + [f"property {ptype} {a}" for a in names]
     if n_faces is not None:
         lines += [f"element face {n_faces}", "property list uchar int vertex_indices"]
     lines.append("end_header")
@@ -197,7 +212,7 @@ def write_ply(
         Destination file; its folder must exist. An existing file is replaced only when the
         write succeeds.
     geometry : PointCloud or TriangleMesh
-        What to write; coordinates in metres. Normals of a cloud are not written.
+        What to write; coordinates in metres. A cloud's normals are written as ``nx ny nz``.
     binary : bool
         ``binary_little_endian`` when true, ``ascii`` otherwise.
     precision : {"float32", "float64"}
@@ -219,18 +234,24 @@ def write_ply(
         vertices, faces = geometry.vertices, geometry.faces
     elif isinstance(geometry, PointCloud):
         vertices, faces = geometry.points, None
+        if geometry.normals is not None:
+            vertices = np.concatenate([check_points(geometry.points, "points", min_count=1),
+                                       geometry.normals], axis=1)  # fmt: skip
     else:
         raise ConfigError(
             f"geometry: expected a PointCloud or TriangleMesh, found {type(geometry).__name__}; "
             "wrap the arrays in one of the two"
         )
-    vertices = check_points(vertices, "vertices", min_count=1)
+    with_normals = vertices.shape[-1] == 6 if vertices.ndim == 2 else False
+    if not with_normals:
+        vertices = check_points(vertices, "vertices", min_count=1)
     if len(vertices) > _MAX_INT32:
         raise ConfigError(f"{path}: PLY int indices hold at most {_MAX_INT32} vertices")
     ptype, fmt = _PRECISIONS[precision]
     dtype = np.dtype(precision)
     encoding = "binary_little_endian" if binary else "ascii"
-    header = _header_bytes(encoding, len(vertices), None if faces is None else len(faces), ptype)
+    header = _header_bytes(encoding, len(vertices), None if faces is None else len(faces), ptype,
+                           with_normals)  # fmt: skip
 
     def write(handle: BinaryIO) -> None:
         handle.write(header)

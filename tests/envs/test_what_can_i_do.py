@@ -205,16 +205,51 @@ def test_bad_arguments_raise_config_errors(kwargs, message):
         small_env(**kwargs)
 
 
-def test_a_point_cloud_scene_is_refused_with_a_remedy(tmp_path: Path):
+def _floor_scan(tmp_path: Path) -> Path:
+    """A scanned 2 x 2 m floor slab (top and sides, with the scanner's normals) as a cloud file."""
     from afford_sim.geometry import PointCloud
+    from afford_sim.geometry.mesh import triangle_normals
+    from afford_sim.geometry.sampling import sample_surface
     from afford_sim.io import write_points
 
-    path = tmp_path / "cloud.ply"
-    write_points(path, PointCloud(np.random.default_rng(0).random((50, 3))))
-    with pytest.raises(InputFileError, match=r"point cloud.*surface reconstruction"):
-        small_env(kind=None, scene_path=str(path))
+    slab = box_mesh((0.0, 0.0, -0.1), (2.0, 2.0, 0.0))
+    sample = sample_surface(slab, 60_000, np.random.default_rng(0))
+    normals = triangle_normals(slab.vertices, slab.faces)[sample.face_index]
+    seen = sample.points[:, 2] > -0.099  # a scan does not see the underside
+    path = tmp_path / "scan.ply"
+    write_points(path, PointCloud(sample.points[seen], normals[seen]))
+    return path
+
+
+def test_a_point_cloud_scan_is_a_scene(tmp_path: Path):
+    path = _floor_scan(tmp_path)
+    env = small_env(kind=None, scene_path=str(path))
+    obs, info = env.reset(seed=0)
+    assert info == {"scene": str(path)} and obs["points"].shape == (256, 3)
+    top = np.flatnonzero((obs["points"][:, 2] > -1e-3)
+                         & (np.abs(obs["points"][:, :2] - 1.0).max(axis=1) < 0.5))  # fmt: skip
+    assert np.allclose(obs["normals"][top], [0, 0, 1], atol=1e-6)  # the file's normals
+    near = env.neighbourhood(int(top[0]))  # the scan's own points, not resampled
+    assert len(near) > 100 and np.all(np.linalg.norm(near - obs["points"][top[0]], axis=1)
+                                      <= env.descriptor.crop_radius_m + 1e-9)  # fmt: skip
+    obs = env.step(np.array([top[0], 0, 0, 0]))[0]
+    expected = score_multi(SceneIndex(near), obs["points"][top[0]][None].astype(np.float64),
+                           env.descriptor, env.detection_config)[0]  # fmt: skip
+    np.testing.assert_allclose(obs["scores"], expected, atol=1e-6)
+    assert obs["scores"].max() > 0.1
     with pytest.raises(InputFileError, match="no such file"):
         small_env(kind=None, scene_path=str(tmp_path / "missing.ply"))
+
+
+@pytest.mark.slow
+def test_a_commit_on_a_point_cloud_scan_is_checked_on_its_reconstruction(tmp_path: Path):
+    pytest.importorskip("open3d")
+    env = small_env(kind=None, scene_path=str(_floor_scan(tmp_path)))
+    obs = env.reset(seed=0)[0]
+    top = np.flatnonzero((obs["points"][:, 2] > -1e-3)
+                         & (np.abs(obs["points"][:, :2] - 1.0).max(axis=1) < 0.5))  # fmt: skip
+    _, reward, _, _, info = env.step(np.array([top[0], 1, 0, 0]))
+    assert reward == 1.0, info["verdict"]
 
 
 def test_a_mesh_file_scene_commits_on_its_top(tmp_path: Path):

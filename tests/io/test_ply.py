@@ -32,7 +32,10 @@ def test_cloud_round_trip_float32(tmp_path: Path, cloud: PointCloud, binary: boo
     # float32 in the file: exact to the float32 values, 1e-7 relative to the originals
     np.testing.assert_array_equal(back.points, cloud.points.astype(np.float32))
     np.testing.assert_allclose(back.points, cloud.points, rtol=1e-7, atol=1e-7)
-    assert back.normals is None
+    if cloud.normals is None:
+        assert back.normals is None
+    else:  # written as nx ny nz (float32) and normalised on reading
+        np.testing.assert_allclose(back.normals, cloud.normals, atol=1e-6)
 
 
 @pytest.mark.parametrize("binary", [True, False])
@@ -334,3 +337,30 @@ def test_write_rejects_bad_precision(tmp_path: Path, cloud: PointCloud) -> None:
 def test_write_rejects_empty_cloud(tmp_path: Path) -> None:
     with pytest.raises(ShapeError, match="at least 1"):
         write_ply(tmp_path / "c.ply", PointCloud(np.zeros((0, 3))))
+
+
+@pytest.mark.parametrize("binary", [True, False])
+def test_cloud_normals_round_trip(tmp_path: Path, binary: bool) -> None:
+    from afford_sim.geometry.mesh import PointCloud
+    from afford_sim.io import read_geometry, write_points
+
+    rng = np.random.default_rng(0)
+    normals = rng.normal(size=(20, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    normals[3] = 0.0  # unknown stays unknown
+    write_points(tmp_path / "n.ply", PointCloud(rng.random((20, 3)), normals), binary=binary)
+    back = read_geometry(tmp_path / "n.ply")
+    assert isinstance(back, PointCloud) and back.normals is not None
+    assert np.allclose(back.normals, normals, atol=1e-6)
+
+
+def test_non_finite_normals_are_refused(tmp_path: Path) -> None:
+    from afford_sim.errors import FileFormatError
+    from afford_sim.io import read_geometry
+
+    text = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+    text += "property float z\nproperty float nx\nproperty float ny\nproperty float nz\n"
+    text += "end_header\n0 0 0 0 0 1\n1 0 0 nan 0 1\n"
+    (tmp_path / "bad.ply").write_text(text, encoding="ascii")
+    with pytest.raises(FileFormatError, match="normals"):
+        read_geometry(tmp_path / "bad.ply")
