@@ -159,7 +159,14 @@ def _cmd_scan(args: argparse.Namespace) -> int:
             f"{args.dir}: the scan saw nothing within {args.max_range} m; raise --max-range",
             path=str(args.dir),
         )
-    write_points(output, PointCloud(scan.points_world))
+    normals = None
+    if args.normals:  # camera-facing local-plane normals: what the detector's normal check needs
+        from afford_sim.geometry.normals import estimate_normals
+
+        cameras = np.stack([v.T_world_camera[:3, 3] for v in scan.views])
+        normals = estimate_normals(scan.points_world, scan.points_world,
+                                   cameras[scan.view_index], k=16)  # fmt: skip
+    write_points(output, PointCloud(scan.points_world, normals))
     st = scan.stats
     thinned = (
         f"{st['n_points_raw']:,} before the {args.voxel:g} m voxel grid"
@@ -216,5 +223,8 @@ def register(subparsers: Any) -> None:
     s.add_argument("--dropout", type=float, default=0.02, help="dropout probability (0.02)")
     s.add_argument("--max-range", type=float, default=4.5, metavar="M",
                    help="no return beyond this depth, m (4.5)")
+    s.add_argument("--normals", action="store_true",
+                   help="also write nx ny nz: local-plane normals turned toward the camera that "
+                   "saw each point (lets `afford-sim detect` refuse board undersides)")
     s.add_argument("--force", action="store_true", help="overwrite an existing output file")
     s.set_defaults(func=_cmd_scan)

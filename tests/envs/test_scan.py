@@ -330,3 +330,24 @@ def test_cli_scan_writes_a_binary_ply(tmp_path, monkeypatch, capsys):
     cloud = read_geometry(out)
     assert 1000 < len(cloud) <= 2 * 160 * 120
     assert main(args) == 2  # refuses to overwrite without --force
+
+
+@pytest.mark.render
+def test_cli_scan_normals_face_the_cameras(tmp_path, monkeypatch, capsys):
+    from afford_sim.cli import main
+    from afford_sim.io import read_geometry
+
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    room = tmp_path / "room"
+    assert main(["scene", "generate", "--kind", "office", "--seed", "2", "--out", str(room)]) == 0
+    out = tmp_path / "scan.ply"
+    code = main(["scene", "scan", str(room), "--views", "2", "--seed", "3", "-o", str(out),
+                 "--width", "160", "--height", "120", "--normals"])  # fmt: skip
+    if code == 2 and "OpenGL" in capsys.readouterr().err:
+        pytest.skip("rendering unavailable")
+    assert code == 0
+    cloud = read_geometry(out)
+    assert cloud.normals is not None
+    assert np.allclose(np.linalg.norm(cloud.normals, axis=1), 1.0, atol=1e-5)
+    floor = cloud.points[:, 2] < 0.003  # the floor is seen from above: normals point up
+    assert floor.sum() > 100 and np.median(cloud.normals[floor, 2]) > 0.95
