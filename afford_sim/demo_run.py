@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from afford_sim._version import __version__
-from afford_sim.errors import ConfigError, InputFileError
+from afford_sim.errors import ConfigError, DependencyNotInstalled, InputFileError
 
 __all__ = ["DEMO_FILES", "run_demo"]
 
@@ -193,7 +193,14 @@ def run_demo(
     say(f"[4/5] physics: dropping the best {len(chosen)} detections in MuJoCo")
     t0 = time.perf_counter()
     concave = demo_scene.concave
-    pieces = demo_scene.pieces() if chosen and not concave else {}
+    pieces: dict[str, Any] = {}
+    if chosen and not concave:
+        try:
+            pieces = demo_scene.pieces()
+        except DependencyNotInstalled as err:  # e.g. a cloud without open3d: detect, say why
+            demo_scene.notes.append(f"no physics check: {err}")
+            say(f"      note: no physics check: {err}")
+            chosen = []
     update, close = progress(len(chosen), "validate")
     try:
         verdicts = validate_detections(

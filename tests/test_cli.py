@@ -216,6 +216,15 @@ def test_detect_rrd_logs_scene_points_and_detections(
     assert {"/world/scene", "/world/test_points"} <= paths
 
 
+def test_compiled_method_is_for_agglomerated_descriptors(
+    capsys: pytest.CaptureFixture[str], files: Path, descriptor: Path, tmp_path: Path
+) -> None:
+    args = _detect(files, descriptor, tmp_path / "o.json", "--points", "4", "--method", "compiled")
+    code, _, err = run(capsys, *args)
+    assert_one_line_error(code, err, "compiled", "agglomerated")
+    assert not (tmp_path / "o.json").exists()
+
+
 def test_detect_is_seeded(
     capsys: pytest.CaptureFixture[str], files: Path, descriptor: Path, tmp_path: Path
 ) -> None:

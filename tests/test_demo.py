@@ -109,3 +109,29 @@ def test_without_opengl_the_kitchen_mesh_is_sampled(monkeypatch: pytest.MonkeyPa
     assert np.allclose(np.linalg.norm(scene.test_normals, axis=1), 1.0)
     pieces = scene.pieces()
     assert any(name.startswith("floor") for name in pieces)
+
+
+@pytest.mark.slow
+def test_a_cloud_scene_without_the_recon_extra_still_detects(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from afford_sim import demo_run
+    from afford_sim.errors import DependencyNotInstalled
+    from afford_sim.geometry.mesh import PointCloud
+    from afford_sim.geometry.primitives import box_mesh
+    from afford_sim.geometry.sampling import sample_surface
+    from afford_sim.io import write_points
+    from afford_sim.validation import scene_input
+
+    table = box_mesh((-0.6, -0.4, 0.70), (0.6, 0.4, 0.74))
+    cloud = sample_surface(table, 150_000, np.random.default_rng(0)).points
+    write_points(tmp_path / "table.ply", PointCloud(cloud))
+
+    def no_open3d(*args: object, **kwargs: object) -> None:
+        raise DependencyNotInstalled('point clouds need open3d: pip install "afford-sim[recon]"')
+
+    monkeypatch.setattr(scene_input, "pieces_from_geometry", no_open3d)
+    summary = demo_run.run_demo(tmp_path / "out", scene=tmp_path / "table.ply", n_points=6)
+    assert summary["n_checked"] == 0 and any("no physics check" in n for n in summary["notes"])
+    for name in DEMO_FILES:
+        assert (tmp_path / "out" / name).is_file(), name
