@@ -192,7 +192,7 @@ def load_scene_file(
     InputFileError
         A missing or unreadable file (from :func:`afford_sim.io.read_geometry`).
     """
-    from afford_sim.geometry.mesh import is_closed, vertex_normals
+    from afford_sim.geometry.mesh import vertex_normals
     from afford_sim.geometry.sampling import sample_surface
     from afford_sim.io import read_geometry
 
@@ -216,17 +216,19 @@ def load_scene_file(
             # pose "penetrating"), so reconstruct a shelled surface from its vertices instead
             return pieces_from_geometry(PointCloud(geometry.vertices))
 
-        concave = None
-        if not is_closed(geometry.faces):
+        from afford_sim.validation.scene_input import concave_scan
+
+        concave = concave_scan(geometry)
+        if concave is not None:
             try:
                 import pybullet  # noqa: F401
 
-                concave = {"scene": geometry}
                 notes.append(
                     "an open scan mesh: physics in PyBullet, which collides the mesh as it is "
                     "(MuJoCo's convex pieces of a whole room are centimetres coarse)"
                 )
             except ImportError:
+                concave = None
                 notes.append(
                     "an open scan mesh checked in MuJoCo through a coarse surface "
                     "reconstruction; `pip install -e '.[bullet]'` to collide the mesh itself "

@@ -61,7 +61,7 @@ from afford_sim.errors import AffordSimError, FileFormatError, InputFileError
 
 if TYPE_CHECKING:
     from afford_sim._typing import Points3, Pose
-    from afford_sim.geometry.mesh import TriangleMesh
+    from afford_sim.geometry.mesh import PointCloud, TriangleMesh
     from afford_sim.validation import PoseValidation, ValidationConfig
 
 __all__ = ["ENGINES", "read_scene_pieces", "register", "summarise", "validate_detections"]
@@ -81,7 +81,9 @@ Checker = Callable[["Pose", str, Any], "PoseValidation"]
 
 
 def read_scene_pieces(
-    scene: str | Path, config: ValidationConfig, cache_dir: str | Path | None = None
+    scene: str | Path | TriangleMesh | PointCloud,
+    config: ValidationConfig,
+    cache_dir: str | Path | None = None,
 ) -> dict[str, Points3]:
     """:func:`afford_sim.validation.scene_input.read_scene_pieces` with the io readers.
 
@@ -92,25 +94,6 @@ def read_scene_pieces(
     from afford_sim.validation.scene_input import read_scene_pieces as read_pieces
 
     return read_pieces(scene, config, cache_dir, read_geometry=read_geometry)
-
-
-def _concave_scan(scene: str | Path) -> dict[str, TriangleMesh] | None:
-    """Return an open scene mesh file as PyBullet's static concave mesh (None: convex pieces).
-
-    A whole scanned room decomposed by CoACD is centimetres coarse (its threshold is relative to
-    the mesh's size), so every placement on kitchen5 starts "penetrating" in MuJoCo; PyBullet
-    collides a static triangle mesh as it is.
-    """
-    from afford_sim.geometry.mesh import TriangleMesh, is_closed
-    from afford_sim.io import read_geometry
-
-    path = Path(scene)
-    if path.is_dir():
-        return None
-    geometry = read_geometry(path)
-    if not isinstance(geometry, TriangleMesh) or is_closed(geometry.faces):
-        return None
-    return {"scene": geometry}
 
 
 def _read_mesh(path: Path, what: str) -> TriangleMesh:
@@ -302,8 +285,15 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     det_path = Path(args.detections)
     doc = read_detections(det_path)
     config = ValidationConfig()
-    concave = _concave_scan(args.scene) if args.engine == "bullet" else None
-    pieces = {} if concave else read_scene_pieces(args.scene, config, args.cache_dir)
+    scene: Any = Path(args.scene)
+    concave = None
+    if args.engine == "bullet" and scene.is_file():  # read once: a scan mesh may go as it is
+        from afford_sim.io import read_geometry
+        from afford_sim.validation.scene_input import concave_scan
+
+        scene = read_geometry(scene)
+        concave = concave_scan(scene)
+    pieces = {} if concave else read_scene_pieces(scene, config, args.cache_dir)
     t_scene = time.perf_counter() - t0
     verdicts: list[dict[str, Any]] = []
 

@@ -28,7 +28,13 @@ from afford_sim.errors import ConfigError, FileFormatError, InputFileError
 from afford_sim.geometry.mesh import PointCloud, TriangleMesh
 from afford_sim.validation.config import ValidationConfig
 
-__all__ = ["GeometryReader", "pieces_from_geometry", "pieces_from_mjcf", "read_scene_pieces"]
+__all__ = [
+    "GeometryReader",
+    "concave_scan",
+    "pieces_from_geometry",
+    "pieces_from_mjcf",
+    "read_scene_pieces",
+]
 
 GeometryReader = Callable[[Path], "TriangleMesh | PointCloud"]
 """Reads a mesh or point-cloud file (:func:`afford_sim.io.read_geometry`)."""
@@ -196,3 +202,18 @@ def read_scene_pieces(
             "read_geometry=afford_sim.io.read_geometry (the validation layer does not import io)"
         )
     return pieces_from_geometry(read_geometry(path), config, cache_dir)
+
+
+def concave_scan(geometry: TriangleMesh | PointCloud) -> dict[str, TriangleMesh] | None:
+    """Return an open scan mesh as PyBullet's static concave mesh ``{"scene": mesh}``, or None.
+
+    A whole scanned room cut into CoACD pieces is centimetres coarse (the concavity threshold is
+    relative to the mesh's size: every placement on kitchen5 starts "penetrating" in MuJoCo);
+    PyBullet collides a static triangle mesh as it is. Closed meshes and clouds return None
+    (use :func:`pieces_from_geometry`).
+    """
+    from afford_sim.geometry.mesh import is_closed
+
+    if not isinstance(geometry, TriangleMesh) or is_closed(geometry.faces):
+        return None
+    return {"scene": geometry}
