@@ -236,11 +236,11 @@ def run_demo(
 def _collision_cache() -> Path:
     """Return the decomposition cache, seeded from the checkout's ``envs/collision_cache/``."""
     import shutil
-    import tempfile
 
     import afford_sim
+    from afford_sim.validation.mujoco_scene import default_cache_dir
 
-    cache = Path(tempfile.gettempdir()) / "afford_sim_coacd"
+    cache = default_cache_dir()
     shipped = Path(afford_sim.__file__).resolve().parents[1] / "envs" / "collision_cache"
     if shipped.is_dir():
         cache.mkdir(parents=True, exist_ok=True)

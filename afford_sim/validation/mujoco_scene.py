@@ -129,6 +129,11 @@ def _cache_key(mesh: TriangleMesh, threshold: float, preprocess: str = "auto") -
     return h.hexdigest()
 
 
+def default_cache_dir() -> Path:
+    """Return the default cache of decompositions and reconstructions (tempdir/afford_sim_coacd)."""
+    return Path(tempfile.gettempdir()) / "afford_sim_coacd"
+
+
 def object_convex_pieces(
     mesh: TriangleMesh,
     config: ValidationConfig | None = None,
@@ -172,8 +177,7 @@ def object_convex_pieces(
     volume = abs(_signed_volume(mesh))
     if volume >= config.convex_volume_ratio * _hull_volume(vertices):
         return (vertices,)
-    folder = Path(cache_dir) if cache_dir is not None else Path(tempfile.gettempdir())
-    folder = folder / "afford_sim_coacd" if cache_dir is None else folder
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     if preprocess not in ("auto", "on", "off"):
         raise ConfigError(f"preprocess: expected 'auto', 'on' or 'off', found {preprocess!r}")
     path = folder / f"{_cache_key(mesh, config.decomposition_threshold, preprocess)}.npz"

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import tempfile
 from dataclasses import astuple, dataclass
 from pathlib import Path
 from types import ModuleType
@@ -306,12 +305,11 @@ def point_cloud_scene_pieces(
     ShapeError
         See :func:`reconstruct_surface`.
     """
-    from afford_sim.validation.mujoco_scene import object_convex_pieces
+    from afford_sim.validation.mujoco_scene import default_cache_dir, object_convex_pieces
 
     recon = recon or ReconstructionConfig()
     points = check_points(points, "points", min_count=recon.min_points)
-    folder = Path(cache_dir) if cache_dir is not None else Path(tempfile.gettempdir())
-    folder = folder / "afford_sim_coacd" if cache_dir is None else folder
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     path = folder / f"recon-{_cloud_key(points, normals, recon)}.npz"
     if path.is_file():
         with np.load(path) as data:
