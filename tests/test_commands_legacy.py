@@ -92,6 +92,22 @@ def test_agglomerate_files(
     assert desc.meta["reduction"] == pytest.approx(reduction)
 
 
+def test_agglomerate_joint_layout(
+    tmp_path: Path, library: tuple[Path, list[InteractionTensor]]
+) -> None:
+    folder, tensors = library
+    out = tmp_path / "joint.npz"
+    assert main(["agglomerate", "--library", str(folder), "--layout", "joint", "-o", str(out)]) == 0
+    desc = read_agglomerated(out)
+    by_name = sorted(tensors, key=lambda t: t.object_name)  # the library order
+    direct = agglomerate(by_name, AgglomerationConfig(layout="joint"))
+    assert desc.layout == "joint"
+    for name in ARRAYS:
+        np.testing.assert_array_equal(getattr(desc, name), getattr(direct, name), err_msg=name)
+    with pytest.raises(SystemExit):
+        main(["agglomerate", "--library", str(folder), "--layout", "rows", "-o", str(out)])
+
+
 def test_agglomerate_library_in_name_order(multi: Path) -> None:
     desc = read_agglomerated(multi)
     assert desc.names == [("Place", "big-box"), ("Place", "bowl")]

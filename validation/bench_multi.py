@@ -7,13 +7,16 @@ faithful reference path (crop + KD-tree per test point, like the original), the 
 (the same search in a thread pool) and the compiled path (numba kernel over the bucket grid,
 bounded searches), the speed-ups over the reference, each path's largest score difference from
 the reference and the agreement of the accepted (test point, affordance, orientation) sets, and
-peak memory. Ends with one JSON line.
+peak memory. Both grid layouts of the agglomeration are measured by default, each against
+its own reference: ``blocks`` (orientation 0 gridded and rotated, the published layout) and
+``joint`` (all orientations in one grid, as ``agglo_clean.m``: half the cells, so half the
+nearest-neighbour queries). Ends with one JSON line.
 
 Usage::
 
     python validation/bench_multi.py [--library descriptors/library | --agglomerated M.npz]
-        [--cell 0.01] [--test-points 32] [--compiled-test-points 256]
-        [--dense-points 2000000] [--seed 0]
+        [--cell 0.01] [--layouts blocks joint] [--test-points 32]
+        [--compiled-test-points 256] [--dense-points 2000000] [--seed 0]
 
 Issue 4's target is >= 1,000 test points/s for 84+ affordances x 8 orientations with
 preprocessing <= 2 s per million points; this script reports where we stand. The machine may be
@@ -27,12 +30,18 @@ import json
 import resource
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
+from afford_sim.descriptors.agglomeration import (
+    LAYOUTS,
+    AgglomeratedDescriptor,
+    AgglomerationConfig,
+    agglomerate,
+)
 from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_multi
-from afford_sim.geometry.bucket_grid import build_bucket_grid
+from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.io import read_geometry
@@ -49,102 +58,62 @@ def _agreement(a: np.ndarray, b: np.ndarray, threshold: float) -> float:
     return 1.0 if union == 0 else float((acc_a & acc_b).sum()) / union
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--library", type=Path, default=_ROOT / "descriptors" / "library")
-    ap.add_argument("--agglomerated", type=Path, default=None,
-                    help="read this agglomerated descriptor instead of agglomerating --library")
-    ap.add_argument("--kitchen", type=Path, default=_KITCHEN)
-    ap.add_argument("--cell", type=float, default=0.01)
-    ap.add_argument("--test-points", type=int, default=32)
-    ap.add_argument("--compiled-test-points", type=int, default=256,
-                    help="extra test points timed on the compiled path alone (steadier rate)")
-    ap.add_argument("--dense-points", type=int, default=2_000_000)
-    ap.add_argument("--threshold", type=float, default=0.7)
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args()  # fmt: skip
-    if not args.kitchen.exists():
-        raise SystemExit(f"{args.kitchen}: not found; pass --kitchen PATH to kitchen5.ply")
-    rng = np.random.default_rng(args.seed)
-    t0 = time.perf_counter()
-    if args.agglomerated is not None:
-        desc = read_agglomerated(args.agglomerated)
-    else:
-        files = sorted(args.library.glob("*.npz"))
-        if not files:
-            raise SystemExit(f"{args.library}: no descriptors; run `afford-sim build-descriptors`")
-        desc = agglomerate([read_tensor(f) for f in files], AgglomerationConfig(cell_m=args.cell))
-    t_agg = time.perf_counter() - t0
+def _measure(
+    desc: AgglomeratedDescriptor,
+    scene: SceneIndex,
+    grid: BucketGrid,
+    test_points: np.ndarray,
+    extra: np.ndarray,
+    threshold: float,
+) -> dict[str, Any]:
+    """Rates, score differences and agreement of the three paths on one descriptor."""
     m = desc.meta
-    print(f"agglomerated {m['n_affordances']} iTs at {m.get('cell_m', args.cell) * 100:.1f} cm: "
-          f"{m['n_keypoints_in']:,} keypoints -> {m['n_cells']:,} cells "
-          f"({m['reduction']:.1f}x), {m['n_entries']:,} entries, in {t_agg:.2f} s")
-
-    kitchen = read_geometry(args.kitchen)
-    per_m = args.dense_points / 1e6
-    t0 = time.perf_counter()
-    dense = sample_surface(kitchen, args.dense_points, rng).points
-    t_sample = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    scene = SceneIndex(dense)
-    t_tree = time.perf_counter() - t0
-    config_c = MultiDetectionConfig(method="compiled", threshold=args.threshold)
-    t0 = time.perf_counter()
-    grid = build_bucket_grid(dense, bucket_m=config_c.bucket_m)
-    t_grid = time.perf_counter() - t0
-    print(f"preprocess {args.dense_points:,} points: sampling {t_sample:.2f} s, KD-tree "
-          f"{t_tree:.2f} s, bucket grid {t_grid:.2f} s ({grid.nbytes / 2**20:.0f} MB); per "
-          f"million: fast/reference {(t_sample + t_tree) / per_m:.2f} s, compiled "
-          f"{(t_sample + t_grid) / per_m:.2f} s")
-
-    n_all = args.test_points + args.compiled_test_points
-    idx = rng.choice(len(kitchen.vertices), size=min(n_all, len(kitchen.vertices)), replace=False)
-    test_points = kitchen.vertices[idx[: args.test_points]]
-    extra = kitchen.vertices[idx[args.test_points :]]
+    config_c = MultiDetectionConfig(method="compiled", threshold=threshold)
     t0 = time.perf_counter()
     score_multi(scene, test_points[:1], desc, config_c, grid=grid)  # numba load / compile
     t_load = time.perf_counter() - t0
     print(f"compiled kernel load (compiles once per machine, then cached): {t_load:.2f} s")
-
     rates, scores = {}, {}
     for method in ("reference", "fast", "compiled"):
         config = config_c if method == "compiled" else MultiDetectionConfig(
-            method=method, threshold=args.threshold)  # fmt: skip
+            method=method, threshold=threshold)  # fmt: skip
         t0 = time.perf_counter()
         scores[method] = score_multi(scene, test_points, desc, config, grid=grid)
         dt = time.perf_counter() - t0
         rates[method] = len(test_points) / dt
-        print(f"{method:>9}: {len(test_points)} test points x {m['n_affordances']} affordances x "
-              f"8 orientations in {dt:.2f} s = {rates[method]:.2f} test points/s")
+        print(
+            f"{method:>9}: {len(test_points)} test points x {m['n_affordances']} affordances x "
+            f"8 orientations in {dt:.2f} s = {rates[method]:.2f} test points/s"
+        )
     if len(extra):
         t0 = time.perf_counter()
         score_multi(scene, extra, desc, config_c, grid=grid)
         dt = time.perf_counter() - t0
         rates["compiled_large"] = len(extra) / dt
-        print(f" compiled: {len(extra)} more test points in {dt:.2f} s = "
-              f"{rates['compiled_large']:.2f} test points/s")
+        print(
+            f" compiled: {len(extra)} more test points in {dt:.2f} s = "
+            f"{rates['compiled_large']:.2f} test points/s"
+        )
     ref = scores["reference"]
     diff = {k: float(np.abs(scores[k] - ref).max()) for k in ("fast", "compiled")}
     low = float((ref - scores["compiled"]).max())
     high = float((scores["compiled"] - ref).max())
-    agree = {k: _agreement(scores[k], ref, args.threshold) for k in ("fast", "compiled")}
+    agree = {k: _agreement(scores[k], ref, threshold) for k in ("fast", "compiled")}
     bound = float(np.exp(-(config_c.bound_sigmas**2) / 2.0))
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     speed = {k: rates[k] / rates["reference"] for k in ("fast", "compiled")}
-    print(f"side by side (test points/s): reference {rates['reference']:.2f} | fast "
-          f"{rates['fast']:.2f} ({speed['fast']:.2f}x) | compiled {rates['compiled']:.2f} "
-          f"({speed['compiled']:.2f}x); compiled / fast {rates['compiled'] / rates['fast']:.2f}x")
-    print(f"max score difference vs reference: fast {diff['fast']:.2e}, compiled "
-          f"{diff['compiled']:.2e} (compiled at most {low:.2e} low, {high:.2e} high; claimed "
-          f"bound {bound:.2e}); accepted-set agreement at {args.threshold}: fast "
-          f"{agree['fast']:.4f}, compiled {agree['compiled']:.4f}; peak memory {peak_mb:.0f} MB")
-    print(json.dumps({
-        "bench": "multi", "n_affordances": m["n_affordances"], "cell_m": args.cell,
+    print(
+        f"side by side (test points/s): reference {rates['reference']:.2f} | fast "
+        f"{rates['fast']:.2f} ({speed['fast']:.2f}x) | compiled {rates['compiled']:.2f} "
+        f"({speed['compiled']:.2f}x); compiled / fast {rates['compiled'] / rates['fast']:.2f}x"
+    )
+    print(
+        f"max score difference vs reference: fast {diff['fast']:.2e}, compiled "
+        f"{diff['compiled']:.2e} (compiled at most {low:.2e} low, {high:.2e} high; claimed "
+        f"bound {bound:.2e}); accepted-set agreement at {threshold}: fast "
+        f"{agree['fast']:.4f}, compiled {agree['compiled']:.4f}"
+    )
+    return {
         "n_cells": m["n_cells"], "n_entries": m["n_entries"], "reduction": round(m["reduction"], 2),
-        "dense_points": args.dense_points, "sample_s": round(t_sample, 3),
-        "kdtree_s": round(t_tree, 3), "grid_s": round(t_grid, 3),
-        "prepare_s_per_million_fast": round((t_sample + t_tree) / per_m, 3),
-        "prepare_s_per_million_compiled": round((t_sample + t_grid) / per_m, 3),
         "kernel_load_s": round(t_load, 3),
         "reference_points_per_s": round(rates["reference"], 3),
         "fast_points_per_s": round(rates["fast"], 3),
@@ -154,8 +123,108 @@ def main() -> None:
         "max_score_diff_fast": diff["fast"], "max_score_diff_compiled": diff["compiled"],
         "compiled_bound": bound, "accepted_agreement_fast": round(agree["fast"], 4),
         "accepted_agreement_compiled": round(agree["compiled"], 4),
-        "peak_memory_mb": round(peak_mb, 1), "test_points": args.test_points,
-        "compiled_test_points": len(extra), "target_points_per_s": 1000,
+    }  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--library", type=Path, default=_ROOT / "descriptors" / "library")
+    ap.add_argument(
+        "--agglomerated",
+        type=Path,
+        default=None,
+        help="read this agglomerated descriptor instead of agglomerating --library",
+    )
+    ap.add_argument("--kitchen", type=Path, default=_KITCHEN)
+    ap.add_argument("--cell", type=float, default=0.01)
+    ap.add_argument(
+        "--layouts",
+        nargs="+",
+        choices=LAYOUTS,
+        default=list(LAYOUTS),
+        help="grid layouts to agglomerate and measure (ignored with --agglomerated)",
+    )
+    ap.add_argument("--test-points", type=int, default=32)
+    ap.add_argument(
+        "--compiled-test-points",
+        type=int,
+        default=256,
+        help="extra test points timed on the compiled path alone (steadier rate)",
+    )
+    ap.add_argument("--dense-points", type=int, default=2_000_000)
+    ap.add_argument("--threshold", type=float, default=0.7)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()  # fmt: skip
+    if not args.kitchen.exists():
+        raise SystemExit(f"{args.kitchen}: not found; pass --kitchen PATH to kitchen5.ply")
+    rng = np.random.default_rng(args.seed)
+    descs: dict[str, AgglomeratedDescriptor] = {}
+    if args.agglomerated is not None:
+        d = read_agglomerated(args.agglomerated)
+        descs[d.layout] = d
+    else:
+        files = sorted(args.library.glob("*.npz"))
+        if not files:
+            raise SystemExit(f"{args.library}: no descriptors; run `afford-sim build-descriptors`")
+        tensors = [read_tensor(f) for f in files]
+        for layout in args.layouts:
+            t0 = time.perf_counter()
+            descs[layout] = agglomerate(tensors, AgglomerationConfig(cell_m=args.cell,
+                                                                     layout=layout))  # fmt: skip
+            m = descs[layout].meta
+            print(
+                f"agglomerated {m['n_affordances']} iTs at {args.cell * 100:.1f} cm, layout "
+                f"{layout}: {m['n_keypoints_in']:,} keypoints -> {m['n_cells']:,} cells "
+                f"({m['reduction']:.1f}x), {m['n_entries']:,} entries, in "
+                f"{time.perf_counter() - t0:.2f} s"
+            )
+
+    kitchen = read_geometry(args.kitchen)
+    per_m = args.dense_points / 1e6
+    t0 = time.perf_counter()
+    dense = sample_surface(kitchen, args.dense_points, rng).points
+    t_sample = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    scene = SceneIndex(dense)
+    t_tree = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    grid = build_bucket_grid(dense, bucket_m=MultiDetectionConfig().bucket_m)
+    t_grid = time.perf_counter() - t0
+    print(
+        f"preprocess {args.dense_points:,} points: sampling {t_sample:.2f} s, KD-tree "
+        f"{t_tree:.2f} s, bucket grid {t_grid:.2f} s ({grid.nbytes / 2**20:.0f} MB); per "
+        f"million: fast/reference {(t_sample + t_tree) / per_m:.2f} s, compiled "
+        f"{(t_sample + t_grid) / per_m:.2f} s"
+    )
+
+    n_all = args.test_points + args.compiled_test_points
+    idx = rng.choice(len(kitchen.vertices), size=min(n_all, len(kitchen.vertices)), replace=False)
+    test_points = kitchen.vertices[idx[: args.test_points]]
+    extra = kitchen.vertices[idx[args.test_points :]]
+    results = {}
+    for layout, desc in descs.items():
+        print(f"--- layout {layout} ---")
+        results[layout] = _measure(desc, scene, grid, test_points, extra, args.threshold)
+    if {"blocks", "joint"} <= results.keys():
+        ratio = {k: results["joint"][k] / results["blocks"][k]
+                 for k in ("compiled_points_per_s", "compiled_points_per_s_large")}  # fmt: skip
+        print(
+            f"joint / blocks, compiled path, same run: {ratio['compiled_points_per_s']:.2f}x "
+            f"({len(test_points)} test points), {ratio['compiled_points_per_s_large']:.2f}x "
+            f"({len(extra)} more)"
+        )
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"peak memory {peak_mb:.0f} MB")
+    first = next(iter(descs.values()))
+    print(json.dumps({
+        "bench": "multi", "n_affordances": first.n_affordances, "cell_m": args.cell,
+        "dense_points": args.dense_points, "sample_s": round(t_sample, 3),
+        "kdtree_s": round(t_tree, 3), "grid_s": round(t_grid, 3),
+        "prepare_s_per_million_fast": round((t_sample + t_tree) / per_m, 3),
+        "prepare_s_per_million_compiled": round((t_sample + t_grid) / per_m, 3),
+        "layouts": results, "peak_memory_mb": round(peak_mb, 1),
+        "test_points": args.test_points, "compiled_test_points": len(extra),
+        "target_points_per_s": 1000,
     }))  # fmt: skip
 
 

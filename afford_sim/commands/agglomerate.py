@@ -23,7 +23,7 @@ log = logging.getLogger(__name__)
 
 def register(subparsers: Any) -> None:
     """Add the ``agglomerate`` subcommand to the CLI's subparsers."""
-    from afford_sim.descriptors.agglomeration import CENTROID_RULES, VARIANTS
+    from afford_sim.descriptors.agglomeration import CENTROID_RULES, LAYOUTS, VARIANTS
     from afford_sim.descriptors.keypoints import SAMPLERS
 
     p = subparsers.add_parser(
@@ -59,6 +59,14 @@ def register(subparsers: Any) -> None:
         choices=SAMPLERS,
         default="weighted",
         help="keypoint set of each iT (default weighted, as the authors' agglomeration)",
+    )
+    p.add_argument(
+        "--layout",
+        choices=LAYOUTS,
+        default="blocks",
+        help="blocks (default): orientation 0 gridded and rotated into 8 blocks, the published "
+        "layout; joint: all 8 orientations in one grid as agglo_clean.m (about half the cells, "
+        "so faster detection; not exportable with export-legacy)",
     )
     p.add_argument("-o", "--output", required=True, metavar="MULTI.npz", help="output file")
     p.add_argument("--force", action="store_true", help="overwrite an existing output file")
@@ -122,8 +130,9 @@ def run(args: argparse.Namespace) -> int:
         )
     output = check_output_file(args.output, ".npz", args.force)
     config = AgglomerationConfig(
-        cell_m=args.cell, centroid=args.centroid, variant=args.variant, sampler=args.sampler
-    )
+        cell_m=args.cell, centroid=args.centroid, variant=args.variant, sampler=args.sampler,
+        layout=args.layout,
+    )  # fmt: skip
     if args.library:
         files = _library_files(args.library, output)
     else:
@@ -160,6 +169,6 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"wrote {output}: {desc.n_affordances} affordances, {len(desc.counts):,} cells, "
         f"{len(desc.weights):,} entries (cell {config.cell_m:g} m, centroid {config.centroid}, "
-        f"variant {config.variant}) in {elapsed:.1f} s"
+        f"variant {config.variant}, layout {config.layout}) in {elapsed:.1f} s"
     )
     return 0

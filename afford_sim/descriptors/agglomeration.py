@@ -13,12 +13,25 @@ Centroid rules: ``"all"`` (default, the authors' code): the mean of every keypoi
 ``"selected"`` (the paper's Algorithm 1): after selection, the mean of the kept entries. The
 ``"all"`` descriptor variant (the paper's iT-All) keeps every member of a cell as an entry.
 
+Two grid layouts (``AgglomerationConfig.layout``):
+
+- ``"blocks"`` (default): we grid the orientation-0 keypoints and replicate the cells for the 8
+  orientations by rotation. The descriptor is then exactly rotation-equivariant and its layout
+  is that of the published one (§6, every entry of a block-``o`` cell has orientation ``o``);
+  within a block, "one per (affordance, orientation)" (code) and "one per affordance" (paper)
+  coincide. This differs from ``agglo_clean.m``, which grids all 8 rotated copies together.
+- ``"joint"``: as ``agglo_clean.m`` (§3 steps 1-4): all 8 rotated copies of every keypoint go
+  into one grid, and each cell keeps one member per (affordance, orientation) present, closest
+  to the centroid; one test vector per cell then serves entries of several orientations. On
+  the committed 85-entry library this halves the cells at 1 cm (44,884 instead of 88,816), so
+  detection makes half the nearest-neighbour queries (the compiled path measured 1.35-1.43x
+  faster: each query scores twice the entries, and fewer cells are less coherent; see
+  ``validation/RESULTS.md``). The legacy format cannot hold it (its
+  consistency rules require the block layout): :func:`afford_sim.io.legacy.write_legacy`
+  refuses it.
+
 Deviations, on purpose:
 
-- We grid the orientation-0 keypoints and replicate by rotation, rather than gridding all 8
-  rotated copies together as ``agglo_clean.m`` does. The descriptor is then exactly
-  rotation-equivariant and its layout is that of the published one; within a block, "one per
-  (affordance, orientation)" (code) and "one per affordance" (paper) coincide.
 - No descriptor is skipped for a small keypoint bounding box (``agglo_clean.m`` skips < 0.1 m,
   which would drop small objects and shifts its affordance ids, §10.11).
 - Entry weights are the keypoints' own weights (normalised over each affordance's filtered
@@ -43,6 +56,7 @@ from afford_sim.geometry.rotations import yaw_matrices
 
 __all__ = [
     "CENTROID_RULES",
+    "LAYOUTS",
     "VARIANTS",
     "AgglomeratedDescriptor",
     "AgglomerationConfig",
@@ -53,6 +67,8 @@ CENTROID_RULES = ("all", "selected")
 """Centroid of a cell: mean of all members (code) or of the kept entries (paper)."""
 VARIANTS = ("agglomerated", "all")
 """Entries kept per cell: one per affordance, or every member (iT-All)."""
+LAYOUTS = ("blocks", "joint")
+"""Grid layouts: orientation 0 gridded and replicated, or all orientations in one grid."""
 
 
 @dataclass(frozen=True)
@@ -69,12 +85,18 @@ class AgglomerationConfig:
         One entry per affordance per cell, or every member (iT-All).
     sampler : {"weighted", "uniform"}
         Keypoint set of each iT to agglomerate (the code uses the weight-driven one).
+    layout : {"blocks", "joint"}
+        ``"blocks"`` (default): orientation 0 gridded and replicated by rotation, the published
+        layout; ``"joint"``: all orientations in one grid, as ``agglo_clean.m`` (about half the
+        cells, so half the nearest-neighbour queries at test time; not exportable to the
+        legacy format).
     """
 
     cell_m: float = 0.01
     centroid: str = "all"
     variant: str = "agglomerated"
     sampler: str = "weighted"
+    layout: str = "blocks"
 
     def __post_init__(self) -> None:
         if not self.cell_m > 0:
@@ -85,15 +107,20 @@ class AgglomerationConfig:
             )
         if self.variant not in VARIANTS:
             raise ConfigError(f"variant: expected one of {VARIANTS}, found {self.variant!r}")
+        if self.layout not in LAYOUTS:
+            raise ConfigError(f"layout: expected one of {LAYOUTS}, found {self.layout!r}")
 
 
 @dataclass(frozen=True)
 class AgglomeratedDescriptor:
-    """A multi-affordance descriptor: cells (per orientation block) and their entries.
+    """A multi-affordance descriptor: cells and their entries.
 
-    Rows are orientation-major: cell row ``o * C + j`` is cell ``j`` of block ``o``, and its
-    entries are rows ``[start, start + count)`` of the entry arrays (all ``8 E`` long, block ``o``
-    at ``[o E, (o + 1) E)``).
+    The entries of cell row ``j`` are rows ``[starts[j], starts[j] + counts[j])`` of the entry
+    arrays. Block layout (``meta["layout"] == "blocks"``, the default and the published one):
+    rows are orientation-major, cell row ``o * C + j`` is cell ``j`` of block ``o`` and entry
+    block ``o`` is ``[o E, (o + 1) E)``. Joint layout: one grid over all orientations, a cell's
+    entries may have several orientations. The shapes below are those of the block layout; in
+    the joint layout ``8 C`` and ``8 E`` are simply the numbers of cells and entries.
 
     Attributes
     ----------
@@ -154,8 +181,15 @@ class AgglomeratedDescriptor:
         return len(self.names)
 
     @property
+    def layout(self) -> str:
+        """Grid layout, ``"blocks"`` or ``"joint"`` (see :class:`AgglomerationConfig`)."""
+        return str(self.meta.get("layout", "blocks"))
+
+    @property
     def n_cells(self) -> int:
-        """Cells per orientation block, ``C``."""
+        """Cells per orientation block, ``C`` (block layout); all cells (joint layout)."""
+        if self.layout == "joint":
+            return len(self.counts)
         return len(self.counts) // self.n_orientations
 
     @property
@@ -194,6 +228,56 @@ def _grid_nodes(points: Points3, cell_m: float) -> NDArray[np.int64]:
     span = np.floor((points.max(axis=0) - lo) / cell_m + 1e-9).astype(np.int64)
     nodes = np.rint((points - lo) / cell_m).astype(np.int64)
     return np.asarray(np.minimum(nodes, span), dtype=np.int64)
+
+
+def _grid_and_select(
+    x: Points3, a_id: NDArray[np.int64], o_id: NDArray[np.int64], config: AgglomerationConfig
+) -> tuple[Points3, NDArray[np.int64], NDArray[np.int64]]:
+    """Grid keypoints, compute centroids and select the kept entries (Algorithm 1).
+
+    Parameters
+    ----------
+    x : (k, 3) float64
+        Keypoints, anchor frame, metres.
+    a_id, o_id : (k,) int64
+        Affordance and orientation of each keypoint.
+    config : AgglomerationConfig
+        Cell size, centroid rule and variant.
+
+    Returns
+    -------
+    centroids : (c, 3) float64
+        Cell centroids, metres.
+    keep : (e,) int64
+        Kept keypoint rows, sorted by (cell, affordance, orientation).
+    counts : (c,) int64
+        Kept entries per cell.
+    """
+    nodes = _grid_nodes(x, config.cell_m)
+    _, cell_of, cell_sizes = np.unique(nodes, axis=0, return_inverse=True, return_counts=True)
+    cell_of = cell_of.ravel()
+    n_cells = len(cell_sizes)
+    centroid = np.zeros((n_cells, 3))
+    np.add.at(centroid, cell_of, x)
+    centroid /= cell_sizes[:, None]
+    if config.variant == "all":
+        keep = np.arange(len(x))
+    else:
+        # one member per (cell, affordance, orientation), the closest to the centroid
+        dist = np.linalg.norm(x - centroid[cell_of], axis=1)
+        order = np.lexsort((np.arange(len(x)), dist, o_id, a_id, cell_of))
+        c, a, o = cell_of[order], a_id[order], o_id[order]
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = (c[1:] != c[:-1]) | (a[1:] != a[:-1]) | (o[1:] != o[:-1])
+        keep = order[first]
+    keep = keep[np.lexsort((o_id[keep], a_id[keep], cell_of[keep]))]
+    kept_cells = cell_of[keep]
+    counts = np.bincount(kept_cells, minlength=n_cells).astype(np.int64)
+    if config.centroid == "selected":
+        centroid = np.zeros((n_cells, 3))
+        np.add.at(centroid, kept_cells, x[keep])
+        centroid /= counts[:, None]
+    return centroid, keep.astype(np.int64), counts
 
 
 def agglomerate(
@@ -246,60 +330,57 @@ def agglomerate(
     w = np.concatenate(wts)
     a_id = np.concatenate(aff)
     k_id = np.concatenate(kid)
-
-    nodes = _grid_nodes(x, config.cell_m)
-    _, cell_of, cell_sizes = np.unique(nodes, axis=0, return_inverse=True, return_counts=True)
-    cell_of = cell_of.ravel()
-    n_cells = len(cell_sizes)
-    centroid = np.zeros((n_cells, 3))
-    np.add.at(centroid, cell_of, x)
-    centroid /= cell_sizes[:, None]
-
-    if config.variant == "all":
-        keep = np.arange(len(x))
-    else:
-        dist = np.linalg.norm(x - centroid[cell_of], axis=1)
-        order = np.lexsort((np.arange(len(x)), dist, a_id, cell_of))
-        first = np.ones(len(order), dtype=bool)
-        first[1:] = (cell_of[order][1:] != cell_of[order][:-1]) | (
-            a_id[order][1:] != a_id[order][:-1]
-        )
-        keep = order[first]
-    keep = keep[np.lexsort((a_id[keep], cell_of[keep]))]
-    kept_cells = cell_of[keep]
-    counts0 = np.bincount(kept_cells, minlength=n_cells).astype(np.int64)
-    if config.centroid == "selected":
-        centroid = np.zeros((n_cells, 3))
-        np.add.at(centroid, kept_cells, x[keep])
-        centroid /= counts0[:, None]
-
     rot = yaw_matrices(n_o)
-    n_e = len(keep)
-    counts = np.tile(counts0, n_o)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     n_keypoints = len(x)
+    if config.layout == "joint":
+        # agglo_clean.m: the 8 rotated copies of every keypoint in one grid
+        x = np.concatenate([x @ r.T for r in rot])
+        v = np.tile(v, (n_o, 1))
+        w = np.tile(w, n_o)
+        a_id = np.tile(a_id, n_o)
+        k_id = np.tile(k_id, n_o)
+        o_id = np.repeat(np.arange(n_o, dtype=np.int64), n_keypoints)
+    else:
+        o_id = np.zeros(len(x), dtype=np.int64)
+    centroid, keep, counts0 = _grid_and_select(x, a_id, o_id, config)
     meta = {
         "cell_m": config.cell_m,
         "centroid": config.centroid,
         "variant": config.variant,
         "sampler": config.sampler,
+        "layout": config.layout,
         "n_affordances": len(tensors),
         "n_keypoints_in": n_keypoints * n_o,
-        "n_cells": n_cells * n_o,
-        "n_entries": n_e * n_o,
-        "reduction": (n_keypoints * n_o) / float(n_cells * n_o),
     }
+    if config.layout == "joint":
+        counts, centroids, points = counts0, centroid, x[keep]
+        orientations = o_id[keep]
+        vectors, weights, affordance_ids, keypoint_ids = v[keep], w[keep], a_id[keep], k_id[keep]
+    else:
+        n_e = len(keep)
+        counts = np.tile(counts0, n_o)
+        centroids = np.concatenate([centroid @ r.T for r in rot])
+        points = np.concatenate([x[keep] @ r.T for r in rot])
+        orientations = np.repeat(np.arange(n_o, dtype=np.int64), n_e)
+        vectors = np.tile(v[keep], (n_o, 1))
+        weights = np.tile(w[keep], n_o)
+        affordance_ids = np.tile(a_id[keep], n_o)
+        keypoint_ids = np.tile(k_id[keep], n_o)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    meta["n_cells"] = len(counts)
+    meta["n_entries"] = len(weights)
+    meta["reduction"] = (n_keypoints * n_o) / float(len(counts))
     return AgglomeratedDescriptor(
         names=[(t.affordance, t.object_name) for t in tensors],
-        centroids=np.concatenate([centroid @ r.T for r in rot]),
+        centroids=centroids,
         counts=counts,
         starts=starts,
-        points=np.concatenate([x[keep] @ r.T for r in rot]),
-        vectors=np.tile(v[keep], (n_o, 1)),
-        weights=np.tile(w[keep], n_o),
-        affordance_ids=np.tile(a_id[keep], n_o),
-        orientations=np.repeat(np.arange(n_o, dtype=np.int64), n_e),
-        keypoint_ids=np.tile(k_id[keep], n_o),
+        points=points,
+        vectors=vectors,
+        weights=weights,
+        affordance_ids=affordance_ids,
+        orientations=orientations,
+        keypoint_ids=keypoint_ids,
         T_anchor_object=np.stack([t.T_anchor_object for t in tensors]),
         query_diagonal_m=np.array([t.query_diagonal_m for t in tensors]),
         blocked_voxels=[t.blocked_voxels for t in tensors],

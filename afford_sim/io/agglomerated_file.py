@@ -27,6 +27,10 @@ key                         shape             content
 ``voxel_m``                 (n_aff,)          voxel edge of each affordance (length as above)
 ==========================  ================  =================================================
 
+A descriptor agglomerated with ``layout="joint"`` (``descriptor_meta["layout"]``) has one grid
+over all orientations: ``n_o C`` and ``n_o E`` are then just its numbers of cells and entries,
+and a cell's entries may have several orientations. Files without the key have the block layout.
+
 A single iT file (:mod:`afford_sim.io.tensor_file`) has no ``kind`` in its metadata;
 :func:`read_any_descriptor` uses that to load either. Files are written atomically and read with
 ``allow_pickle=False``.
@@ -199,8 +203,11 @@ def _check_layout(
     n_o: int,
     ids: tuple[NDArray[np.int64], NDArray[np.int64]],
     n_aff: int,
+    layout: str,
 ) -> None:
-    if n_o < 1 or len(counts) % n_o:
+    if layout not in ("blocks", "joint"):
+        raise _corrupt(p, f"layout {layout!r}, expected 'blocks' or 'joint'")
+    if n_o < 1 or (layout == "blocks" and len(counts) % n_o):
         raise _corrupt(p, f"{len(counts)} cell rows do not split into {n_o} orientation blocks")
     if np.any(counts < 0) or int(counts.sum()) != n_entries:
         raise _corrupt(p, f"cell counts sum to {int(counts.sum())}, expected {n_entries} entries")
@@ -274,7 +281,9 @@ def read_agglomerated(path: PathLike) -> AgglomeratedDescriptor:
         starts = _get(data, "starts", p, (n_cells,), "iu").astype(np.int64)
         aff = _get(data, "affordance_ids", p, (n_e,), "iu").astype(np.int64)
         ori = _get(data, "orientations", p, (n_e,), "iu").astype(np.int64)
-        _check_layout(p, counts, starts, n_e, n_o, (aff, ori), n_aff)
+        descriptor_meta = dict(meta.get("descriptor_meta") or {})
+        layout = descriptor_meta.get("layout", "blocks")  # older files: blocks
+        _check_layout(p, counts, starts, n_e, n_o, (aff, ori), n_aff, layout)
         blocked, voxel_m = _blocked(data, p, n_aff)
         return AgglomeratedDescriptor(
             names=names,
@@ -292,7 +301,7 @@ def read_agglomerated(path: PathLike) -> AgglomeratedDescriptor:
             blocked_voxels=blocked,
             voxel_m=voxel_m,
             n_orientations=n_o,
-            meta=dict(meta.get("descriptor_meta") or {}),
+            meta=descriptor_meta,
         )
 
 

@@ -169,6 +169,12 @@ def find_legacy_ids(folder: PathLike) -> list[int]:
 
 
 def _check_exportable(desc: AgglomeratedDescriptor) -> None:
+    if desc.layout == "joint":
+        raise ConfigError(
+            "the descriptor was agglomerated with layout='joint' (one grid over all "
+            "orientations), but the legacy format stores 8 rotated blocks; agglomerate again "
+            "with layout='blocks' (the default; `afford-sim agglomerate --layout blocks`)"
+        )
     if desc.n_orientations != LEGACY_ORIENTATIONS:
         raise ConfigError(
             f"the legacy format holds {LEGACY_ORIENTATIONS} orientations, the descriptor has "

@@ -228,6 +228,81 @@ def test_reduction_is_reported_in_meta(desc: AgglomeratedDescriptor) -> None:
     assert (m["cell_m"], m["centroid"], m["variant"]) == (CELL_M, "all", "agglomerated")
 
 
+# --- joint layout (agglo_clean.m: all orientations in one grid) -------------------------------
+
+
+@pytest.fixture(scope="module")
+def joint(tensors: list[InteractionTensor]) -> AgglomeratedDescriptor:
+    return agglomerate(tensors, AgglomerationConfig(cell_m=CELL_M, layout="joint"))
+
+
+def _rotated_inputs(
+    tensors: list[InteractionTensor],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The 8 rotated copies of every weighted keypoint, their affordance and orientation."""
+    x, aff, _ = _inputs(tensors)
+    rot = yaw_matrices(8)
+    xs = np.concatenate([x @ r.T for r in rot])
+    return xs, np.tile(aff, 8), np.repeat(np.arange(8), len(x))
+
+
+def test_joint_cells_partition_the_rotated_keypoints(
+    joint: AgglomeratedDescriptor, desc: AgglomeratedDescriptor, tensors: list[InteractionTensor]
+) -> None:
+    xs, _, _ = _rotated_inputs(tensors)
+    lo, hi = xs.min(axis=0), xs.max(axis=0)
+    cell_node: dict[int, tuple[int, ...]] = {}
+    for node, j in zip(map(tuple, _nodes(joint.points, lo, hi, CELL_M)), joint.entry_cells.tolist(),
+                       strict=True):  # fmt: skip
+        assert cell_node.setdefault(j, node) == node
+    assert len(set(cell_node.values())) == len(joint.counts) == joint.n_cells
+    assert {tuple(n) for n in _nodes(xs, lo, hi, CELL_M)} == set(cell_node.values())
+    # orientations share cells, so there are fewer than in the 8 rotated blocks
+    assert len(joint.counts) < len(desc.counts)
+    assert joint.layout == "joint" and desc.layout == "blocks"
+    assert joint.meta["reduction"] == pytest.approx(len(xs) / len(joint.counts))
+
+
+def test_joint_keeps_one_member_per_affordance_and_orientation(
+    joint: AgglomeratedDescriptor, tensors: list[InteractionTensor]
+) -> None:
+    xs, aff, ori = _rotated_inputs(tensors)
+    lo, hi = xs.min(axis=0), xs.max(axis=0)
+    cells = joint.entry_cells
+    triples = Counter(zip(cells.tolist(), joint.affordance_ids.tolist(),
+                          joint.orientations.tolist(), strict=True))  # fmt: skip
+    assert max(triples.values()) == 1
+    node_of = {j: tuple(n) for j, n in zip(cells.tolist(), _nodes(joint.points, lo, hi, CELL_M),
+                                            strict=True)}  # fmt: skip
+    present = set(zip(map(tuple, _nodes(xs, lo, hi, CELL_M)), aff.tolist(), ori.tolist(),
+                      strict=True))  # fmt: skip
+    kept = {(node_of[j], a, o) for j, a, o in triples}
+    assert kept == present
+    assert len(set(joint.orientations[cells == cells[np.argmax(joint.counts[cells])]])) > 1
+    # the kept member is the closest of its (affordance, orientation) to the centroid
+    nodes = [tuple(n) for n in _nodes(xs, lo, hi, CELL_M)]
+    for e in range(0, len(joint.weights), 7):
+        j = int(cells[e])
+        a, o = joint.affordance_ids[e], joint.orientations[e]
+        members = [i for i, n in enumerate(nodes) if n == node_of[j] and (aff[i], ori[i]) == (a, o)]
+        d_best = np.linalg.norm(xs[members] - joint.centroids[j], axis=1).min()
+        assert np.linalg.norm(joint.points[e] - joint.centroids[j]) <= d_best + 1e-15
+
+
+def test_joint_entries_keep_unrotated_vectors_and_counts(
+    joint: AgglomeratedDescriptor, tensors: list[InteractionTensor]
+) -> None:
+    for e in range(0, len(joint.weights), 5):
+        ks = tensors[int(joint.affordance_ids[e])].keypoints["weighted"]
+        k = int(joint.keypoint_ids[e])
+        r = yaw_matrices(8)[int(joint.orientations[e])]
+        np.testing.assert_array_equal(joint.vectors[e], ks.vectors[k])
+        np.testing.assert_allclose(joint.points[e], r @ ks.points[k], atol=1e-15)
+        assert joint.weights[e] == ks.weights[k]
+    np.testing.assert_array_equal(joint.starts, np.concatenate([[0], np.cumsum(joint.counts)[:-1]]))
+    assert joint.entry_counts().sum() == len(joint.weights)
+
+
 # --- centroid rules on a hand-made case -------------------------------------------------------
 
 
@@ -270,11 +345,12 @@ def test_centroid_selected_is_the_mean_of_kept_entries(hand_made: list[Interacti
 # --- equivalence with the single-affordance detector ------------------------------------------
 
 
+@pytest.mark.parametrize("layout", ["blocks", "joint"])
 def test_tiny_cells_score_like_the_single_detector(
-    tensors: list[InteractionTensor], table: TriangleMesh
+    tensors: list[InteractionTensor], table: TriangleMesh, layout: str
 ) -> None:
     tensor = tensors[0]
-    d = agglomerate([tensor], AgglomerationConfig(cell_m=1e-5))
+    d = agglomerate([tensor], AgglomerationConfig(cell_m=1e-5, layout=layout))
     assert len(d.weights) == 8 * N_KEYPOINTS  # one keypoint per cell
     rng = np.random.default_rng(5)
     clutter = rng.uniform([-0.3, -0.3, 0.0], [0.3, 0.3, 0.2], size=(3_000, 3))
@@ -314,6 +390,7 @@ def test_rotated_descriptor_is_refused(tensors: list[InteractionTensor]) -> None
         ({"cell_m": 0.0}, "cell_m"),
         ({"centroid": "mean"}, "centroid"),
         ({"variant": "x"}, "variant"),
+        ({"layout": "rows"}, "layout"),
     ],
 )
 def test_config_rejects_bad_values(kwargs: dict[str, object], field: str) -> None:

@@ -100,8 +100,9 @@ def _compiled_matches_reference(
     config = MultiDetectionConfig(method="compiled", score=score, bound_sigmas=bound_sigmas,
                                   bucket_m=0.03)  # fmt: skip
     got = score_multi(scene, test_points, desc, config)
-    ref = score_multi(scene, test_points, desc, MultiDetectionConfig(score=score,
-                                                                     method="reference"))
+    ref = score_multi(
+        scene, test_points, desc, MultiDetectionConfig(score=score, method="reference")
+    )
     assert got.shape == ref.shape == (8, 2, 8)
     assert ref.max() > 0.05
     assert np.all(got <= ref + 1e-12)
@@ -115,6 +116,23 @@ def test_compiled_path_within_its_bound_of_reference(
     desc: AgglomeratedDescriptor, seed: int
 ) -> None:
     _compiled_matches_reference(desc, seed, "code", 4.0)
+
+
+def test_joint_layout_scores_alike_on_every_path(
+    trained: tuple[list[InteractionTensor], np.ndarray], desc: AgglomeratedDescriptor
+) -> None:
+    """One grid over all orientations: fewer cells, same paths, scores close to the blocks'."""
+    joint = agglomerate(trained[0], AgglomerationConfig(cell_m=0.01, layout="joint"))
+    assert len(joint.counts) < len(desc.counts)
+    scene, test_points = _random_scene(5)
+    ref = score_multi(scene, test_points, joint, MultiDetectionConfig(method="reference"))
+    fast = score_multi(scene, test_points, joint, MultiDetectionConfig(method="fast"))
+    np.testing.assert_allclose(fast, ref, atol=1e-12, rtol=0)
+    _compiled_matches_reference(joint, 5, "code", 4.0)
+    blocks = score_multi(scene, test_points, desc, MultiDetectionConfig(method="reference"))
+    # a different descriptor (keypoints move to other centroids), but within a 1 cm cell
+    assert np.abs(ref - blocks).max() < 0.1
+    assert not np.array_equal(ref, blocks)
 
 
 def test_compiled_paper_score_and_loose_bound(desc: AgglomeratedDescriptor) -> None:

@@ -108,6 +108,24 @@ def test_round_trip_is_exact(written: Path, desc: AgglomeratedDescriptor) -> Non
     assert back.meta == desc.meta
 
 
+def test_joint_layout_round_trips(tmp_path: Path, tensors: list[InteractionTensor]) -> None:
+    joint = agglomerate(tensors, AgglomerationConfig(cell_m=0.01, layout="joint"))
+    assert len(joint.counts) % 8  # not a whole number of blocks: the reader must not ask
+    path = tmp_path / "joint.npz"
+    write_agglomerated(path, joint)
+    back = read_agglomerated(path)
+    assert_descriptors_equal(back, joint)
+    assert back.layout == "joint" and back.n_cells == len(joint.counts)
+
+
+def test_unknown_layout_is_refused(written: Path) -> None:
+    meta = _meta(written)
+    meta["descriptor_meta"]["layout"] = "rows"
+    _rewrite(written, meta=np.array(json.dumps(meta)))
+    with pytest.raises(FileFormatError, match="layout 'rows'"):
+        read_agglomerated(written)
+
+
 def test_file_layout(written: Path, desc: AgglomeratedDescriptor) -> None:
     arrays = _arrays(written)
     meta = _meta(written)

@@ -206,6 +206,15 @@ def test_round_trip_of_it_all(tmp_path: Path, tensors: list[InteractionTensor]) 
     np.testing.assert_allclose(back.points, every.points, rtol=2e-7, atol=1e-10)
 
 
+def test_joint_layout_is_refused_before_writing(
+    tmp_path: Path, tensors: list[InteractionTensor]
+) -> None:
+    joint = agglomerate(tensors, AgglomerationConfig(layout="joint"))
+    with pytest.raises(ConfigError, match=r"layout='joint'.*layout='blocks'"):
+        write_legacy(tmp_path, ID, joint)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_imported_descriptor_scores_like_the_original(
     paths: LegacyPaths, desc: AgglomeratedDescriptor
 ) -> None:
