@@ -54,6 +54,8 @@ VARIANTS: dict[str, AgglomerationConfig] = {
     "agglomeration 1 cm": AgglomerationConfig(cell_m=0.01),
     "agglomeration 0.5 cm": AgglomerationConfig(cell_m=0.005),
     "iT-All 1 cm": AgglomerationConfig(cell_m=0.01, variant="all"),
+    "joint 1 cm": AgglomerationConfig(cell_m=0.01, layout="joint"),
+    "joint 0.5 cm": AgglomerationConfig(cell_m=0.005, layout="joint"),
 }
 PAPER_AUC = {"agglomeration 1 cm": 0.3043, "agglomeration 0.5 cm": 0.5467, "iT-All 1 cm": 0.3102}
 
@@ -285,7 +287,8 @@ def plot_all(res: dict[str, Any], out: Path) -> list[str]:
                 c["recall"],
                 c["precision"],
                 where="post",
-                label=f"{v} (AUC {d['auc']:.3f}; paper {PAPER_AUC.get(v, float('nan')):.4f})",
+                label=f"{v} (AUC {d['auc']:.3f}"
+                + (f"; paper {PAPER_AUC[v]:.4f})" if v in PAPER_AUC else ")"),
             )
         ax.set_xlabel("recall")
         ax.set_title(title)
@@ -334,7 +337,7 @@ def plot_all(res: dict[str, Any], out: Path) -> list[str]:
     n_in = red[variants[0]]["n_keypoints_in"]
     labels = ["input keypoints", *variants]
     vals = [n_in, *[red[v]["n_cells"] for v in variants]]
-    bars = ax.bar(labels, vals, color=["grey", "C0", "C1", "C2"][: len(labels)])
+    bars = ax.bar(labels, vals, color=["grey", *[f"C{i}" for i in range(len(labels) - 1)]])
     for b, v in zip(bars[1:], variants, strict=True):
         ax.annotate(f"{red[v]['reduction']:.2f}x\n{red[v]['n_entries']:,} entries",
                     (b.get_x() + b.get_width() / 2, b.get_height()), ha="center", va="bottom",
@@ -342,7 +345,7 @@ def plot_all(res: dict[str, Any], out: Path) -> list[str]:
     ax.annotate(f"{n_in:,}", (bars[0].get_x() + bars[0].get_width() / 2, n_in), ha="center",
                 va="bottom", fontsize=8)  # fmt: skip
     ax.set_ylabel("cells (all 8 orientations)")
-    ax.tick_params(axis="x", labelsize=8)
+    ax.tick_params(axis="x", labelsize=8, labelrotation=20)
     ax.set_title(f"Keypoint reduction, {len(names)} affordances")
     fig.tight_layout()
     paths.append(str(out / "keypoint_reduction.png"))
@@ -352,7 +355,8 @@ def plot_all(res: dict[str, Any], out: Path) -> list[str]:
     tpp = res["time_per_test_point_s"]
     fig, ax = plt.subplots(figsize=(7, 4.5))
     labels = list(tpp)
-    bars = ax.bar(labels, [tpp[k] * 1e3 for k in labels], color=["grey", "C0", "C1", "C2"])
+    colours = ["grey", *[f"C{i}" for i in range(len(labels) - 1)]]
+    bars = ax.bar(labels, [tpp[k] * 1e3 for k in labels], color=colours)
     for b, k in zip(bars, labels, strict=True):
         ax.annotate(
             f"{tpp[k] * 1e3:.0f} ms",
@@ -363,7 +367,7 @@ def plot_all(res: dict[str, Any], out: Path) -> list[str]:
         )
     ax.set_ylabel("ms per test point (all affordances x 8 orientations)")
     ax.set_title(f"Time per test point ({res['config'].get('machine', '')})")
-    ax.tick_params(axis="x", labelsize=8)
+    ax.tick_params(axis="x", labelsize=8, labelrotation=20)
     fig.tight_layout()
     paths.append(str(out / "time_per_point.png"))
     fig.savefig(paths[-1], dpi=110)
@@ -402,7 +406,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         "precision_threshold": args.precision_threshold, "seed": args.seed,
         "gt": "single iT, weighted sampler, best orientation, raw score (no free-space check)",
         "prediction": "score_multi raw score, max over orientations (no free-space check)",
-        "variants": {k: {"cell_m": v.cell_m, "variant": v.variant} for k, v in VARIANTS.items()},
+        "variants": {
+            k: {"cell_m": v.cell_m, "variant": v.variant, "layout": v.layout}
+            for k, v in VARIANTS.items()
+        },
         "machine": f"{os.cpu_count()} cores, CPU",
     }  # fmt: skip
     print("config:", json.dumps(config))
@@ -442,7 +449,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         red = res["keypoint_reduction"][v]["reduction"]
         print(
             f"{v:>22}: AUC {a['auc']:.4f} (orientation match {o['auc']:.4f}; paper "
-            f"{PAPER_AUC[v]}), precision@{args.precision_threshold} "
+            f"{PAPER_AUC.get(v, '-')}), precision@{args.precision_threshold} "
             f"{a['precision_at_threshold']}, reduction {red:.2f}x, {t * 1e3:.0f} ms/test point"
         )
         summary["variants"][v] = {"auc": a["auc"], "auc_orientation": o["auc"],
