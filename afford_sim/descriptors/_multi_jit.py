@@ -22,29 +22,12 @@ __all__ = ["nearest_many", "score_points"]
 
 @njit(inline="always", cache=True)
 def box_d2(yx, yy, yz, lo, hi, c):
-    d = 0.0
-    t = lo[c, 0] - yx
-    if t > 0.0:
-        d += t * t
-    else:
-        t = yx - hi[c, 0]
-        if t > 0.0:
-            d += t * t
-    t = lo[c, 1] - yy
-    if t > 0.0:
-        d += t * t
-    else:
-        t = yy - hi[c, 1]
-        if t > 0.0:
-            d += t * t
-    t = lo[c, 2] - yz
-    if t > 0.0:
-        d += t * t
-    else:
-        t = yz - hi[c, 2]
-        if t > 0.0:
-            d += t * t
-    return d
+    # branch-free (lo <= hi, so at most one of the two differences is positive); an empty
+    # super-cell has lo = +inf, hi = -inf and is infinitely far
+    tx = max(lo[c, 0] - yx, yx - hi[c, 0], 0.0)
+    ty = max(lo[c, 1] - yy, yy - hi[c, 1], 0.0)
+    tz = max(lo[c, 2] - yz, yz - hi[c, 2], 0.0)
+    return tx * tx + ty * ty + tz * tz
 
 @njit(inline="always", cache=True)
 def scan(c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart):
@@ -63,6 +46,19 @@ def scan(c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart):
     return best2, best_k
 
 @njit(inline="always", cache=True)
+def scan_free(c, yx, yy, yz, best2, best_k, pts, bstart):
+    # the crop cannot exclude any point closer than best2 (see nearest): a plain minimum
+    for k in range(bstart[c], bstart[c + 1]):
+        dx = pts[k, 0] - yx
+        dy = pts[k, 1] - yy
+        dz = pts[k, 2] - yz
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 < best2:
+            best2 = d2
+            best_k = k
+    return best2, best_k
+
+@njit(inline="always", cache=True)
 def axis_range(v, r, o, size, n):
     lo = np.floor((v - r - o) / size)
     hi = np.floor((v + r - o) / size)
@@ -76,6 +72,12 @@ def nearest(
     origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart, sbuckets, slo, shi,
 ):  # fmt: skip
     r = np.sqrt(best2)
+    # every candidate lies within r of y; when that ball is inside the crop ball, no point
+    # closer than best2 can be outside the crop and the per-point crop test is skipped
+    ex = yx - px
+    ey = yy - py
+    ez = yz - pz
+    free = (np.sqrt(ex * ex + ey * ey + ez * ez) + r) * (1.0 + 1e-12) <= np.sqrt(r2)
     if r <= 1.5 * b:
         x0, x1 = axis_range(yx, r, origin[0], b, dims[0])
         y0, y1 = axis_range(yy, r, origin[1], b, dims[1])
@@ -87,9 +89,12 @@ def nearest(
                     c = bucket_of[base + iz]
                     if c < 0 or box_d2(yx, yy, yz, blo, bhi, c) >= best2:
                         continue
-                    best2, best_k = scan(
-                        c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart
-                    )
+                    if free:
+                        best2, best_k = scan_free(c, yx, yy, yz, best2, best_k, pts, bstart)
+                    else:
+                        best2, best_k = scan(
+                            c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart
+                        )
         return best2, best_k
     s = b * sf
     x0, x1 = axis_range(yx, r, origin[0], s, sdims[0])
@@ -106,9 +111,12 @@ def nearest(
                     c = sbuckets[m]
                     if box_d2(yx, yy, yz, blo, bhi, c) >= best2:
                         continue
-                    best2, best_k = scan(
-                        c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart
-                    )
+                    if free:
+                        best2, best_k = scan_free(c, yx, yy, yz, best2, best_k, pts, bstart)
+                    else:
+                        best2, best_k = scan(
+                            c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart
+                        )
     return best2, best_k
 
 @njit(parallel=True, nogil=True, cache=True)
