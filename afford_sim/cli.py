@@ -258,7 +258,11 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         "n_test_points": len(test_points),
         "seed": args.seed,
         "params": params,
-        "timings_s": {"preprocess": t_prep, "detect": result.stats["score_time_s"]},
+        "timings_s": {
+            "preprocess": t_prep,
+            "detect": result.stats["score_time_s"],
+            "free_space": result.stats.get("free_space_time_s", 0.0),
+        },
         "units": "m",
         "pose_convention": "T_world_object, 4x4 row-major, column vectors",
     }

@@ -67,7 +67,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     )
     print(
         f"  time: scene {t['scene']:.1f} s, descriptor {t['descriptor']:.1f} s, detect "
-        f"{t['detect']:.1f} s ({summary['test_points_per_s']:.1f} test points/s), physics "
+        f"{t['detect']:.1f} s ({summary['test_points_per_s']:.1f} test points/s), free-space "
+        f"check {t.get('free_space', 0.0):.1f} s, physics "
         f"{t['validate']:.1f} s, files {t['write']:.1f} s"
     )
     print(f"  files: {', '.join(summary['files'])} in {summary['out']}/ (open the recording with "

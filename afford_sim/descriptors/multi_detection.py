@@ -35,7 +35,6 @@ from afford_sim.descriptors.detection import (
     DetectionResult,
     map_placed_batches,
 )
-from afford_sim.descriptors.free_space import count_blocking_points
 from afford_sim.descriptors.scoring import _MIN_MAGNITUDE_M, SCORE_KINDS, entry_terms
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
@@ -253,6 +252,70 @@ def _score_compiled(
     return scores.reshape(len(pts), desc.n_affordances, desc.n_orientations)
 
 
+def _blocked_detections(
+    scene: SceneIndex,
+    pts: Points3,
+    desc: AgglomeratedDescriptor,
+    accepted: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]],
+    rot: Array,
+    min_points: int,
+) -> NDArray[np.bool_]:
+    """Free-space check of accepted (test point, affordance, orientation) triples.
+
+    Counts, as :func:`afford_sim.descriptors.free_space.count_blocking_points`, the scene points
+    inside each placed object's blocked voxels, with the work shared per test point: one crop
+    of the largest reach among its detections, sorted by distance (any point inside a blocked
+    voxel is within that affordance's reach, so each detection looks only at the points within
+    its own reach), rotated and voxelised once per orientation, and only the points inside each
+    affordance's box of blocked voxels are looked up, in a dense occupancy array of that box.
+
+    Returns
+    -------
+    rejected : (k,) bool
+        Whether each triple has at least ``min_points`` blocking points.
+    """
+    ii, aa, oo = accepted
+    rejected = np.zeros(len(ii), dtype=bool)
+    tables: dict[int, tuple[NDArray[np.bool_], NDArray[np.int64], NDArray[np.int64], float]] = {}
+    for a in np.unique(aa).tolist():
+        cells = desc.blocked_voxels[a]
+        if len(cells):
+            corners = (np.abs(cells) + 1.0) * desc.voxel_m[a]
+            reach = float(np.linalg.norm(corners, axis=1).max())
+            lo, hi = cells.min(axis=0), cells.max(axis=0)
+            occupied = np.zeros(tuple((hi - lo + 1).tolist()), dtype=bool)
+            occupied[tuple((cells - lo).T)] = True
+            tables[a] = (occupied, lo, hi, reach)
+    for i in np.unique(ii).tolist():
+        rows = [k for k in np.flatnonzero(ii == i).tolist() if int(aa[k]) in tables]
+        if not rows:
+            continue
+        reach = max(tables[int(aa[k])][3] for k in rows)
+        rel = scene.points[scene.crop_indices(pts[i], reach)] - pts[i]
+        dist = np.linalg.norm(rel, axis=1)
+        by_dist = np.argsort(dist, kind="stable")
+        rel, dist = rel[by_dist], dist[by_dist]
+        # per (orientation, voxel edge): the nearest points that any of its detections needs
+        need: dict[tuple[int, float], int] = {}
+        ends = {}
+        for k in rows:
+            a, key = int(aa[k]), (int(oo[k]), float(desc.voxel_m[int(aa[k])]))
+            ends[k] = int(np.searchsorted(dist, tables[a][3], side="right"))
+            need[key] = max(need.get(key, 0), ends[k])
+        cells_of = {
+            (o, vm): np.floor((rel[:n] @ rot[o]) / vm).astype(np.int64)
+            for (o, vm), n in need.items()
+        }
+        for k in rows:
+            a = int(aa[k])
+            occupied, lo, hi, _ = tables[a]
+            cells = cells_of[(int(oo[k]), float(desc.voxel_m[a]))][: ends[k]]
+            inside = cells[np.all((cells >= lo) & (cells <= hi), axis=1)] - lo
+            hits = int(occupied[inside[:, 0], inside[:, 1], inside[:, 2]].sum())
+            rejected[k] = hits >= min_points
+    return rejected
+
+
 def detect_affordances(
     scene: SceneIndex,
     test_points: Points3,
@@ -293,22 +356,19 @@ def detect_affordances(
     best = scores.argmax(axis=2)
     best_score = np.take_along_axis(scores, best[..., None], axis=2)[..., 0]
     ii, aa = np.nonzero(best_score >= config.threshold)
+    oo = best[ii, aa]
     rot = yaw_matrices(desc.n_orientations)
+    t1 = time.perf_counter()
+    rejected = (
+        _blocked_detections(scene, pts, desc, (ii, aa, oo), rot, config.free_space_min_points)
+        if config.free_space
+        else np.zeros(len(ii), dtype=bool)
+    )
+    free_space_s = time.perf_counter() - t1
     detections = []
-    n_rejected = 0
-    for i, a in zip(ii.tolist(), aa.tolist(), strict=True):
-        o = int(best[i, a])
-        if config.free_space and len(desc.blocked_voxels[a]):
-            vox = desc.voxel_m[a]
-            corners = (np.abs(desc.blocked_voxels[a]) + 1.0) * vox
-            reach = float(np.linalg.norm(corners, axis=1).max())
-            crop = scene.points[scene.crop_indices(pts[i], reach)]
-            if (
-                count_blocking_points(desc.blocked_voxels[a], crop, pts[i], rot[o], vox)
-                >= config.free_space_min_points
-            ):
-                n_rejected += 1
-                continue
+    for i, a, o, no in zip(ii.tolist(), aa.tolist(), oo.tolist(), rejected.tolist(), strict=True):
+        if no:
+            continue
         affordance, obj = desc.names[a]
         detections.append(
             Detection(
@@ -325,8 +385,9 @@ def detect_affordances(
     stats = {
         "n_test_points": float(len(pts)),
         "n_detections": float(len(detections)),
-        "n_rejected_free_space": float(n_rejected),
+        "n_rejected_free_space": float(rejected.sum()),
         "score_time_s": elapsed,
+        "free_space_time_s": free_space_s,
         "test_points_per_s": len(pts) / elapsed if elapsed > 0 else float("inf"),
     }
     return DetectionResult(test_points=pts, scores=scores, detections=detections, stats=stats)

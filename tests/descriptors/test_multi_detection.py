@@ -213,6 +213,34 @@ def test_detections_carry_poses_best_orientation_and_threshold(
     assert all(d.score >= 1.0 for d in strict.detections)
 
 
+def test_shared_free_space_check_counts_like_the_per_detection_one(
+    desc: AgglomeratedDescriptor,
+) -> None:
+    """The per-test-point check (one crop, sorted, dense occupancy) equals the plain one."""
+    from afford_sim.descriptors.free_space import count_blocking_points
+    from afford_sim.descriptors.multi_detection import _blocked_detections
+
+    scene, test_points = _random_scene(7)
+    rng = np.random.default_rng(7)
+    n = 40
+    ii = rng.integers(0, len(test_points), n)
+    aa = rng.integers(0, desc.n_affordances, n)
+    oo = rng.integers(0, 8, n)
+    rot = yaw_matrices(8)
+    for min_points in (1, 5, 40):
+        got = _blocked_detections(scene, test_points, desc, (ii, aa, oo), rot, min_points)
+        want = []
+        for i, a, o in zip(ii, aa, oo, strict=True):
+            cells, vox = desc.blocked_voxels[a], desc.voxel_m[a]
+            reach = float(np.linalg.norm((np.abs(cells) + 1.0) * vox, axis=1).max())
+            crop = scene.points[scene.crop_indices(test_points[i], reach)]
+            n_in = count_blocking_points(cells, crop, test_points[i], rot[o], vox)
+            want.append(n_in >= min_points)
+        np.testing.assert_array_equal(got, want)
+        if min_points == 1:
+            assert 0 < got.sum() < n  # both outcomes occur
+
+
 def test_free_space_rejects_a_placement_inside_clutter(desc: AgglomeratedDescriptor) -> None:
     rng = np.random.default_rng(6)
     floor = sample_surface(TABLE, 15_000, rng).points
