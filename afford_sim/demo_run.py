@@ -81,7 +81,10 @@ def _library_descriptor(library: Path | None) -> tuple[Any, float]:
             path=str(folder),
         )
     t0 = time.perf_counter()
-    desc = agglomerate([read_tensor(f) for f in files], AgglomerationConfig(cell_m=0.01))
+    # one grid over all orientations (agglo_clean.m's layout): half the cells of the block
+    # layout and the same PR AUC (validation/RESULTS.md), so the demo detects faster
+    config = AgglomerationConfig(cell_m=0.01, layout="joint")
+    desc = agglomerate([read_tensor(f) for f in files], config)
     return desc, time.perf_counter() - t0
 
 
@@ -174,7 +177,8 @@ def run_demo(
         say(f"      note: {note}")
     say(f"      {demo_scene.label}")
 
-    say("[2/5] descriptor: agglomerating the committed library at 1 cm")
+    say("[2/5] descriptor: agglomerating the committed library at 1 cm, one grid for all "
+        "orientations")  # fmt: skip
     desc, timings["descriptor"] = _library_descriptor(None if library is None else Path(library))
     say(f"      {desc.n_affordances} affordances x {desc.n_orientations} orientations, "
         f"{desc.n_cells:,} cells, {len(desc.weights):,} entries")  # fmt: skip
@@ -187,6 +191,7 @@ def run_demo(
     finally:
         close()
     timings["detect"] = result.stats["score_time_s"]
+    timings["free_space"] = result.stats.get("free_space_time_s", 0.0)
     detections = result.detections
 
     chosen = _choose_checks(detections, per_affordance, max_checks)
@@ -217,7 +222,8 @@ def run_demo(
     say("[5/5] writing detections, verdicts, the rerun recording and the picture")
     t0 = time.perf_counter()
     meta = {
-        "scene": demo_scene.label, "descriptor": "descriptors/library agglomerated at 1 cm",
+        "scene": demo_scene.label,
+        "descriptor": "descriptors/library agglomerated at 1 cm (joint grid)",
         "seed": seed, "units": "m", "afford_sim_version": __version__,
         "pose_convention": "T_world_object, 4x4 row-major, column vectors",
     }  # fmt: skip

@@ -24,7 +24,7 @@ Two grid layouts (``AgglomerationConfig.layout``):
   into one grid, and each cell keeps one member per (affordance, orientation) present, closest
   to the centroid; one test vector per cell then serves entries of several orientations. On
   the committed 85-entry library this halves the cells at 1 cm (44,884 instead of 88,816), so
-  detection makes half the nearest-neighbour queries (the compiled path measured 1.35-1.43x
+  detection makes half the nearest-neighbour queries (the compiled path measured 1.2-1.6x
   faster: each query scores twice the entries, and fewer cells are less coherent; see
   ``validation/RESULTS.md``). The legacy format cannot hold it (its
   consistency rules require the block layout): :func:`afford_sim.io.legacy.write_legacy`
