@@ -59,6 +59,12 @@ def scan_free(c, yx, yy, yz, best2, best_k, pts, bstart):
     return best2, best_k
 
 @njit(inline="always", cache=True)
+def scan_bucket(free, c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart):
+    if free:
+        return scan_free(c, yx, yy, yz, best2, best_k, pts, bstart)
+    return scan(c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart)
+
+@njit(inline="always", cache=True)
 def axis_range(v, r, o, size, n):
     lo = np.floor((v - r - o) / size)
     hi = np.floor((v + r - o) / size)
@@ -89,12 +95,9 @@ def nearest(
                     c = bucket_of[base + iz]
                     if c < 0 or box_d2(yx, yy, yz, blo, bhi, c) >= best2:
                         continue
-                    if free:
-                        best2, best_k = scan_free(c, yx, yy, yz, best2, best_k, pts, bstart)
-                    else:
-                        best2, best_k = scan(
-                            c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart
-                        )
+                    best2, best_k = scan_bucket(
+                        free, c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart
+                    )
         return best2, best_k
     s = b * sf
     x0, x1 = axis_range(yx, r, origin[0], s, sdims[0])
@@ -111,12 +114,9 @@ def nearest(
                     c = sbuckets[m]
                     if box_d2(yx, yy, yz, blo, bhi, c) >= best2:
                         continue
-                    if free:
-                        best2, best_k = scan_free(c, yx, yy, yz, best2, best_k, pts, bstart)
-                    else:
-                        best2, best_k = scan(
-                            c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart
-                        )
+                    best2, best_k = scan_bucket(
+                        free, c, yx, yy, yz, px, py, pz, r2, best2, best_k, pts, bstart
+                    )
     return best2, best_k
 
 @njit(parallel=True, nogil=True, cache=True)
