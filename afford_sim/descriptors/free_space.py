@@ -25,7 +25,13 @@ from numpy.typing import NDArray
 from afford_sim._typing import Points3, Rotation, Vector3
 from afford_sim.errors import ConfigError
 
-__all__ = ["FreeSpaceConfig", "blocked_voxels", "count_blocking_points", "voxel_keys"]
+__all__ = [
+    "FreeSpaceConfig",
+    "blocked_reach_m",
+    "blocked_voxels",
+    "count_blocking_points",
+    "voxel_keys",
+]
 
 _OFFSET = 1 << 20
 _SPAN = 1 << 21
@@ -113,6 +119,30 @@ def blocked_voxels(
     blocked = obj_keys[~np.isin(obj_keys, allowed)]
     c = np.stack([blocked // (_SPAN * _SPAN), (blocked // _SPAN) % _SPAN, blocked % _SPAN], 1)
     return np.asarray(c - _OFFSET, dtype=np.int64)
+
+
+def blocked_reach_m(blocked: NDArray[np.int64], voxel_m: float) -> float:
+    """Distance from the anchor to the farthest corner of the blocked voxels, metres.
+
+    Every point inside a blocked voxel lies within this distance of the anchor, so a crop of
+    this radius holds every point :func:`count_blocking_points` can count.
+
+    Parameters
+    ----------
+    blocked : (m, 3) int64
+        Blocked voxel coordinates from :func:`blocked_voxels`.
+    voxel_m : float
+        Voxel edge used for ``blocked``, metres.
+
+    Returns
+    -------
+    reach : float
+        Metres; 0 when there is no blocked voxel.
+    """
+    if len(blocked) == 0:
+        return 0.0
+    corners = np.abs(blocked.astype(np.float64)) + 1.0
+    return float(np.linalg.norm(corners * voxel_m, axis=1).max())
 
 
 def count_blocking_points(

@@ -35,6 +35,7 @@ from afford_sim.descriptors.detection import (
     DetectionResult,
     map_placed_batches,
 )
+from afford_sim.descriptors.free_space import blocked_reach_m
 from afford_sim.descriptors.scoring import _MIN_MAGNITUDE_M, SCORE_KINDS, entry_terms
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
@@ -280,8 +281,7 @@ def _blocked_detections(
     for a in np.unique(aa).tolist():
         cells = desc.blocked_voxels[a]
         if len(cells):
-            corners = (np.abs(cells) + 1.0) * desc.voxel_m[a]
-            reach = float(np.linalg.norm(corners, axis=1).max())
+            reach = blocked_reach_m(cells, float(desc.voxel_m[a]))
             lo, hi = cells.min(axis=0), cells.max(axis=0)
             occupied = np.zeros(tuple((hi - lo + 1).tolist()), dtype=bool)
             occupied[tuple((cells - lo).T)] = True

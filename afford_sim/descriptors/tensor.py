@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 from afford_sim._checks import check_points, check_pose, check_shape
 from afford_sim._typing import Array, Indices, Points3, Pose, Rotation, Vector3
 from afford_sim.descriptors.bisector import compute_bisector
-from afford_sim.descriptors.free_space import FreeSpaceConfig, blocked_voxels
+from afford_sim.descriptors.free_space import FreeSpaceConfig, blocked_reach_m, blocked_voxels
 from afford_sim.descriptors.keypoints import SAMPLERS, keypoint_weights, sample_keypoints
 from afford_sim.descriptors.provenance import compute_provenance_vectors, place_filter_mask
 from afford_sim.errors import ConfigError
@@ -187,10 +187,7 @@ class InteractionTensor:
     @property
     def object_reach_m(self) -> float:
         """Distance from the anchor to the farthest blocked voxel corner, metres."""
-        if len(self.blocked_voxels) == 0:
-            return 0.0
-        corners = np.abs(self.blocked_voxels.astype(np.float64)) + 1.0
-        return float(np.linalg.norm(corners * self.voxel_m, axis=1).max())
+        return blocked_reach_m(self.blocked_voxels, self.voxel_m)
 
     @property
     def yaws_rad(self) -> Array:

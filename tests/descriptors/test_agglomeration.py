@@ -278,7 +278,8 @@ def test_joint_keeps_one_member_per_affordance_and_orientation(
                       strict=True))  # fmt: skip
     kept = {(node_of[j], a, o) for j, a, o in triples}
     assert kept == present
-    assert len(set(joint.orientations[cells == cells[np.argmax(joint.counts[cells])]])) > 1
+    fullest = int(np.argmax(joint.counts))
+    assert len(set(joint.orientations[cells == fullest].tolist())) > 1  # orientations share it
     # the kept member is the closest of its (affordance, orientation) to the centroid
     nodes = [tuple(n) for n in _nodes(xs, lo, hi, CELL_M)]
     for e in range(0, len(joint.weights), 7):

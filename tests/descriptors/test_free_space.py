@@ -9,6 +9,7 @@ import pytest
 
 from afford_sim.descriptors.free_space import (
     FreeSpaceConfig,
+    blocked_reach_m,
     blocked_voxels,
     count_blocking_points,
     voxel_keys,
@@ -128,3 +129,13 @@ def test_count_blocking_points_empty_inputs() -> None:
 def test_free_space_config_errors(voxel_m: float, dilation: int) -> None:
     with pytest.raises(ConfigError):
         FreeSpaceConfig(voxel_m=voxel_m, contact_dilation=dilation)
+
+
+def test_blocked_reach_bounds_every_point_of_every_blocked_voxel() -> None:
+    cells = np.array([[0, 0, 0], [-2, 0, 1], [3, -4, -1]])
+    h = 0.01
+    reach = blocked_reach_m(cells, h)
+    assert reach == pytest.approx(np.linalg.norm([4, 5, 2]) * h)  # far corner of (3, -4, -1)
+    inside = (cells[:, None, :] + np.random.default_rng(0).random((1, 500, 3))) * h
+    assert np.linalg.norm(inside, axis=2).max() <= reach
+    assert blocked_reach_m(np.zeros((0, 3), dtype=np.int64), h) == 0.0

@@ -217,7 +217,7 @@ def test_shared_free_space_check_counts_like_the_per_detection_one(
     desc: AgglomeratedDescriptor,
 ) -> None:
     """The per-test-point check (one crop, sorted, dense occupancy) equals the plain one."""
-    from afford_sim.descriptors.free_space import count_blocking_points
+    from afford_sim.descriptors.free_space import blocked_reach_m, count_blocking_points
     from afford_sim.descriptors.multi_detection import _blocked_detections
 
     scene, test_points = _random_scene(7)
@@ -232,7 +232,7 @@ def test_shared_free_space_check_counts_like_the_per_detection_one(
         want = []
         for i, a, o in zip(ii, aa, oo, strict=True):
             cells, vox = desc.blocked_voxels[a], desc.voxel_m[a]
-            reach = float(np.linalg.norm((np.abs(cells) + 1.0) * vox, axis=1).max())
+            reach = blocked_reach_m(cells, vox)
             crop = scene.points[scene.crop_indices(test_points[i], reach)]
             n_in = count_blocking_points(cells, crop, test_points[i], rot[o], vox)
             want.append(n_in >= min_points)
