@@ -16,7 +16,8 @@ What the kernel computes, and why each shortcut is exact or has a bounded error:
    points aside, as for the KD-tree). When the search ball (radius ``sqrt(best)`` about ``y``)
    lies inside the crop ball, no point closer than the best can be outside the crop, and the
    per-point crop test is skipped for that query; the box distance is computed branch-free.
-   The two together made the kernel about 1.2 times faster (same scores).
+   The two together made the kernel about 1.2 times faster (same scores; an ad-hoc A/B on
+   kitchen5, figures in ``validation/RESULTS.md``).
 2. **Seeded upper bound.** Queries are visited in Morton order of the centroids, and the search
    starts with the previous query's nearest point as its candidate: a real crop point, so its
    distance is a valid upper bound (exactness unchanged), and a tight one because consecutive
