@@ -43,11 +43,17 @@ def to_solid(mesh: TriangleMesh) -> Solid:
         vert_properties=np.ascontiguousarray(mesh.vertices, dtype=np.float32),
         tri_verts=np.ascontiguousarray(mesh.faces, dtype=np.uint32),
     )
-    solid = m3.Manifold(m)
-    if solid.status() != m3.Error.NoError:
+    # manifold3d 3.5 returns a solid with an error status; 4.x raises ManifoldError instead.
+    rejected = getattr(m3, "ManifoldError", ())
+    try:
+        solid = m3.Manifold(m)
+        status = solid.status()
+    except rejected as err:
+        status = err
+    if status != m3.Error.NoError:
         raise ShapeError(
             f"mesh: expected a closed, outward-oriented 2-manifold, manifold3d reports "
-            f"{solid.status()}; repair the mesh (merge duplicate vertices, close holes)",
+            f"{status}; repair the mesh (merge duplicate vertices, close holes)",
             name="mesh",
         )
     return solid

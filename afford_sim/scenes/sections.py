@@ -99,6 +99,11 @@ def arc_tube(
 
 def _cross_section(contours: Sequence[ArrayLike]) -> m3.CrossSection:
     polys = [np.ascontiguousarray(np.asarray(c, dtype=np.float64).reshape(-1, 2)) for c in contours]
+    # manifold3d 4 dropped FillRule (its constructor reads contours by the positive rule only)
+    # and added the even-odd constructor; 3.5 has only the FillRule argument.
+    even_odd = getattr(m3.CrossSection, "even_odd", None)
+    if even_odd is not None:
+        return even_odd(polys)
     return m3.CrossSection(polys, m3.FillRule.EvenOdd)
 
 
