@@ -76,8 +76,8 @@ def _library_descriptor(library: Path | None) -> tuple[Any, float]:
     files = sorted(folder.glob("*.npz"))
     if not files:
         raise InputFileError(
-            f"{folder}: no descriptors (*.npz); the library ships in the checkout's "
-            "descriptors/library/ (or build it with `afford-sim build-descriptors`)",
+            f"{folder}: no descriptors (*.npz); pass a folder of built descriptors, or build "
+            "one with `afford-sim build-descriptors -o FOLDER`",
             path=str(folder),
         )
     t0 = time.perf_counter()
@@ -139,7 +139,7 @@ def run_demo(
     max_checks : int
         Most physics checks in all.
     library : str or Path, optional
-        Descriptor library folder; ``descriptors/library/`` of the checkout by default.
+        Descriptor library folder; the shipped ``descriptors/library/`` by default.
     say : callable
         Receives one line per stage.
     progress : callable
@@ -240,14 +240,13 @@ def run_demo(
 
 
 def _collision_cache() -> Path:
-    """Return the decomposition cache, seeded from the checkout's ``envs/collision_cache/``."""
+    """Return the decomposition cache, seeded from the shipped ``envs/collision_cache/``."""
     import shutil
 
-    import afford_sim
-    from afford_sim.validation.mujoco_scene import default_cache_dir
+    from afford_sim.resources import cache_dir, shipped_collision_cache
 
-    cache = default_cache_dir()
-    shipped = Path(afford_sim.__file__).resolve().parents[1] / "envs" / "collision_cache"
+    cache = cache_dir()
+    shipped = shipped_collision_cache()
     if shipped.is_dir():
         cache.mkdir(parents=True, exist_ok=True)
         for f in shipped.glob("*.npz"):

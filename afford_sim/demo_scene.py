@@ -72,17 +72,10 @@ class DemoScene:
 
 
 def default_kitchen_dir() -> Path:
-    """Return the checkout's ``envs/default_kitchen/`` folder."""
-    import afford_sim
+    """Return the shipped ``envs/default_kitchen/`` (see :mod:`afford_sim.resources`)."""
+    from afford_sim.resources import default_kitchen_dir as shipped
 
-    path = Path(afford_sim.__file__).resolve().parents[1] / "envs" / "default_kitchen"
-    if not (path / "scene.xml").is_file():
-        raise InputFileError(
-            f"{path}: the default kitchen is not there; it ships in the checkout's envs/ "
-            "folder (install with `pip install -e .` from a checkout) or pass --scene PATH",
-            path=str(path),
-        )
-    return path
+    return shipped()
 
 
 def _folder_pieces(folder: Path) -> Callable[[], dict[str, Points3]]:

@@ -2,7 +2,8 @@
 
 Order (a module may import its own layer and the layers below it)::
 
-    errors/_typing/_checks/_version < geometry < scenes < descriptors < saliency < validation < envs
+    errors/_typing/_checks/_version/resources/_data < geometry < scenes < descriptors
+    < saliency < validation < envs
 
 ``io``, ``viz``, ``cli``, ``commands``, ``demo``, ``demo_run`` and the package facade
 ``afford_sim/__init__.py`` are edges: they may import anything, nothing in the layers may import
@@ -23,7 +24,7 @@ import pytest
 PACKAGE_ROOT = Path(__file__).resolve().parents[1] / "afford_sim"
 
 LAYERS: dict[str, int] = {
-    "errors": 0, "_typing": 0, "_checks": 0, "_version": 0,
+    "errors": 0, "_typing": 0, "_checks": 0, "_version": 0, "resources": 0, "_data": 0,
     "geometry": 1, "scenes": 2, "descriptors": 3, "saliency": 4, "validation": 5, "envs": 6,
 }  # fmt: skip
 """Layer of each top-level module or subpackage of afford_sim."""

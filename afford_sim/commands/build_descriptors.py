@@ -46,9 +46,11 @@ def register(subparsers: Any) -> None:
         "-o",
         "--output",
         metavar="DIR",
-        help="library folder (default: descriptors/library/ of the checkout)",
+        help="library folder (default: the shipped descriptors/library/)",
     )
-    p.add_argument("--catalogue", metavar="FILE.toml", help="catalogue file (default: checkout's)")
+    p.add_argument(
+        "--catalogue", metavar="FILE.toml", help="catalogue file (default: the shipped one)"
+    )
     p.add_argument(
         "--jobs",
         type=_positive_int,

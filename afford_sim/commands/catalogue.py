@@ -21,7 +21,7 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--catalogue",
         metavar="FILE.toml",
-        help="catalogue file (default: descriptors/catalogue.toml of the checkout)",
+        help="catalogue file (default: the shipped descriptors/catalogue.toml)",
     )
     p.add_argument("--json", action="store_true", help="print the entries as JSON")
     p.set_defaults(func=run)

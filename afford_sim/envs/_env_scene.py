@@ -64,8 +64,10 @@ BOUNDS_MARGIN_M = 0.5
 
 
 def default_library_dir() -> Path:
-    """Return the committed descriptor library, ``<checkout>/descriptors/library``."""
-    return Path(__file__).resolve().parents[2] / "descriptors" / "library"
+    """Return the shipped descriptor library (see :func:`afford_sim.resources.library_dir`)."""
+    from afford_sim.resources import library_dir
+
+    return library_dir()
 
 
 def affordance_object(name: str) -> tuple[str, str]:

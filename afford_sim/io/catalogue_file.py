@@ -1,11 +1,8 @@
-"""Reading the affordance catalogue file (TOML) and locating the checkout's data folder.
+"""Reading the affordance catalogue file (TOML) and locating the shipped catalogue and library.
 
-The catalogue lives in the top-level ``descriptors/`` folder of a checkout
-(``descriptors/catalogue.toml``), beside the built library ``descriptors/library/``. That folder
-is data, not part of the ``afford_sim`` package, so it is found relative to the package:
-``Path(afford_sim.__file__).parents[1] / "descriptors"``. This works from a checkout installed
-in editable mode (``pip install -e .``, as the README does); elsewhere pass the paths explicitly
-(``--catalogue``, ``-o``).
+The catalogue (``descriptors/catalogue.toml``) and the built library (``descriptors/library/``)
+are the checkout's top-level ``descriptors/`` folder, installed as package data; they are found
+by :mod:`afford_sim.resources` (``AFFORD_SIM_DATA`` overrides them).
 """
 
 from __future__ import annotations
@@ -14,8 +11,9 @@ import re
 import tomllib
 from pathlib import Path
 
+from afford_sim import resources
 from afford_sim.descriptors.catalogue import Catalogue, PlacementTolerance, parse_catalogue
-from afford_sim.errors import ConfigError, FileFormatError, InputFileError
+from afford_sim.errors import ConfigError, FileFormatError
 from afford_sim.io._files import PathLike, require_file
 
 __all__ = ["data_dir", "default_catalogue_path", "default_library_dir", "read_catalogue"]
@@ -24,14 +22,12 @@ _LINE = re.compile(r"at line (\d+), column (\d+)")
 
 
 def data_dir() -> Path:
-    """Return the checkout's top-level ``descriptors/`` folder (absent outside a checkout)."""
-    import afford_sim
-
-    return Path(afford_sim.__file__).resolve().parents[1] / "descriptors"
+    """Return the shipped ``descriptors/`` folder (see :func:`afford_sim.resources.data_folder`)."""
+    return resources.data_folder("descriptors")
 
 
 def default_catalogue_path() -> Path:
-    """Return ``descriptors/catalogue.toml`` of the checkout ``afford_sim`` was imported from.
+    """Return the shipped ``descriptors/catalogue.toml``.
 
     Returns
     -------
@@ -41,22 +37,14 @@ def default_catalogue_path() -> Path:
     Raises
     ------
     InputFileError
-        If the file is not there (a non-editable install): pass the catalogue's path instead.
+        If the file is not there: pass the catalogue's path instead.
     """
-    path = data_dir() / "catalogue.toml"
-    if not path.is_file():
-        raise InputFileError(
-            f"{path}: the affordance catalogue is not there; it ships in the checkout's "
-            "descriptors/ folder, so install afford-sim from a checkout with `pip install -e .` "
-            "or pass the file with --catalogue",
-            path=str(path),
-        )
-    return path
+    return resources.catalogue_path()
 
 
 def default_library_dir() -> Path:
-    """Return ``descriptors/library/`` of the checkout (the build creates it if missing)."""
-    return data_dir() / "library"
+    """Return the shipped ``descriptors/library/`` (the build creates it if missing)."""
+    return resources.library_dir()
 
 
 def read_catalogue(

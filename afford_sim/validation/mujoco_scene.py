@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -130,8 +129,10 @@ def _cache_key(mesh: TriangleMesh, threshold: float, preprocess: str = "auto") -
 
 
 def default_cache_dir() -> Path:
-    """Return the default cache of decompositions and reconstructions (tempdir/afford_sim_coacd)."""
-    return Path(tempfile.gettempdir()) / "afford_sim_coacd"
+    """Return the cache of decompositions and reconstructions (``resources.cache_dir``)."""
+    from afford_sim.resources import cache_dir
+
+    return cache_dir()
 
 
 def object_convex_pieces(
