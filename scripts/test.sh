@@ -7,11 +7,12 @@ cd "$(dirname "$0")/.."
 bash scripts/system-deps.sh
 [ -d .venv ] || python3 -m venv .venv
 . .venv/bin/activate
-python -m pip install -q --upgrade pip
-# torch is the saliency extra; this pins the CPU build that lies on the machine's disk
-# (a plain `pip install torch` downloads a multi-GB CUDA build).
-python -m pip install -q torch==2.13.0
-python -m pip install -q -e '.[dev,bullet,eval,recon,rl]'
+python -m pip install -q --upgrade "pip<27"
+# torch (for the rl extra) first: the CPU build that lies on the machine's disk (a plain
+# `pip install torch` downloads a multi-GB CUDA build, which segfaults beside EGL rendering).
+# Every package at the version CI tested: constraints.txt.
+python -m pip install -q -c constraints.txt torch==2.13.0
+python -m pip install -q -c constraints.txt -e '.[dev,bullet,eval,recon,rl]'
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 ruff check afford_sim tests validation
 mypy afford_sim
