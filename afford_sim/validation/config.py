@@ -79,8 +79,9 @@ class ValidationConfig:
         lies at most this far below the piece's upper surface (a pose sunk into a table is on
         the table); deeper (inside a wall), the piece is not what lies below it. Metres.
     floor_prefix : str
-        Scene geoms whose name starts with this are the floor (the procedural scenes name the
-        floor part ``"floor"``, its geoms ``"floor/<k>"``).
+        Part name of the floor: scene geoms named this or ``"<floor_prefix>/..."`` are the floor
+        (the procedural scenes name the floor part ``"floor"``, its geoms ``"floor/<k>"``);
+        matched by path segment, so a part ``"floorlamp_0"`` is not floor.
     max_speed_m_s : float
         Any body speed above this is a divergence (verdict ``"invalid"``), m/s.
     convex_volume_ratio : float

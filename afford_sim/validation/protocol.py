@@ -17,7 +17,7 @@ import numpy as np
 from afford_sim._typing import Points3, Pose
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.result import PoseValidation
-from afford_sim.validation.support import SceneHulls, infer_support, part_of
+from afford_sim.validation.support import SceneHulls, in_part, infer_support, part_of
 from afford_sim.validation.trajectory import RecordingEngine, Trajectory
 
 __all__ = [
@@ -126,7 +126,7 @@ def _carries(geom: str, support: str, inferred: bool) -> bool:
     """Whether a touching scene geom belongs to the support (any geom when ``support`` is '')."""
     if not support:
         return True
-    return part_of(geom) == support if inferred else geom.startswith(support)
+    return part_of(geom) == support if inferred else in_part(geom, support)
 
 
 def affordance_failure(
@@ -140,8 +140,10 @@ def affordance_failure(
 ) -> str:
     """Return why the affordance's own criterion fails ('' when it holds).
 
-    ``support`` is a geom-name prefix (given by the caller), or a part name when ``inferred``
-    (the geom's part must equal it); ``None`` or ``""``: any scene geom. Place and Fill must not
+    ``support`` is a part or geom name given by the caller (a geom carries it when it is that
+    name or lies under it, ``"<support>/..."``; ``table_1`` does not match ``table_10/0``), or a
+    part name when ``inferred`` (the geom's part must equal it); ``None`` or ``""``: any scene
+    geom. Place and Fill must not
     touch the floor unless the support is the floor; Hang must not touch it at all.
     """
     support = support or ""
@@ -150,10 +152,10 @@ def affordance_failure(
     what = f"its support {support!r}" if support else "any scene geom"
     if not carriers:
         return f"{kind}: not touching {what} after the hold (touching {list(contacts)})"
-    floor = [c for c in contacts if c.startswith(config.floor_prefix)]
+    floor = [c for c in contacts if in_part(c, config.floor_prefix)]
     if kind == "hang" and floor:
         return f"hang: lying on the floor ({floor[0]}), not hanging"
-    if floor and support and not support.startswith(config.floor_prefix):
+    if floor and support and not in_part(support, config.floor_prefix):
         return f"{kind}: resting on the floor ({floor[0]}), not only on its support {support!r}"
     if kind == "fill":
         tilt = float(np.arccos(np.clip(T_world_object[2, 2], -1.0, 1.0)))
@@ -189,7 +191,8 @@ def drop_and_hold(
     kind : {"place", "hang", "fill"}
         Affordance criterion.
     support : str or None
-        Geom-name prefix that must carry the object, or with ``inferred`` a part name
+        Part or geom name that must carry the object (matched by path segment, see
+        :func:`~afford_sim.validation.support.in_part`), or with ``inferred`` a part name
         (:func:`resolve_support`); ``None`` or ``""``: any scene geom.
     depth_m : float
         Penetration measured at the predicted pose, metres (reported).

@@ -44,7 +44,7 @@ class PoseValidation:
     max_penetration_m : float
         Deepest contact at the predicted pose, metres (0 when nothing touches).
     support : str
-        The scene part (or geom-name prefix) that had to carry the object; ``""`` when any
+        The scene part (or geom name) that had to carry the object; ``""`` when any
         scene geom would do (none given and none could be inferred).
     support_inferred : bool
         Whether ``support`` was inferred from the predicted pose (no support was given; see

@@ -112,7 +112,8 @@ def validate_pose(
     config : ValidationConfig, optional
         Tolerances and physics settings.
     support : str, optional
-        Name prefix of the scene geoms that must carry the object (``"table_0"``, ``"hook"``).
+        Part (or geom) name of what must carry the object (``"table_0"``, ``"hook"``): geoms
+        named it or ``"<support>/..."`` carry it (``"table_1"`` does not match ``"table_10/0"``).
         By default it is inferred from the predicted pose
         (:func:`~afford_sim.validation.support.infer_support`: for Place and Fill the part
         straight below the object's lowest points, for Hang the nearest part that is not the

@@ -31,7 +31,7 @@ import numpy as np
 from afford_sim._typing import Array, Points3, Pose
 from afford_sim.validation.config import ValidationConfig
 
-__all__ = ["SceneHulls", "infer_support", "part_of"]
+__all__ = ["SceneHulls", "in_part", "infer_support", "part_of"]
 
 _PARALLEL_EPS = 1e-9
 """Face normals with ``|n_z|`` under this are vertical (parallel to the ray); dimensionless."""
@@ -42,6 +42,16 @@ _INSIDE_TOL_M = 1e-9
 def part_of(geom: str) -> str:
     """Return the part a scene geom belongs to (``"table_0/3"`` -> ``"table_0"``)."""
     return geom.rsplit("/", 1)[0] if "/" in geom else geom
+
+
+def in_part(geom: str, name: str) -> bool:
+    """Whether a scene geom is ``name`` or lies under it in the ``"/"`` path of piece names.
+
+    ``in_part("table_1/0", "table_1")`` and ``in_part("table_1", "table_1")`` hold, but
+    ``in_part("table_10/0", "table_1")`` does not: names are matched by path segment, never by
+    text prefix (``table_1`` is not ``table_10``).
+    """
+    return geom == name or geom.startswith(name + "/")
 
 
 @dataclass(frozen=True)
@@ -177,7 +187,7 @@ def infer_support(
         return ""
     if kind == "hang":
         d = hulls.distances(points_object @ T_world_object[:3, :3].T + T_world_object[:3, 3])
-        floor = np.array([part_of(n).startswith(config.floor_prefix) for n in hulls.names])
+        floor = np.array([in_part(n, config.floor_prefix) for n in hulls.names])
         d = np.where(floor, np.inf, d)
         k = int(np.argmin(d))
         return part_of(hulls.names[k]) if np.isfinite(d[k]) else ""

@@ -35,7 +35,7 @@ def _poses() -> list[np.ndarray]:
 
 def test_threads_give_the_serial_verdicts_in_order(physics: PhysicsScene) -> None:
     poses = _poses()
-    supports = ["table_0", None, "table", None, None, "shelf"]
+    supports = ["table_0", None, "table_0/0", None, None, "shelf"]
     serial = [validate_pose_in(physics, T, "Place", support=s)
               for T, s in zip(poses, supports, strict=True)]  # fmt: skip
     threaded = validate_poses_in(physics, np.stack(poses), "Place", supports=supports, threads=3)

@@ -64,8 +64,8 @@ def test_engines_agree_on_the_table(
     case: str, box: TriangleMesh, bullet_table: BulletScene
 ) -> None:
     T, expected = CASES[case]
-    mujoco_result = validate_pose_in(build_physics_scene(TABLE, box), T, "Place", support="table")
-    bullet_result = validate_pose_bullet_in(bullet_table, T, "Place", support="table")
+    mujoco_result = validate_pose_in(build_physics_scene(TABLE, box), T, "Place", support="table_0")
+    bullet_result = validate_pose_bullet_in(bullet_table, T, "Place", support="table_0")
     assert mujoco_result.verdict == expected, mujoco_result.reason
     assert bullet_result.verdict == expected, bullet_result.reason
 

@@ -159,3 +159,33 @@ def test_hang_infers_the_hook_not_the_floor(box: TriangleMesh) -> None:
     T = make_pose(None, np.array([0.3, 0.0, 0.5]))
     result = validate_pose(bar, box, T, "Hang")
     assert result.support == "hook_0" and result.verdict == "unstable"
+
+
+# -- support names are parts, not prefixes -----------------------------------------------------
+
+TWO_TABLES = {
+    **FLOOR,
+    "table_1/0": box_vertices([-1.5, -0.5, 0.7], [-0.7, 0.5, TABLE_TOP]),
+    "table_10/0": box_vertices([-0.5, -0.5, 0.7], [0.5, 0.5, TABLE_TOP]),
+}
+"""Two tables whose part names share a prefix: ``table_1`` is not ``table_10``."""
+
+
+def test_a_given_support_does_not_match_a_part_that_only_shares_its_prefix(
+    box: TriangleMesh,
+) -> None:
+    # The box rests on table_10; naming table_1 as its support must not accept it.
+    T = make_pose(None, np.array([0.0, 0.0, TABLE_TOP]))
+    wrong = validate_pose(TWO_TABLES, box, T, "Place", support="table_1")
+    assert wrong.contacts == ("table_10/0",)
+    assert wrong.verdict == "unstable" and "not touching its support 'table_1'" in wrong.reason
+    assert validate_pose(TWO_TABLES, box, T, "Place", support="table_10").stable
+    assert validate_pose(TWO_TABLES, box, T, "Place", support="table_10/0").stable
+
+
+def test_a_part_whose_name_starts_with_floor_is_not_the_floor(box: TriangleMesh) -> None:
+    # A hanging rail called "floorlamp_0" is a part like any other, not floor to be excluded.
+    rail = {**FLOOR, "floorlamp_0/0": prism_vertices([0, -0.1, 1.0], [0, 0.1, 1.0], 0.005)}
+    T = make_pose(None, np.array([0.3, 0.0, 0.5]))
+    hulls = SceneHulls.from_pieces(rail)
+    assert infer_support(hulls, box.vertices, T, "hang", ValidationConfig()) == "floorlamp_0"
