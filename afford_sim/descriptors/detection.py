@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from afford_sim._checks import check_points, check_shape
 from afford_sim._typing import Array, Points3, Pose, Vector3
-from afford_sim.descriptors.free_space import count_blocking_points
+from afford_sim.descriptors.free_space import FREE_SPACE_MIN_POINTS, count_blocking_points
 from afford_sim.descriptors.keypoints import SAMPLERS
 from afford_sim.descriptors.placing import map_placed_batches, select_test_points
 from afford_sim.descriptors.scoring import SCORE_KINDS, entry_terms, normaliser
@@ -84,7 +84,8 @@ class DetectionConfig:
     free_space : bool
         Reject accepted placements whose object would cut through scene points (our addition).
     free_space_min_points : int
-        Scene points inside the object's surface voxels that reject a placement (5).
+        Scene points inside the object's surface voxels that reject a placement
+        (:data:`~afford_sim.descriptors.free_space.FREE_SPACE_MIN_POINTS`, 5).
     normal_check : bool
         With test-point normals given, require the surface to face like the training anchor's
         (our addition).
@@ -101,7 +102,7 @@ class DetectionConfig:
     method: str = "fast"
     batch_size: int = 8
     free_space: bool = True
-    free_space_min_points: int = 5
+    free_space_min_points: int = FREE_SPACE_MIN_POINTS
     normal_check: bool = True
     normal_min_cos: float = 0.5
 

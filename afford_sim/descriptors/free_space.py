@@ -10,9 +10,10 @@ At training time the object's surface is voxelised in the anchor frame (cell ``v
 that the training scene object also occupies (the example's contact, e.g. the table under the
 bowl or the hook through a handle), dilated by ``contact_dilation`` cells, are allowed. The rest
 are *blocked*. A detection at test point ``p`` and orientation ``o`` is rejected when at least
-``free_space_min_points`` scene points (5) fall into blocked cells of the object placed there.
-Scores are not changed; only the accepted set is. ``DetectionConfig(free_space=False)`` (CLI
-``--no-free-space``) reproduces the authors' acceptance exactly.
+``free_space_min_points`` scene points (:data:`FREE_SPACE_MIN_POINTS`, 5) fall into blocked cells
+of the object placed there. Scores are not changed; only the accepted set is.
+``DetectionConfig(free_space=False)`` (CLI ``--no-free-space``) reproduces the authors' acceptance
+exactly.
 """
 
 from __future__ import annotations
@@ -26,12 +27,22 @@ from afford_sim._typing import Points3, Rotation, Vector3
 from afford_sim.errors import ConfigError
 
 __all__ = [
+    "FREE_SPACE_MIN_POINTS",
     "FreeSpaceConfig",
     "blocked_reach_m",
     "blocked_voxels",
     "count_blocking_points",
     "voxel_keys",
 ]
+
+FREE_SPACE_MIN_POINTS = 5
+"""Scene points inside an object's blocked voxels that reject a placement, single and multi.
+
+Ours: the authors' code has no free-space check (``it-method.md`` §2.4 accepts on the score
+alone), so neither it nor the spec gives a number. 3 was the first choice; with the 2-voxel
+contact band, 5 keeps placements on flat but uneven kitchen5 counter tops (a few scan points
+1.0-1.5 cm above the test point) while the overhang of the demo room is still rejected.
+"""
 
 _OFFSET = 1 << 20
 _SPAN = 1 << 21

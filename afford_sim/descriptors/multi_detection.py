@@ -35,7 +35,7 @@ from afford_sim.descriptors.detection import (
     DetectionResult,
     map_placed_batches,
 )
-from afford_sim.descriptors.free_space import blocked_reach_m
+from afford_sim.descriptors.free_space import FREE_SPACE_MIN_POINTS, blocked_reach_m
 from afford_sim.descriptors.scoring import _MIN_MAGNITUDE_M, SCORE_KINDS, entry_terms
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
@@ -74,7 +74,8 @@ class MultiDetectionConfig:
     free_space : bool
         Apply the free-space check to accepted placements.
     free_space_min_points : int
-        Scene points inside the object's surface voxels that reject a placement.
+        Scene points inside the object's surface voxels that reject a placement
+        (:data:`~afford_sim.descriptors.free_space.FREE_SPACE_MIN_POINTS`, 5).
     """
 
     threshold: float = 0.7
@@ -85,7 +86,7 @@ class MultiDetectionConfig:
     bound_sigmas: float = 4.0
     bucket_m: float = 0.03
     free_space: bool = True
-    free_space_min_points: int = 5
+    free_space_min_points: int = FREE_SPACE_MIN_POINTS
 
     def __post_init__(self) -> None:
         if self.score not in SCORE_KINDS:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import itertools
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +16,9 @@ from afford_sim.descriptors.free_space import (
     count_blocking_points,
     voxel_keys,
 )
+from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.errors import ConfigError
+from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.primitives import box_mesh
 from afford_sim.geometry.rotations import yaw_matrix
 from afford_sim.geometry.sampling import sample_surface
@@ -139,3 +143,50 @@ def test_blocked_reach_bounds_every_point_of_every_blocked_voxel() -> None:
     inside = (cells[:, None, :] + np.random.default_rng(0).random((1, 500, 3))) * h
     assert np.linalg.norm(inside, axis=2).max() <= reach
     assert blocked_reach_m(np.zeros((0, 3), dtype=np.int64), h) == 0.0
+
+
+# -- one blocking-point threshold, in code and docs --------------------------------------------
+
+METHOD_NOTES = Path(__file__).resolve().parents[2] / "docs" / "method-notes.md"
+
+
+def test_one_blocking_threshold_in_both_detectors_and_the_method_notes() -> None:
+    from afford_sim.descriptors.detection import DetectionConfig
+    from afford_sim.descriptors.free_space import FREE_SPACE_MIN_POINTS
+    from afford_sim.descriptors.multi_detection import MultiDetectionConfig
+
+    assert DetectionConfig().free_space_min_points == FREE_SPACE_MIN_POINTS
+    assert MultiDetectionConfig().free_space_min_points == FREE_SPACE_MIN_POINTS
+    if not METHOD_NOTES.is_file():
+        pytest.skip(f"{METHOD_NOTES} is absent (an installed wheel has no docs)")
+    row = next(
+        line for line in METHOD_NOTES.read_text(encoding="utf-8").splitlines()
+        if line.startswith("| free-space check |")
+    )  # fmt: skip
+    stated = {int(n) for n in re.findall(r"≥ (\d+) (?:blocking|scene) points", row)}
+    assert stated == {FREE_SPACE_MIN_POINTS}, row
+
+
+def test_single_detection_rejects_at_the_blocking_threshold_and_not_below(
+    place_bowl_tensor: InteractionTensor,
+) -> None:
+    # A flat floor the bowl stands on freely, plus k points inside one blocked voxel of the bowl
+    # placed at orientation 0: the placement is kept with k - 1 and rejected with k.
+    from afford_sim.descriptors.detection import DetectionConfig, detect_affordance
+    from afford_sim.descriptors.free_space import FREE_SPACE_MIN_POINTS
+
+    tensor = place_bowl_tensor
+    rng = np.random.default_rng(3)
+    floor = np.c_[rng.uniform(-0.3, 0.3, (40_000, 2)), np.zeros(40_000)]
+    point = np.zeros((1, 3))
+    cell = tensor.blocked_voxels[np.argmax(tensor.blocked_voxels[:, 2])]  # a top rim cell
+    centre = (cell + 0.5) * tensor.voxel_m
+    R0 = tensor.orientation_rotations()[0]
+    config = DetectionConfig(threshold=0.0, mode="all", normal_check=False)
+    kept = {}
+    for k in (FREE_SPACE_MIN_POINTS - 1, FREE_SPACE_MIN_POINTS):
+        inside = centre + rng.uniform(-0.2, 0.2, (k, 3)) * tensor.voxel_m
+        scene = SceneIndex(np.concatenate([floor, inside @ R0.T]))
+        result = detect_affordance(scene, point, tensor, config)
+        kept[k] = any(d.orientation == 0 for d in result.detections)
+    assert kept == {FREE_SPACE_MIN_POINTS - 1: True, FREE_SPACE_MIN_POINTS: False}
