@@ -12,10 +12,16 @@ import numpy as np
 from afford_sim._typing import Array, Points3, Pose
 from afford_sim.errors import FrameError, ShapeError
 
-__all__ = ["check_points", "check_pose", "check_shape"]
+__all__ = ["MAX_COORDINATE_M", "check_points", "check_pose", "check_shape"]
 
 _RIGID_TOL = 1e-6
 """Tolerance on ``R.T @ R - I`` and ``det(R) - 1`` for a pose to count as rigid."""
+MAX_COORDINATE_M = 1e6
+"""Largest ``|x|`` of a pose translation or stored coordinate accepted from input, metres.
+
+A thousand kilometres: far beyond any scene, far below where float64 round-off or MuJoCo's
+"Nan, Inf" warnings start. Readers of descriptor files bound their coordinates with it too.
+"""
 
 
 def _fmt(shape: Sequence[int | None]) -> str:
@@ -138,8 +144,8 @@ def check_pose(pose: object, name: str = "pose") -> Pose:
     ShapeError
         Wrong shape or non-finite values.
     FrameError
-        The rotation block is not orthonormal with determinant +1, or the last row is not
-        ``[0, 0, 0, 1]``.
+        The rotation block is not orthonormal with determinant +1, the last row is not
+        ``[0, 0, 0, 1]``, or a translation component exceeds :data:`MAX_COORDINATE_M`.
     """
     out = check_shape(pose, (4, 4), name)
     rot = out[:3, :3]
@@ -154,5 +160,11 @@ def check_pose(pose: object, name: str = "pose") -> Pose:
         raise FrameError(
             f"{name}: expected a rigid motion (orthonormal rotation, det +1), found "
             f"det={np.linalg.det(rot):.6g}; remove scaling or shear from the transform"
+        )
+    t = out[:3, 3]
+    if np.any(np.abs(t) > MAX_COORDINATE_M):
+        raise FrameError(
+            f"{name}: expected a translation within +-{MAX_COORDINATE_M:g} m per axis, found "
+            f"{t.tolist()}; poses are in metres: convert units or fix the transform"
         )
     return out
