@@ -1,15 +1,14 @@
 """Checked reading of afford-sim ``.npz`` descriptor files (single and agglomerated).
 
 One place decides what a readable descriptor archive is: a real ``.npz`` (not a bare ``.npy``),
-read with ``allow_pickle=False``, holding a JSON ``meta`` object, whose arrays have the expected
-shape, dtype kind and finite values. Every fault is a :class:`~afford_sim.errors.FileFormatError`
-naming the file and the remedy.
+read with the bounded checks of :mod:`afford_sim.io._npz_archive` (never a pickle, never more
+memory than the archive declares and the budget allows), holding a JSON ``meta`` object, whose
+arrays have the expected shape, dtype kind and finite values. Every fault is a
+:class:`~afford_sim.errors.FileFormatError` naming the file and the remedy.
 """
 
 from __future__ import annotations
 
-import json
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -17,13 +16,15 @@ import numpy as np
 
 from afford_sim.errors import FileFormatError
 from afford_sim.io._files import PathLike, require_file
+from afford_sim.io._json import parse_json
+from afford_sim.io._npz_archive import NpzArchive, is_npy_file, open_npz
 
 __all__ = ["get_array", "open_descriptor_npz"]
 
 _WRITERS = "`afford-sim train` or `afford-sim agglomerate`"
 
 
-def open_descriptor_npz(path: PathLike) -> tuple[Path, Any, dict[str, Any]]:
+def open_descriptor_npz(path: PathLike) -> tuple[Path, NpzArchive, dict[str, Any]]:
     """Open a descriptor archive and parse its metadata.
 
     Parameters
@@ -33,7 +34,7 @@ def open_descriptor_npz(path: PathLike) -> tuple[Path, Any, dict[str, Any]]:
 
     Returns
     -------
-    path, data, meta : pathlib.Path, numpy NpzFile, dict
+    path, data, meta : pathlib.Path, NpzArchive, dict
         The checked path, the open archive (close it, or use it as a context manager) and the
         parsed ``meta`` object.
 
@@ -42,48 +43,54 @@ def open_descriptor_npz(path: PathLike) -> tuple[Path, Any, dict[str, Any]]:
     InputFileError
         Missing file.
     FileFormatError
-        Not an ``.npz``, a bare ``.npy`` body, no ``meta`` entry, or metadata that is not a JSON
-        object.
+        Not an ``.npz``, a bare ``.npy`` body, an archive that fails the checks of
+        :func:`~afford_sim.io._npz_archive.open_npz` (zip bombs, lying headers, object arrays),
+        no ``meta`` entry, or metadata that is not a JSON object.
     """
     p = require_file(path)
-    try:
-        data = np.load(p, allow_pickle=False)
-    except (OSError, ValueError, zipfile.BadZipFile) as err:
+    remedy = f"pass a file written by {_WRITERS}"
+    if is_npy_file(p):
         raise FileFormatError(
-            f"{p}: cannot read as an .npz descriptor ({err}); pass a file written by {_WRITERS}",
-            path=str(p),
-        ) from err
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise FileFormatError(
-            f"{p}: holds a single .npy array, not an .npz descriptor; pass a file written by "
-            f"{_WRITERS}",
-            path=str(p),
+            f"{p}: holds a single .npy array, not an .npz descriptor; {remedy}", path=str(p)
         )
-    if "meta" not in data.files:
+    data = open_npz(p, remedy, what="as an .npz descriptor")
+    try:
+        meta = _read_meta(p, data)
+    except BaseException:
         data.close()
+        raise
+    return p, data, meta
+
+
+def _read_meta(p: Path, data: NpzArchive) -> dict[str, Any]:
+    if "meta" not in data.files:
         raise FileFormatError(
             f"{p}: no 'meta' entry, so this is not an afford-sim descriptor; pass a file "
             f"written by {_WRITERS}",
             path=str(p),
         )
-    try:
-        meta = json.loads(str(np.asarray(data["meta"])))
-    except (json.JSONDecodeError, ValueError) as err:
-        data.close()
+    raw = data["meta"]
+    if raw.ndim != 0 or raw.dtype.kind != "U":
         raise FileFormatError(
-            f"{p}: descriptor metadata is not valid JSON ({err}); rebuild the descriptor",
+            f"{p}: descriptor metadata is an array of shape {raw.shape} and dtype {raw.dtype}, "
+            "expected one JSON string; rebuild the descriptor",
             path=str(p),
-        ) from err
-    if not isinstance(meta, dict):
-        data.close()
-        raise FileFormatError(
-            f"{p}: descriptor metadata is not a JSON object; rebuild the descriptor", path=str(p)
         )
-    return p, data, meta
+    meta = parse_json(
+        str(raw), p, what="descriptor metadata (the JSON 'meta' entry)",
+        remedy="rebuild the descriptor", allow_nan=True,
+    )  # fmt: skip
+    if not isinstance(meta, dict):
+        raise FileFormatError(
+            f"{p}: descriptor metadata is a JSON {type(meta).__name__}, expected a JSON object; "
+            "rebuild the descriptor",
+            path=str(p),
+        )
+    return meta
 
 
 def get_array(
-    data: Any,
+    data: NpzArchive,
     key: str,
     path: PathLike,
     shape: tuple[int | None, ...],
@@ -95,7 +102,7 @@ def get_array(
 
     Parameters
     ----------
-    data : numpy NpzFile
+    data : NpzArchive
         The open archive.
     key : str
         Array name.
@@ -119,14 +126,7 @@ def get_array(
             f"incompatible version or is another kind of file: {remedy}",
             path=str(path),
         )
-    try:
-        arr = np.asarray(data[key])
-    except (ValueError, OSError, zipfile.BadZipFile) as err:
-        raise FileFormatError(
-            f"{path}: descriptor array '{key}' cannot be read ({err}); descriptor files hold "
-            f"plain numeric arrays only: {remedy}",
-            path=str(path),
-        ) from err
+    arr = data[key]  # FileFormatError when corrupt, over the budget or an object array
     ok = arr.ndim == len(shape) and all(
         s is None or s == d for s, d in zip(shape, arr.shape, strict=False)
     )

@@ -1,15 +1,15 @@
 """NPZ point clouds: numpy archives with a ``points`` array and optional ``normals``.
 
 The archive holds ``points`` as ``(n, 3)``, or a single array of any name; ``normals``, when
-present, must have the same shape. Archives are always opened with ``allow_pickle=False``, so an
-archive with object arrays is refused instead of running code.
+present, must have the same shape. Archives are read with the bounded checks of
+:mod:`afford_sim.io._npz_archive`: object arrays are refused instead of running code, and no
+array is allocated before its declared size is checked against the archive and
+:data:`~afford_sim.io._npz_archive.NPZ_MEMORY_BUDGET_BYTES`.
 """
 
 from __future__ import annotations
 
 import logging
-import zipfile
-import zlib
 from pathlib import Path
 from typing import BinaryIO
 
@@ -20,6 +20,7 @@ from afford_sim._checks import check_points
 from afford_sim.errors import FileFormatError
 from afford_sim.geometry.mesh import PointCloud
 from afford_sim.io._files import PathLike, check_finite, check_not_empty, require_file
+from afford_sim.io._npz_archive import is_npy_file, open_npz, read_npy
 from afford_sim.io.atomic import atomic_write
 
 __all__ = ["read_npz", "write_npz"]
@@ -43,20 +44,18 @@ def _as_points(array: NDArray[np.generic], name: str, path: Path) -> NDArray[np.
     return array.astype(np.float64)
 
 
+_REMEDY = (
+    "expected a numpy .npz of numeric arrays (object arrays are refused, pickles are never "
+    "loaded); save it again with np.savez_compressed(path, points=points)"
+)
+
+
 def _load(path: Path) -> dict[str, NDArray[np.generic]]:
-    try:
-        loaded = np.load(path, allow_pickle=False)
-        if not isinstance(loaded, np.lib.npyio.NpzFile):  # a bare .npy array
-            return {"points": np.asarray(loaded)}
-        with loaded as archive:
-            return {name: archive[name] for name in archive.files}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-        raise FileFormatError(
-            f"{path}: cannot read the archive ({err}); expected a numpy .npz of numeric arrays "
-            "(object arrays are refused, pickles are never loaded); save it again with "
-            "np.savez_compressed",
-            path=str(path),
-        ) from err
+    """Every array of the archive (a bare ``.npy`` as ``points``), read within the budget."""
+    if is_npy_file(path):
+        return {"points": read_npy(path, _REMEDY, what="the array")}
+    with open_npz(path, _REMEDY) as archive:
+        return {name: archive[name] for name in archive.files}
 
 
 def read_npz(path: PathLike) -> PointCloud:
@@ -78,8 +77,9 @@ def read_npz(path: PathLike) -> PointCloud:
     InputFileError
         If the file is missing or holds 0 points.
     FileFormatError
-        If the archive is corrupt, holds object arrays, has no usable points array, an array has
-        the wrong shape or type, or a value is NaN or infinite.
+        If the archive is corrupt, holds object arrays or members other than ``.npy`` arrays,
+        declares more data than it holds or than the memory budget, has no usable points array,
+        an array has the wrong shape or type, or a value is NaN or infinite.
     """
     p = require_file(path)
     arrays = _load(p)
