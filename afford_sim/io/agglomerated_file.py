@@ -49,8 +49,10 @@ from numpy.typing import NDArray
 from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.errors import FileFormatError, InputFileError
+from afford_sim.io._descriptor_checks import check_agglomerated, check_n_orientations
 from afford_sim.io._files import PathLike
 from afford_sim.io._npz import get_array, open_descriptor_npz
+from afford_sim.io._npz_archive import NpzArchive
 from afford_sim.io.atomic import atomic_open
 from afford_sim.io.tensor_file import read_tensor
 
@@ -143,7 +145,9 @@ def _corrupt(path: Path, what: str) -> FileFormatError:
     )
 
 
-def _get(data: Any, key: str, path: Path, shape: tuple[int | None, ...], kind: str) -> np.ndarray:
+def _get(
+    data: NpzArchive, key: str, path: Path, shape: tuple[int | None, ...], kind: str
+) -> np.ndarray:
     """Return array ``key`` after checking its presence, shape, dtype kind and finiteness."""
     return get_array(data, key, path, shape, remedy=_REBUILD, kinds=kind)
 
@@ -181,10 +185,14 @@ def descriptor_kind(path: PathLike) -> str:
 
 
 def _blocked(data: Any, p: Path, n_aff: int) -> tuple[list[NDArray[np.int64]], NDArray[np.float64]]:
-    vox = _get(data, "blocked_voxels", p, (None, 3), "iu").astype(np.int64)
+    vox = _get(data, "blocked_voxels", p, (None, 3), "i").astype(np.int64)
     sizes = _get(data, "blocked_voxel_counts", p, (None,), "iu").astype(np.int64)
     voxel_m = _get(data, "voxel_m", p, (len(sizes),), "f").astype(np.float64)
-    if len(sizes) not in (0, n_aff) or np.any(sizes < 0) or int(sizes.sum()) != len(vox):
+    if (
+        len(sizes) not in (0, n_aff)
+        or np.any((sizes < 0) | (sizes > len(vox)))  # bounded first, so the sum cannot wrap
+        or int(sizes.sum()) != len(vox)
+    ):
         raise _corrupt(
             p,
             f"blocked_voxel_counts {sizes.tolist()[:8]} does not split {len(vox)} voxel rows "
@@ -209,7 +217,7 @@ def _check_layout(
         raise _corrupt(p, f"layout {layout!r}, expected 'blocks' or 'joint'")
     if n_o < 1 or (layout == "blocks" and len(counts) % n_o):
         raise _corrupt(p, f"{len(counts)} cell rows do not split into {n_o} orientation blocks")
-    if np.any(counts < 0) or int(counts.sum()) != n_entries:
+    if np.any((counts < 0) | (counts > n_entries)) or int(counts.sum()) != n_entries:
         raise _corrupt(p, f"cell counts sum to {int(counts.sum())}, expected {n_entries} entries")
     expected = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     bad = np.flatnonzero(starts != expected[: len(starts)])
@@ -221,6 +229,31 @@ def _check_layout(
         raise _corrupt(p, f"affordance ids span {aff.min()}..{aff.max()}, expected 0..{n_aff - 1}")
     if len(ori) and (ori.min() < 0 or ori.max() >= n_o):
         raise _corrupt(p, f"orientations span {ori.min()}..{ori.max()}, expected 0..{n_o - 1}")
+
+
+def _names(p: Path, raw: object) -> list[tuple[str, str]]:
+    if not isinstance(raw, list) or not all(
+        isinstance(n, list) and len(n) == 2 and all(isinstance(s, str) and s for s in n)
+        for n in raw
+    ):
+        raise _corrupt(
+            p, f"metadata 'names' is {str(raw)[:80]}, expected [affordance, object] string pairs"
+        )
+    return [(a, o) for a, o in raw]
+
+
+def _descriptor_meta(p: Path, meta: dict[str, Any]) -> dict[str, Any]:
+    raw = meta.get("descriptor_meta")
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise _corrupt(
+            p, f"metadata 'descriptor_meta' is a JSON {type(raw).__name__}, expected an object"
+        )
+    layout = raw.get("layout", "blocks")
+    if not isinstance(layout, str):
+        raise _corrupt(p, f"descriptor_meta 'layout' is {layout!r}, expected 'blocks' or 'joint'")
+    return dict(raw)
 
 
 def read_agglomerated(path: PathLike) -> AgglomeratedDescriptor:
@@ -241,8 +274,12 @@ def read_agglomerated(path: PathLike) -> AgglomeratedDescriptor:
     InputFileError
         Missing file.
     FileFormatError
-        Not an agglomerated descriptor (e.g. a single iT file), an unsupported version, or
-        malformed or inconsistent arrays.
+        Not an agglomerated descriptor (e.g. a single iT file), an unsupported version,
+        metadata fields of the wrong JSON type, or malformed or inconsistent arrays.
+    ConfigError, FrameError, ShapeError
+        Values that make no sense (:func:`~afford_sim.io._descriptor_checks.check_agglomerated`):
+        ``n_orientations`` outside 1..64, non-positive sizes, a non-rigid ``T_anchor_object``,
+        weights outside [0, 1], coordinates beyond 1e6 m.
     """
     p, data, meta = open_descriptor_npz(path)
     with data:
@@ -261,17 +298,8 @@ def read_agglomerated(path: PathLike) -> AgglomeratedDescriptor:
                 f"{AGGLOMERATED_FORMAT_VERSION}; {_REBUILD}",
                 path=str(p),
             )
-        names_raw = meta.get("names")
-        n_o = meta.get("n_orientations")
-        if (
-            not isinstance(names_raw, list)
-            or not all(isinstance(n, list) and len(n) == 2 for n in names_raw)
-            or not isinstance(n_o, int)
-        ):
-            raise _corrupt(
-                p, "metadata lacks 'names' ([affordance, object] pairs) or 'n_orientations'"
-            )
-        names = [(str(a), str(o)) for a, o in names_raw]
+        names = _names(p, meta.get("names"))
+        n_o = check_n_orientations(meta.get("n_orientations"), p, _REBUILD)
         n_aff = len(names)
         centroids = _get(data, "centroids", p, (None, 3), "f")
         n_cells = len(centroids)
@@ -281,11 +309,11 @@ def read_agglomerated(path: PathLike) -> AgglomeratedDescriptor:
         starts = _get(data, "starts", p, (n_cells,), "iu").astype(np.int64)
         aff = _get(data, "affordance_ids", p, (n_e,), "iu").astype(np.int64)
         ori = _get(data, "orientations", p, (n_e,), "iu").astype(np.int64)
-        descriptor_meta = dict(meta.get("descriptor_meta") or {})
+        descriptor_meta = _descriptor_meta(p, meta)
         layout = descriptor_meta.get("layout", "blocks")  # older files: blocks
         _check_layout(p, counts, starts, n_e, n_o, (aff, ori), n_aff, layout)
         blocked, voxel_m = _blocked(data, p, n_aff)
-        return AgglomeratedDescriptor(
+        desc = AgglomeratedDescriptor(
             names=names,
             centroids=centroids.astype(np.float64),
             counts=counts,
@@ -303,6 +331,8 @@ def read_agglomerated(path: PathLike) -> AgglomeratedDescriptor:
             n_orientations=n_o,
             meta=descriptor_meta,
         )
+    check_agglomerated(desc, p, _REBUILD)
+    return desc
 
 
 def read_any_descriptor(path: PathLike) -> InteractionTensor | AgglomeratedDescriptor:

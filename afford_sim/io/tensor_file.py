@@ -22,7 +22,9 @@ key                            shape        content
 ``<sampler>_field_index``      (n,) int64   their rows in ``field_points``
 =============================  ===========  ==================================================
 
-Files are written atomically and read with ``allow_pickle=False``.
+Files are written atomically and read within a memory budget, never unpickling
+(:mod:`afford_sim.io._npz_archive`); what is read is checked semantically
+(:mod:`afford_sim.io._descriptor_checks`).
 """
 
 from __future__ import annotations
@@ -36,8 +38,10 @@ import numpy as np
 from afford_sim.descriptors.keypoints import SAMPLERS
 from afford_sim.descriptors.tensor import FORMAT_VERSION, InteractionTensor, KeypointSet
 from afford_sim.errors import FileFormatError, InputFileError
+from afford_sim.io._descriptor_checks import check_n_orientations, check_tensor
 from afford_sim.io._files import PathLike
 from afford_sim.io._npz import get_array, open_descriptor_npz
+from afford_sim.io._npz_archive import NpzArchive
 from afford_sim.io.atomic import atomic_open
 
 __all__ = ["read_tensor", "write_tensor"]
@@ -99,8 +103,20 @@ def write_tensor(path: PathLike, tensor: InteractionTensor) -> None:
 _REBUILD = "rebuild it with `afford-sim train`"
 
 
-def _get(data: Any, key: str, path: PathLike, shape: tuple[int | None, ...]) -> np.ndarray:
-    return get_array(data, key, path, shape, remedy=_REBUILD)
+def _get(
+    data: NpzArchive, key: str, path: PathLike, shape: tuple[int | None, ...], kinds: str = "biuf"
+) -> np.ndarray:
+    return get_array(data, key, path, shape, remedy=_REBUILD, kinds=kinds)
+
+
+def _name(meta: dict[str, Any], key: str, path: PathLike) -> str:
+    value = meta.get(key, "")
+    if not isinstance(value, str):
+        raise FileFormatError(
+            f"{path}: descriptor metadata '{key}' is {value!r}, expected a string; {_REBUILD}",
+            path=str(path),
+        )
+    return value
 
 
 def read_tensor(path: PathLike) -> InteractionTensor:
@@ -121,7 +137,12 @@ def read_tensor(path: PathLike) -> InteractionTensor:
     InputFileError
         Missing file.
     FileFormatError
-        Not a zip/npz, missing or malformed arrays, bad metadata, or an unsupported version.
+        Not a zip/npz, missing or malformed arrays, out-of-range indices, bad metadata, or an
+        unsupported version.
+    ConfigError, FrameError, ShapeError
+        Values that make no sense (:func:`~afford_sim.io._descriptor_checks.check_tensor`):
+        ``n_orientations`` outside 1..64, non-positive sizes, a non-rigid ``T_anchor_object``,
+        weights outside [0, 1], coordinates beyond 1e6 m.
     """
     p, data, meta = open_descriptor_npz(path)
     with data:
@@ -140,12 +161,15 @@ def read_tensor(path: PathLike) -> InteractionTensor:
                 points=pts.astype(np.float64),
                 vectors=_get(data, f"{name}_vectors", p, (n, 3)).astype(np.float64),
                 weights=_get(data, f"{name}_weights", p, (n,)).astype(np.float64),
-                field_index=_get(data, f"{name}_field_index", p, (n,)).astype(np.intp),
+                field_index=_get(data, f"{name}_field_index", p, (n,), "i").astype(np.intp),
             )
         field_points = _get(data, "field_points", p, (None, 3))
-        return InteractionTensor(
-            affordance=str(meta.get("affordance", "")),
-            object_name=str(meta.get("object", "")),
+        n_orientations = check_n_orientations(
+            _get(data, "n_orientations", p, (), "iu")[()], p, _REBUILD
+        )
+        tensor = InteractionTensor(
+            affordance=_name(meta, "affordance", p),
+            object_name=_name(meta, "object", p),
             field_points=field_points.astype(np.float64),
             field_vectors=_get(data, "field_vectors", p, (len(field_points), 3)).astype(
                 np.float64
@@ -154,9 +178,11 @@ def read_tensor(path: PathLike) -> InteractionTensor:
             T_anchor_object=_get(data, "T_anchor_object", p, (4, 4)).astype(np.float64),
             anchor_scene=_get(data, "anchor_scene", p, (3,)).astype(np.float64),
             query_diagonal_m=float(_get(data, "query_diagonal_m", p, ())),
-            n_orientations=int(_get(data, "n_orientations", p, ())),
-            blocked_voxels=_get(data, "blocked_voxels", p, (None, 3)).astype(np.int64),
+            n_orientations=n_orientations,
+            blocked_voxels=_get(data, "blocked_voxels", p, (None, 3), "i").astype(np.int64),
             voxel_m=float(_get(data, "voxel_m", p, ())),
             R_world_descriptor=_get(data, "R_world_descriptor", p, (3, 3)).astype(np.float64),
             meta=meta,
         )
+    check_tensor(tensor, p, _REBUILD)
+    return tensor
