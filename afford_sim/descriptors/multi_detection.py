@@ -5,9 +5,11 @@ on the test point; each centroid's nearest crop point gives one test vector, com
 entry of the cell (score formulas of :mod:`afford_sim.descriptors.scoring`); contributions are
 summed per (affordance, orientation) and divided by that group's weight sum, giving an
 ``n_affordances x 8`` score matrix per test point. The crop radius is half the largest query
-diagonal. Accepted: per affordance the best orientation with score ``>= threshold`` (0.7 for plain
-agglomeration, the paper's human-study threshold), then the free-space check of
-:mod:`afford_sim.descriptors.free_space` (our addition; ``free_space=False`` turns it off).
+diagonal. Accepted: per (test point, affordance) the highest-scoring orientation with score
+``>= threshold`` (0.7 for plain agglomeration, the paper's human-study threshold) that passes the
+free-space check of :mod:`afford_sim.descriptors.free_space` (our addition; ``free_space=False``
+turns it off), as in single detection: a rejected best orientation does not hide a valid second
+one (the authors' best mode has no such check and takes the best orientation, §2.4).
 
 Three nearest-neighbour paths: ``"reference"`` (crop + KD-tree per test point, like the
 original), ``"fast"`` (the same search batched in a thread pool; equal scores) and
@@ -35,7 +37,8 @@ from afford_sim.descriptors.detection import (
     DetectionResult,
     map_placed_batches,
 )
-from afford_sim.descriptors.free_space import FREE_SPACE_MIN_POINTS, blocked_reach_m
+from afford_sim.descriptors.free_space import FREE_SPACE_MIN_POINTS
+from afford_sim.descriptors.multi_acceptance import accept_placements
 from afford_sim.descriptors.scoring import _MIN_MAGNITUDE_M, SCORE_KINDS, entry_terms
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
@@ -92,9 +95,7 @@ class MultiDetectionConfig:
         if self.score not in SCORE_KINDS:
             raise ConfigError(f"score: expected one of {SCORE_KINDS}, found {self.score!r}")
         if self.method not in MULTI_METHODS:
-            raise ConfigError(
-                f"method: expected one of {MULTI_METHODS}, found {self.method!r}"
-            )
+            raise ConfigError(f"method: expected one of {MULTI_METHODS}, found {self.method!r}")
         if not self.bound_sigmas >= 3.0:
             raise ConfigError(
                 f"bound_sigmas: expected a value >= 3 (error bound exp(-k^2/2) <= 0.011), "
@@ -254,69 +255,6 @@ def _score_compiled(
     return scores.reshape(len(pts), desc.n_affordances, desc.n_orientations)
 
 
-def _blocked_detections(
-    scene: SceneIndex,
-    pts: Points3,
-    desc: AgglomeratedDescriptor,
-    accepted: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]],
-    rot: Array,
-    min_points: int,
-) -> NDArray[np.bool_]:
-    """Free-space check of accepted (test point, affordance, orientation) triples.
-
-    Counts, as :func:`afford_sim.descriptors.free_space.count_blocking_points`, the scene points
-    inside each placed object's blocked voxels, with the work shared per test point: one crop
-    of the largest reach among its detections, sorted by distance (any point inside a blocked
-    voxel is within that affordance's reach, so each detection looks only at the points within
-    its own reach), rotated and voxelised once per orientation, and only the points inside each
-    affordance's box of blocked voxels are looked up, in a dense occupancy array of that box.
-
-    Returns
-    -------
-    rejected : (k,) bool
-        Whether each triple has at least ``min_points`` blocking points.
-    """
-    ii, aa, oo = accepted
-    rejected = np.zeros(len(ii), dtype=bool)
-    tables: dict[int, tuple[NDArray[np.bool_], NDArray[np.int64], NDArray[np.int64], float]] = {}
-    for a in np.unique(aa).tolist():
-        cells = desc.blocked_voxels[a]
-        if len(cells):
-            reach = blocked_reach_m(cells, float(desc.voxel_m[a]))
-            lo, hi = cells.min(axis=0), cells.max(axis=0)
-            occupied = np.zeros(tuple((hi - lo + 1).tolist()), dtype=bool)
-            occupied[tuple((cells - lo).T)] = True
-            tables[a] = (occupied, lo, hi, reach)
-    for i in np.unique(ii).tolist():
-        rows = [k for k in np.flatnonzero(ii == i).tolist() if int(aa[k]) in tables]
-        if not rows:
-            continue
-        reach = max(tables[int(aa[k])][3] for k in rows)
-        rel = scene.points[scene.crop_indices(pts[i], reach)] - pts[i]
-        dist = np.linalg.norm(rel, axis=1)
-        by_dist = np.argsort(dist, kind="stable")
-        rel, dist = rel[by_dist], dist[by_dist]
-        # per (orientation, voxel edge): the nearest points that any of its detections needs
-        need: dict[tuple[int, float], int] = {}
-        ends = {}
-        for k in rows:
-            a, key = int(aa[k]), (int(oo[k]), float(desc.voxel_m[int(aa[k])]))
-            ends[k] = int(np.searchsorted(dist, tables[a][3], side="right"))
-            need[key] = max(need.get(key, 0), ends[k])
-        cells_of = {
-            (o, vm): np.floor((rel[:n] @ rot[o]) / vm).astype(np.int64)
-            for (o, vm), n in need.items()
-        }
-        for k in rows:
-            a = int(aa[k])
-            occupied, lo, hi, _ = tables[a]
-            cells = cells_of[(int(oo[k]), float(desc.voxel_m[a]))][: ends[k]]
-            inside = cells[np.all((cells >= lo) & (cells <= hi), axis=1)] - lo
-            hits = int(occupied[inside[:, 0], inside[:, 1], inside[:, 2]].sum())
-            rejected[k] = hits >= min_points
-    return rejected
-
-
 def detect_affordances(
     scene: SceneIndex,
     test_points: Points3,
@@ -347,29 +285,22 @@ def detect_affordances(
     -------
     result : DetectionResult
         ``scores`` is ``(n, n_affordances, n_orientations)``; detections are one per accepted
-        (test point, affordance) at its best orientation, sorted by descending score.
+        (test point, affordance), at its highest-scoring orientation that passes the checks,
+        sorted by descending score.
     """
     config = MultiDetectionConfig() if config is None else config
     pts = check_points(test_points, "test_points")
     t0 = time.perf_counter()
     scores = score_multi(scene, pts, desc, config, progress=progress, grid=grid)
     elapsed = time.perf_counter() - t0
-    best = scores.argmax(axis=2)
-    best_score = np.take_along_axis(scores, best[..., None], axis=2)[..., 0]
-    ii, aa = np.nonzero(best_score >= config.threshold)
-    oo = best[ii, aa]
-    rot = yaw_matrices(desc.n_orientations)
     t1 = time.perf_counter()
-    rejected = (
-        _blocked_detections(scene, pts, desc, (ii, aa, oo), rot, config.free_space_min_points)
-        if config.free_space
-        else np.zeros(len(ii), dtype=bool)
-    )
+    (ii, aa, oo), rejected = accept_placements(
+        scene, pts, desc, scores, config.threshold,
+        free_space_min_points=config.free_space_min_points if config.free_space else None,
+    )  # fmt: skip
     free_space_s = time.perf_counter() - t1
     detections = []
-    for i, a, o, no in zip(ii.tolist(), aa.tolist(), oo.tolist(), rejected.tolist(), strict=True):
-        if no:
-            continue
+    for i, a, o in zip(ii.tolist(), aa.tolist(), oo.tolist(), strict=True):
         affordance, obj = desc.names[a]
         detections.append(
             Detection(
@@ -386,7 +317,7 @@ def detect_affordances(
     stats = {
         "n_test_points": float(len(pts)),
         "n_detections": float(len(detections)),
-        "n_rejected_free_space": float(rejected.sum()),
+        "n_rejected_free_space": float(rejected["rejected_free_space"]),
         "score_time_s": elapsed,
         "free_space_time_s": free_space_s,
         "test_points_per_s": len(pts) / elapsed if elapsed > 0 else float("inf"),

@@ -218,7 +218,7 @@ def test_shared_free_space_check_counts_like_the_per_detection_one(
 ) -> None:
     """The per-test-point check (one crop, sorted, dense occupancy) equals the plain one."""
     from afford_sim.descriptors.free_space import blocked_reach_m, count_blocking_points
-    from afford_sim.descriptors.multi_detection import _blocked_detections
+    from afford_sim.descriptors.multi_acceptance import blocked_placements
 
     scene, test_points = _random_scene(7)
     rng = np.random.default_rng(7)
@@ -228,7 +228,7 @@ def test_shared_free_space_check_counts_like_the_per_detection_one(
     oo = rng.integers(0, 8, n)
     rot = yaw_matrices(8)
     for min_points in (1, 5, 40):
-        got = _blocked_detections(scene, test_points, desc, (ii, aa, oo), rot, min_points)
+        got = blocked_placements(scene, test_points, desc, (ii, aa, oo), rot, min_points)
         want = []
         for i, a, o in zip(ii, aa, oo, strict=True):
             cells, vox = desc.blocked_voxels[a], desc.voxel_m[a]
@@ -251,8 +251,10 @@ def test_free_space_rejects_a_placement_inside_clutter(desc: AgglomeratedDescrip
     off = detect_affordances(scene, test_points, desc, MultiDetectionConfig(0.0, free_space=False))
     on = detect_affordances(scene, test_points, desc, MultiDetectionConfig(0.0, free_space=True))
     assert len(off.detections) == 2
-    assert on.stats["n_rejected_free_space"] >= 1
-    assert len(on.detections) == 2 - on.stats["n_rejected_free_space"]
+    # the block fills both objects' bodies at every yaw: each of the 2 x 8 orientations is
+    # checked (none hides behind a rejected better one) and rejected
+    assert on.detections == []
+    assert on.stats["n_rejected_free_space"] == 2 * 8
 
 
 def test_scores_are_invariant_to_translation(desc: AgglomeratedDescriptor) -> None:
@@ -293,3 +295,36 @@ def test_no_test_points(desc: AgglomeratedDescriptor) -> None:
 def test_config_rejects_bad_values(kwargs: dict[str, object], field: str) -> None:
     with pytest.raises(ConfigError, match=field):
         MultiDetectionConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def test_a_blocked_best_orientation_does_not_hide_a_free_second_one(
+    desc: AgglomeratedDescriptor, trained: tuple[list[InteractionTensor], np.ndarray]
+) -> None:
+    # The 8 x 6 cm box on the table at the anchor, and a little cluster of points just under
+    # its top face at the (+x, +y) corner of orientation 0: the corner is inside the box's
+    # footprint at yaw 0 and 180 degrees only, so those two orientations are blocked and the
+    # others are free. The box must still be detected, at its best free orientation.
+    from afford_sim.descriptors.free_space import FREE_SPACE_MIN_POINTS, count_blocking_points
+
+    _, table_points = trained
+    a = desc.names.index(("Place", "box"))
+    corner = np.random.default_rng(5).uniform([0.036, 0.026, 0.051], [0.039, 0.029, 0.054], (30, 3))
+    scene = SceneIndex(np.concatenate([table_points, corner]))
+    point = np.zeros((1, 3))
+    config = MultiDetectionConfig(threshold=0.5)
+    rot = yaw_matrices(8)
+    blocking = np.array([
+        count_blocking_points(desc.blocked_voxels[a], corner, point[0], rot[o], desc.voxel_m[a])
+        for o in range(8)
+    ])  # fmt: skip
+    assert blocking[0] == blocking[4] == 30 and (blocking[[1, 2, 3, 6, 7]] == 0).all()
+    scores = score_multi(scene, point, desc, config)[0, a]
+    free = (blocking < FREE_SPACE_MIN_POINTS) & (scores >= config.threshold)
+    assert scores.argmax() in (0, 4) and free.any()  # the best one is blocked, another is free
+    want = int(np.flatnonzero(free)[np.argmax(scores[free])])
+    result = detect_affordances(scene, point, desc, config)
+    boxes = [d for d in result.detections if d.object_name == "box"]
+    assert [d.orientation for d in boxes] == [want]
+    assert boxes[0].score == scores[want]
+    off = detect_affordances(scene, point, desc, MultiDetectionConfig(0.5, free_space=False))
+    assert [d.orientation for d in off.detections if d.object_name == "box"] == [scores.argmax()]

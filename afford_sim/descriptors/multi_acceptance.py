@@ -1,0 +1,168 @@
+"""Acceptance in multi-affordance detection: which scored placements become detections.
+
+Per (test point, affordance) the highest-scoring orientation with score ``>= threshold`` that
+passes the checks (our additions, not the authors'): the free-space check of
+:mod:`afford_sim.descriptors.free_space`, shared per test point (:func:`blocked_placements`).
+This is the rule of single detection (:mod:`afford_sim.descriptors.detection`): a rejected best
+orientation does not hide a valid second one. The authors' best mode has no checks and takes
+the best orientation (``it-method.md`` §2.4 step 7).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from afford_sim._typing import Array, Points3
+from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
+from afford_sim.descriptors.free_space import blocked_reach_m
+from afford_sim.geometry.neighbours import SceneIndex
+from afford_sim.geometry.rotations import yaw_matrices
+
+__all__ = ["Triples", "accept_placements", "blocked_placements"]
+
+Triples = tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
+"""(test point, affordance, orientation) indices, three equal-length ``(k,) int64`` arrays."""
+
+
+def blocked_placements(
+    scene: SceneIndex,
+    pts: Points3,
+    desc: AgglomeratedDescriptor,
+    accepted: Triples,
+    rot: Array,
+    min_points: int,
+) -> NDArray[np.bool_]:
+    """Run the free-space check on (test point, affordance, orientation) triples.
+
+    Counts, as :func:`afford_sim.descriptors.free_space.count_blocking_points`, the scene points
+    inside each placed object's blocked voxels, with the work shared per test point: one crop
+    of the largest reach among its detections, sorted by distance (any point inside a blocked
+    voxel is within that affordance's reach, so each detection looks only at the points within
+    its own reach), rotated and voxelised once per orientation, and only the points inside each
+    affordance's box of blocked voxels are looked up, in a dense occupancy array of that box.
+
+    Parameters
+    ----------
+    scene : SceneIndex
+        Scene cloud, world frame (z up).
+    pts : (n, 3) float64
+        Test points, world frame, metres.
+    desc : AgglomeratedDescriptor
+        Supplies each affordance's ``blocked_voxels`` and ``voxel_m``.
+    accepted : Triples
+        (test point, affordance, orientation) indices to check.
+    rot : (n_orientations, 3, 3) float64
+        World rotation of each orientation's anchor frame.
+    min_points : int
+        Blocking points that reject a placement.
+
+    Returns
+    -------
+    rejected : (k,) bool
+        Whether each triple has at least ``min_points`` blocking points.
+    """
+    ii, aa, oo = accepted
+    rejected = np.zeros(len(ii), dtype=bool)
+    tables: dict[int, tuple[NDArray[np.bool_], NDArray[np.int64], NDArray[np.int64], float]] = {}
+    for a in np.unique(aa).tolist():
+        cells = desc.blocked_voxels[a]
+        if len(cells):
+            reach = blocked_reach_m(cells, float(desc.voxel_m[a]))
+            lo, hi = cells.min(axis=0), cells.max(axis=0)
+            occupied = np.zeros(tuple((hi - lo + 1).tolist()), dtype=bool)
+            occupied[tuple((cells - lo).T)] = True
+            tables[a] = (occupied, lo, hi, reach)
+    for i in np.unique(ii).tolist():
+        rows = [k for k in np.flatnonzero(ii == i).tolist() if int(aa[k]) in tables]
+        if not rows:
+            continue
+        reach = max(tables[int(aa[k])][3] for k in rows)
+        rel = scene.points[scene.crop_indices(pts[i], reach)] - pts[i]
+        dist = np.linalg.norm(rel, axis=1)
+        by_dist = np.argsort(dist, kind="stable")
+        rel, dist = rel[by_dist], dist[by_dist]
+        # per (orientation, voxel edge): the nearest points that any of its detections needs
+        need: dict[tuple[int, float], int] = {}
+        ends = {}
+        for k in rows:
+            a, key = int(aa[k]), (int(oo[k]), float(desc.voxel_m[int(aa[k])]))
+            ends[k] = int(np.searchsorted(dist, tables[a][3], side="right"))
+            need[key] = max(need.get(key, 0), ends[k])
+        cells_of = {
+            (o, vm): np.floor((rel[:n] @ rot[o]) / vm).astype(np.int64)
+            for (o, vm), n in need.items()
+        }
+        for k in rows:
+            a = int(aa[k])
+            occupied, lo, hi, _ = tables[a]
+            cells = cells_of[(int(oo[k]), float(desc.voxel_m[a]))][: ends[k]]
+            inside = cells[np.all((cells >= lo) & (cells <= hi), axis=1)] - lo
+            hits = int(occupied[inside[:, 0], inside[:, 1], inside[:, 2]].sum())
+            rejected[k] = hits >= min_points
+    return rejected
+
+
+def accept_placements(
+    scene: SceneIndex,
+    pts: Points3,
+    desc: AgglomeratedDescriptor,
+    scores: Array,
+    threshold: float,
+    *,
+    free_space_min_points: int | None,
+) -> tuple[Triples, dict[str, int]]:
+    """Choose the accepted (test point, affordance, orientation) triples; count rejections.
+
+    For every (test point, affordance) the highest-scoring orientation ``>= threshold`` that
+    passes the free-space check, as single detection does: a rejected best orientation does not
+    hide a valid second one. Orientations are checked in rounds of descending score, each round
+    sharing the free-space work of :func:`blocked_placements` over all pairs still open.
+    Rejections are counted per (test point, affordance, orientation) checked, as in single
+    detection.
+
+    Parameters
+    ----------
+    scene : SceneIndex
+        Scene cloud, world frame (z up).
+    pts : (n, 3) float64
+        Test points, world frame, metres.
+    desc : AgglomeratedDescriptor
+        The descriptor that was scored.
+    scores : (n, n_affordances, n_orientations) float64
+        Scores from :func:`~afford_sim.descriptors.multi_detection.score_multi`.
+    threshold : float
+        Smallest accepted score (inclusive).
+    free_space_min_points : int or None
+        Blocking points that reject a placement; ``None`` skips the free-space check.
+
+    Returns
+    -------
+    accepted : Triples
+        At most one orientation per (test point, affordance).
+    rejected : dict
+        ``"rejected_free_space"``: checks the free-space test rejected.
+    """
+    rot = yaw_matrices(desc.n_orientations)
+    order = np.argsort(-scores, axis=2, kind="stable")
+    ii, aa = np.nonzero(scores.max(axis=2) >= threshold)
+    counts = {"rejected_free_space": 0}
+    kept: list[tuple[NDArray[np.int64], ...]] = []
+    for rank in range(desc.n_orientations):
+        oo = order[ii, aa, rank]
+        above = scores[ii, aa, oo] >= threshold
+        ii, aa, oo = ii[above], aa[above], oo[above]
+        if len(ii) == 0:
+            break
+        ok = np.ones(len(ii), dtype=bool)
+        if free_space_min_points is not None:
+            blocked = blocked_placements(scene, pts, desc, (ii, aa, oo), rot, free_space_min_points)
+            counts["rejected_free_space"] += int(blocked.sum())
+            ok &= ~blocked
+        kept.append((ii[ok], aa[ok], oo[ok]))
+        ii, aa = ii[~ok], aa[~ok]
+    if not kept:
+        empty = np.zeros(0, dtype=np.int64)
+        return (empty, empty, empty), counts
+    out = tuple(np.concatenate([k[j] for k in kept]).astype(np.int64) for j in range(3))
+    return (out[0], out[1], out[2]), counts
