@@ -46,7 +46,9 @@ def lzf_decompress(data: bytes, expected_size: int) -> bytes:
     data : bytes
         The compressed stream, without any size header.
     expected_size : int
-        Number of bytes the stream must decompress to.
+        Number of bytes the stream must decompress to (>= 0). Decoding stops, with
+        :class:`LZFError`, at the first token that would write past it, so a corrupt or
+        malicious stream never allocates more than ``expected_size`` bytes.
 
     Returns
     -------
@@ -56,8 +58,9 @@ def lzf_decompress(data: bytes, expected_size: int) -> bytes:
     Raises
     ------
     LZFError
-        If the stream ends inside a token, a back-reference points before the start of the
-        output, or the output length differs from ``expected_size``.
+        If ``expected_size`` is negative, the stream ends inside a token, a back-reference
+        points before the start of the output, a token would write past ``expected_size``, or
+        the output is shorter than ``expected_size``.
 
     Notes
     -----
@@ -65,6 +68,8 @@ def lzf_decompress(data: bytes, expected_size: int) -> bytes:
     a 3.2 MB PCD body (264k points, x y z float32) compressed by liblzf decompresses in about
     0.2 s on CPython 3.11.
     """
+    if expected_size < 0:
+        raise LZFError(f"expected a non-negative decompressed size, found {expected_size}")
     src = bytes(data)
     n = len(src)
     out = bytearray()
@@ -79,6 +84,8 @@ def lzf_decompress(data: bytes, expected_size: int) -> bytes:
                     f"LZF stream truncated: a literal run of {ctrl + 1} bytes at input offset "
                     f"{ip - 1} needs {end - n} more bytes than the stream holds"
                 )
+            if len(out) + ctrl + 1 > expected_size:
+                raise _overrun(len(out), ctrl + 1, ip - 1, expected_size)
             out += src[ip:end]
             ip = end
             continue
@@ -99,17 +106,27 @@ def lzf_decompress(data: bytes, expected_size: int) -> bytes:
                 f"LZF back-reference at input offset {ip - 2} reaches {pos - ref} bytes back "
                 f"but only {pos} bytes have been decoded; the stream is corrupt"
             )
+        if pos + length > expected_size:
+            raise _overrun(pos, length, ip - 2, expected_size)
         if ref + length <= pos:
             out += out[ref : ref + length]
         else:  # overlapping copy: the pattern out[ref:pos] repeats
             chunk = out[ref:pos]
             out += (chunk * (length // len(chunk) + 1))[:length]
-    if len(out) != expected_size:
+    if len(out) < expected_size:
         raise LZFError(
             f"LZF stream decompressed to {len(out)} bytes, expected {expected_size}; the stream "
             "is truncated or corrupt"
         )
     return bytes(out)
+
+
+def _overrun(pos: int, length: int, offset: int, expected_size: int) -> LZFError:
+    return LZFError(
+        f"LZF stream decompresses past the declared {expected_size} bytes: the token at input "
+        f"offset {offset} adds {length} bytes to the {pos} already decoded; the stream or its "
+        "size header is corrupt"
+    )
 
 
 def _emit_literals(out: bytearray, src: bytes, start: int, stop: int) -> None:

@@ -4,7 +4,8 @@ Only ``v`` and ``f`` lines are read. ``v x y z [w]`` keeps ``x y z`` (extra numb
 vertex colours are ignored). Face corners may be written ``v``, ``v/vt``, ``v//vn`` or
 ``v/vt/vn``; indices are 1-based, and negative ones count back from the last vertex defined so
 far. Polygons are split into triangle fans. Every other statement (``vt``, ``vn``, ``g``, ``o``,
-``usemtl``, ``mtllib``, ``s``, ``l``, comments, ...) is ignored.
+``usemtl``, ``mtllib``, ``s``, ``l``, comments, ...) is ignored. A file without faces is a point
+cloud and drops its vertices with a NaN or infinite coordinate; a mesh refuses them.
 """
 
 from __future__ import annotations
@@ -18,13 +19,23 @@ import numpy as np
 from afford_sim._checks import check_points
 from afford_sim.errors import FileFormatError
 from afford_sim.geometry.mesh import PointCloud, TriangleMesh
-from afford_sim.io._files import PathLike, check_finite, check_not_empty, require_file
+from afford_sim.io._files import (
+    PathLike,
+    check_finite,
+    check_not_empty,
+    drop_invalid_points,
+    require_file,
+)
 from afford_sim.io._polygons import fan_triangulate
 from afford_sim.io.atomic import atomic_write
 
 __all__ = ["read_obj", "write_obj"]
 
 log = logging.getLogger(__name__)
+
+_MAX_INDEX = 2**62
+"""Largest vertex index accepted while parsing (any valid one is far smaller); larger ones would
+overflow the int64 index array."""
 
 
 def _bad(path: Path, lineno: int, line: str, what: str) -> FileFormatError:
@@ -41,6 +52,12 @@ def _corner(word: str, n_vertices: int, path: Path, lineno: int, line: str) -> i
         raise _bad(path, lineno, line, f"expected an integer vertex index, found {word!r}") from err
     if i == 0:
         raise _bad(path, lineno, line, "expected a 1-based vertex index, found 0")
+    if i > _MAX_INDEX:
+        raise _bad(
+            path, lineno, line,
+            f"expected a vertex index in 1..(vertex count), found {word!r}, larger than any file "
+            "can hold",
+        )  # fmt: skip
     if i > 0:
         return i - 1  # checked against the final vertex count at the end
     if -i > n_vertices:
@@ -65,15 +82,16 @@ def read_obj(path: PathLike) -> TriangleMesh | PointCloud:
     -------
     geometry : TriangleMesh or PointCloud
         A :class:`TriangleMesh` (vertices ``(n, 3) float64`` in metres, faces ``(m, 3) int64``)
-        when the file has faces, otherwise a :class:`PointCloud` of its vertices.
+        when the file has faces, otherwise a :class:`PointCloud` of its vertices without those
+        with a NaN or infinite coordinate (logged at INFO level with their count).
 
     Raises
     ------
     InputFileError
         If the file is missing or has no vertices.
     FileFormatError
-        If a ``v`` or ``f`` line is malformed, a face index is 0 or out of range, or a
-        coordinate is NaN or infinite.
+        If a ``v`` or ``f`` line is malformed, a face index is 0 or out of range, a mesh vertex
+        is NaN or infinite, or a cloud has no finite vertex.
     """
     p = require_file(path)
     text = p.read_bytes().decode("utf-8", errors="replace")
@@ -101,9 +119,10 @@ def read_obj(path: PathLike) -> TriangleMesh | PointCloud:
             face_lines.append(lineno)
     check_not_empty(len(vertices), p, "vertices")
     points = np.array(vertices, dtype=np.float64)
-    check_finite(points, p, "vertices")
     if not counts:
+        points, _ = drop_invalid_points(points, p)
         return PointCloud(points)
+    check_finite(points, p, "vertices")
     flat = np.array(corners, dtype=np.int64)
     counts_arr = np.array(counts, dtype=np.int64)
     if flat.max() >= len(points):

@@ -12,7 +12,11 @@ and finally ``DATA``, which is ``ascii``, ``binary`` or ``binary_compressed``:
   (structure of arrays: all ``x``, then all ``y``, ...).
 
 Only ``x``, ``y`` and ``z`` are kept; other fields (``rgb``, ``normal_x``, ``_`` padding, ...)
-are skipped. The viewpoint is not applied (PCL does not apply it either).
+are skipped. The viewpoint is not applied (PCL does not apply it either). Points with a NaN or
+infinite coordinate (the pixels without depth of an organised ``WIDTH x HEIGHT`` capture) are
+dropped and counted in the log; a cloud with no valid point is refused. Declared sizes are
+checked against the file and :data:`~afford_sim.io._files.MEMORY_BUDGET_BYTES` before anything is
+allocated or decompressed.
 """
 
 from __future__ import annotations
@@ -29,7 +33,13 @@ from afford_sim._checks import check_points
 from afford_sim._typing import Points3
 from afford_sim.errors import ConfigError, FileFormatError
 from afford_sim.geometry.mesh import PointCloud
-from afford_sim.io._files import PathLike, check_finite, check_not_empty, require_file
+from afford_sim.io._files import (
+    PathLike,
+    check_budget,
+    check_not_empty,
+    drop_invalid_points,
+    require_file,
+)
 from afford_sim.io._pcd_header import ENCODINGS, PcdHeader, parse_header
 from afford_sim.io.atomic import atomic_write
 from afford_sim.io.lzf import LZFError, lzf_compress, lzf_decompress
@@ -92,7 +102,7 @@ def _read_ascii(
         values.extend(words[columns[j]] for j in index)
     try:
         xyz = np.array(values, dtype=np.float64).reshape(-1, 3)
-    except ValueError as err:
+    except (ValueError, OverflowError) as err:
         raise FileFormatError(
             f"{path}: expected numbers for x y z in the ascii body, found text; the body is "
             "corrupt, re-export the file",
@@ -116,6 +126,10 @@ def _read_compressed(
         raise _truncated(path, header, "bytes", 8, len(data) - start)
     compressed, uncompressed = struct.unpack_from("<II", data, start)
     expected = header.points * header.point_step
+    check_budget(
+        expected, path, f"DATA binary_compressed of POINTS {header.points} * {header.point_step} "
+        "bytes (uncompressed)"
+    )  # fmt: skip
     if uncompressed != expected:
         raise FileFormatError(
             f"{path}: binary_compressed header gives {uncompressed} uncompressed bytes, expected "
@@ -150,7 +164,8 @@ def read_pcd(path: PathLike) -> PointCloud:
     Returns
     -------
     cloud : PointCloud
-        The ``x y z`` fields as ``(n, 3) float64`` points, metres, in file order.
+        The ``x y z`` fields as ``(n, 3) float64`` points, metres, in file order, without the
+        points that have a NaN or infinite coordinate (logged at INFO level with their count).
 
     Raises
     ------
@@ -158,13 +173,14 @@ def read_pcd(path: PathLike) -> PointCloud:
         If the file is missing or holds 0 points.
     FileFormatError
         If the header is truncated or corrupt, x/y/z are missing, the body holds fewer points
-        than declared, or a coordinate is NaN or infinite.
+        than declared, a declared size exceeds the memory budget, or no point is finite.
     """
     p = require_file(path)
     data = p.read_bytes()
     header = parse_header(data, p)
     index = _xyz_index(header, p)
     check_not_empty(header.points, p)
+    check_budget(header.points * 3 * 8, p, f"POINTS {header.points} (x y z as float64)")
     xyz: NDArray[np.generic]
     if header.data == "ascii":
         xyz = _read_ascii(data, header, index, p)
@@ -179,7 +195,7 @@ def read_pcd(path: PathLike) -> PointCloud:
     else:
         xyz = _read_compressed(data, header, index, p)
     points: Points3 = xyz.astype(np.float64)
-    check_finite(points, p)
+    points, _ = drop_invalid_points(points, p)
     return PointCloud(points)
 
 

@@ -6,10 +6,13 @@ point cloud's ``nx``, ``ny``, ``nz`` become its (normalised) normals; other prop
 ...) may come in any order and are ignored. An optional
 ``face`` element with a list property ``vertex_indices`` (or ``vertex_index``) of any count and
 index types gives the triangles; polygons with more than three vertices are split into fans.
-Other elements are decoded only to be skipped. Writing produces ``ascii`` or
-``binary_little_endian`` files with ``float`` (float32, PCL's choice, the default) or ``double``
-coordinates (and a cloud's normals as ``nx ny nz``) and, for meshes, ``property list uchar int
-vertex_indices``.
+Other elements are decoded only to be skipped. A point cloud drops its points with a NaN or
+infinite coordinate (and their normals); a mesh with such a vertex is refused. Declared element
+counts are checked against the body and the memory budget before decoding.
+
+Writing produces ``ascii`` or ``binary_little_endian`` files with ``float`` (float32, PCL's
+choice, the default) or ``double`` coordinates (and a cloud's normals as ``nx ny nz``) and, for
+meshes, ``property list uchar int vertex_indices``.
 """
 
 from __future__ import annotations
@@ -24,13 +27,15 @@ from numpy.typing import NDArray
 from afford_sim._checks import check_points
 from afford_sim.errors import ConfigError, FileFormatError
 from afford_sim.geometry.mesh import PointCloud, TriangleMesh
-from afford_sim.io._files import PathLike, check_finite, check_not_empty, require_file
-from afford_sim.io._ply_body import (
-    ElementData,
-    ascii_tokens,
-    read_element_ascii,
-    read_element_binary,
+from afford_sim.io._files import (
+    PathLike,
+    check_finite,
+    check_not_empty,
+    drop_invalid_points,
+    require_file,
 )
+from afford_sim.io._ply_ascii import ascii_tokens, read_element_ascii
+from afford_sim.io._ply_body import ElementData, read_element_binary
 from afford_sim.io._ply_header import ENCODINGS, PlyElement, PlyHeader, parse_header
 from afford_sim.io._polygons import fan_triangulate
 from afford_sim.io.atomic import atomic_write
@@ -138,15 +143,17 @@ def read_ply(path: PathLike) -> TriangleMesh | PointCloud:
     geometry : TriangleMesh or PointCloud
         A :class:`TriangleMesh` (vertices ``(n, 3) float64`` in metres, faces ``(m, 3) int64``)
         when the file has at least one face with three or more vertices, otherwise a
-        :class:`PointCloud` of the vertices.
+        :class:`PointCloud` of the vertices without those with a NaN or infinite coordinate
+        (logged at INFO level with their count).
 
     Raises
     ------
     InputFileError
         If the file is missing or has no vertices.
     FileFormatError
-        If the header is truncated or corrupt, the body is shorter than declared, ``x``/``y``/
-        ``z`` are missing, a face index is out of range, or a coordinate is NaN or infinite.
+        If the header is truncated or corrupt, the body is shorter than declared or exceeds the
+        memory budget, ``x``/``y``/``z`` are missing, a face index is out of range, a mesh
+        vertex or a kept normal is NaN or infinite, or a cloud has no finite point.
     """
     p = require_file(path)
     data = p.read_bytes()
@@ -164,22 +171,22 @@ def read_ply(path: PathLike) -> TriangleMesh | PointCloud:
     decoded = _decode_elements(data, header, p)
     columns = decoded["vertex"].scalars
     points = np.stack([columns[a].astype(np.float64) for a in "xyz"], axis=1)
-    check_finite(points, p, "vertices")
     face = header.element("face")
-    if face is None or face.count == 0:
-        return PointCloud(points, _normals(columns, p))
-    faces = _faces(face, decoded["face"], len(points), p)
-    if len(faces) == 0:
+    if face is not None and face.count > 0:
+        faces = _faces(face, decoded["face"], len(points), p)
+        if len(faces):
+            check_finite(points, p, "vertices")
+            return TriangleMesh(points, faces)
         log.warning("%s: no face has 3 or more vertices; returning the vertices as a cloud", p)
-        return PointCloud(points, _normals(columns, p))
-    return TriangleMesh(points, faces)
+    normals = None
+    if all(k in columns for k in ("nx", "ny", "nz")):
+        normals = np.stack([columns[k].astype(np.float64) for k in ("nx", "ny", "nz")], axis=1)
+    points, (normals,) = drop_invalid_points(points, p, normals)
+    return PointCloud(points, None if normals is None else _unit_normals(normals, p))
 
 
-def _normals(columns: dict[str, np.ndarray], path: Path) -> np.ndarray | None:
-    """Return the cloud's ``nx ny nz`` as unit normals (zero rows stay zero: unknown), or None."""
-    if not all(k in columns for k in ("nx", "ny", "nz")):
-        return None
-    n = np.stack([columns[k].astype(np.float64) for k in ("nx", "ny", "nz")], axis=1)
+def _unit_normals(n: NDArray[np.float64], path: Path) -> NDArray[np.float64]:
+    """Return the cloud's ``nx ny nz`` as unit normals (zero rows stay zero: unknown)."""
     check_finite(n, path, "normals (nx ny nz)")
     length = np.linalg.norm(n, axis=1)
     return np.asarray(n / np.where(length > 0, length, 1.0)[:, None])

@@ -37,6 +37,14 @@ def _read_binary(data: bytes, n: int) -> NDArray[np.float64]:
     return records["v"].reshape(-1, 3).astype(np.float64)
 
 
+def _looks_binary(data: bytes, n_binary: int | None) -> bool:
+    """Whether a file starting with ``solid`` is a binary STL whose length does not match.
+
+    Many binary writers start their 80-byte header with ``solid``; ASCII STL has no NUL bytes.
+    """
+    return n_binary is not None and b"\x00" in data[_HEADER_BYTES:]
+
+
 def _read_ascii(data: bytes, path: Path) -> NDArray[np.float64]:
     corners: list[tuple[float, float, float]] = []
     facet: int | None = None  # line of the open facet
@@ -49,6 +57,12 @@ def _read_ascii(data: bytes, path: Path) -> NDArray[np.float64]:
             continue
         key = words[0].lower()
         if key == "facet":
+            if facet is not None:
+                raise FileFormatError(
+                    f"{path}: line {lineno}: expected 'endfacet' for the facet opened on line "
+                    f"{facet}, found a new 'facet'; the file is corrupt, re-export it",
+                    path=str(path),
+                )
             facet, in_facet = lineno, 0
         elif key == "vertex":
             if facet is None or len(words) != 4:
@@ -115,7 +129,7 @@ def read_stl(path: PathLike) -> TriangleMesh:
     n_binary = struct.unpack_from("<I", data, _HEADER_BYTES)[0] if len(data) >= 84 else None
     if n_binary is not None and len(data) == _HEADER_BYTES + 4 + _RECORD.itemsize * n_binary:
         corners = _read_binary(data, n_binary)
-    elif data.lstrip()[:5].lower() == b"solid":
+    elif data.lstrip()[:5].lower() == b"solid" and not _looks_binary(data, n_binary):
         corners = _read_ascii(data, p)
     elif n_binary is None:
         raise FileFormatError(

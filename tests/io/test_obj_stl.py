@@ -93,8 +93,14 @@ def test_obj_missing_empty_and_non_finite(tmp_path: Path) -> None:
     with pytest.raises(InputFileError, match=r"e\.obj: expected at least one point, found 0") as e:
         read_obj(_write(tmp_path, "# nothing\nvt 0 0\n", "e.obj"))
     assert type(e.value) is InputFileError
-    with pytest.raises(FileFormatError, match=r"n\.obj: .*found 1 of 2 vertices with NaN"):
-        read_obj(_write(tmp_path, "v 0 0 0\nv nan 0 0\n", "n.obj"))
+    # a mesh refuses a non-finite vertex; a cloud (no faces) drops it
+    with pytest.raises(FileFormatError, match=r"n\.obj: .*found 1 of 3 vertices with NaN"):
+        read_obj(_write(tmp_path, "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "n.obj"))
+    cloud = read_obj(_write(tmp_path, "v 0 0 0\nv nan 0 0\nv 1e400 0 0\nv 1 2 3\n", "c.obj"))
+    assert isinstance(cloud, PointCloud)
+    np.testing.assert_array_equal(cloud.points, [[0, 0, 0], [1, 2, 3]])
+    with pytest.raises(FileFormatError, match=r"a\.obj: expected at least one point with finite"):
+        read_obj(_write(tmp_path, "v nan 0 0\n", "a.obj"))
 
 
 # --- STL ---------------------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import struct
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import pytest
 
 from afford_sim.errors import ConfigError, FileFormatError, InputFileError
 from afford_sim.geometry.mesh import PointCloud
-from afford_sim.io.lzf import lzf_compress
+from afford_sim.io.lzf import lzf_compress, lzf_decompress
 from afford_sim.io.pcd import read_pcd, write_pcd
 
 
@@ -250,15 +251,75 @@ def test_missing_xyz_lists_fields_found(tmp_path: Path) -> None:
         read_pcd(_write(tmp_path, header, b"1 2 3\n"))
 
 
-def test_non_finite_points(tmp_path: Path) -> None:
+def test_non_finite_points_are_dropped(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     pts = np.array([[1, 2, 3], [np.nan, 0, 0], [0, np.inf, 0], [4, 5, 6]], dtype="<f4")
     path = _write(tmp_path, _header(4, "binary"), pts.tobytes())
+    with caplog.at_level(logging.INFO, logger="afford_sim.io"):
+        cloud = read_pcd(path)
+    np.testing.assert_array_equal(cloud.points, [[1, 2, 3], [4, 5, 6]])
+    assert "t.pcd: dropped 2 of 4 points with NaN or infinite coordinates" in caplog.text
+
+
+def test_no_finite_point_is_refused(tmp_path: Path) -> None:
+    pts = np.full((3, 3), np.nan, dtype="<f4")
+    path = _write(tmp_path, _header(3, "binary"), pts.tobytes())
     with pytest.raises(
         FileFormatError,
-        match=r"t\.pcd: .*found 2 of 4 points with NaN.*first "
-        r"at index 1.*clean the file",
+        match=r"t\.pcd: expected at least one point with finite coordinates, found 3 of 3 "
+        r"points with NaN or infinite x/y/z",
     ):
         read_pcd(path)
+
+
+def _organized(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """A PCL-style organised capture: label x y z rgba, NaN x y z where a pixel has no depth."""
+    rng = np.random.default_rng(9)
+    n = width * height
+    rec = np.zeros(n, dtype=[("label", "<u4"), ("x", "<f4"), ("y", "<f4"), ("z", "<f4"),
+                             ("rgba", "<u4")])  # fmt: skip
+    rec["label"] = rng.integers(0, 5, n)
+    rec["x"], rec["y"], rec["z"] = rng.uniform(-1, 1, (3, n))
+    rec["rgba"] = rng.integers(0, 2**32 - 1, n)
+    no_depth = rng.random(n) < 0.3
+    no_depth[:2] = True  # first pixels, as at an image border
+    for axis in "xyz":
+        rec[axis][no_depth] = np.nan
+    return rec, no_depth
+
+
+ORGANIZED = {"fields": "label x y z rgba", "size": "4 4 4 4 4", "type_": "U F F F U",
+             "count": "1 1 1 1 1"}  # fmt: skip
+
+
+def _organized_header(width: int, height: int, data: str) -> str:
+    header = _header(width * height, data, **ORGANIZED)
+    return header.replace(f"WIDTH {width * height}\nHEIGHT 1", f"WIDTH {width}\nHEIGHT {height}")
+
+
+@pytest.mark.parametrize("encoding", ["ascii", "binary", "binary_compressed"])
+def test_organized_capture_drops_pixels_without_depth(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture, encoding: str
+) -> None:
+    # refused before with "expected finite coordinates, found ... points with NaN"
+    width, height = 8, 6
+    rec, no_depth = _organized(width, height)
+    if encoding == "ascii":
+        rows = [" ".join(repr(v) for v in row) for row in rec.tolist()]  # nan as "nan"
+        body = ("\n".join(rows) + "\n").encode("ascii")
+    elif encoding == "binary":
+        body = rec.tobytes()
+    else:
+        soa = b"".join(np.ascontiguousarray(rec[f]).tobytes() for f in rec.dtype.names or ())
+        stream = lzf_compress(soa)
+        body = struct.pack("<II", len(stream), len(soa)) + stream
+    path = _write(tmp_path, _organized_header(width, height, encoding), body)
+    with caplog.at_level(logging.INFO, logger="afford_sim.io"):
+        cloud = read_pcd(path)
+    keep = ~no_depth
+    assert len(cloud) == int(keep.sum()) < width * height
+    expected = np.stack([rec["x"], rec["y"], rec["z"]], axis=1)[keep].astype(np.float64)
+    np.testing.assert_array_equal(cloud.points, expected)  # file order kept
+    assert f"dropped {int(no_depth.sum())} of {width * height} points" in caplog.text
 
 
 def test_empty_cloud_is_refused(tmp_path: Path) -> None:
@@ -286,3 +347,22 @@ def test_scene_stool(real_data_dir: Path) -> None:
     np.testing.assert_allclose(lo, [-0.3028, -0.1238, -0.1796], atol=1e-3)
     np.testing.assert_allclose(hi, [0.3471, 0.5261, 0.2144], atol=1e-3)
     np.testing.assert_allclose(cloud.points[242171], [0.0364, 0.0637, 0.2144], atol=1e-3)
+
+
+@pytest.mark.real_data
+def test_real_organized_capture_learn3(real_data_dir: Path) -> None:
+    # PCL's learn3.pcd: 640 x 480 organised capture, NaN x y z where the sensor saw no depth
+    path = real_data_dir / "sensor" / "learn3.pcd"
+    if not path.exists():
+        pytest.skip(f"{path} is absent (PCL's test data, in shared/data/real/sensor/)")
+    cloud = read_pcd(path)
+    # the finite rows, decoded here without the reader: label x y z rgba, structure of arrays
+    data = path.read_bytes()
+    start = data.index(b"DATA binary_compressed\n") + len(b"DATA binary_compressed\n")
+    compressed, size = struct.unpack_from("<II", data, start)
+    raw = lzf_decompress(data[start + 8 : start + 8 + compressed], size)
+    n = 640 * 480
+    xyz = np.frombuffer(raw, "<f4", 3 * n, 4 * n).reshape(3, n).T
+    finite = np.isfinite(xyz).all(axis=1)
+    assert len(cloud) == int(finite.sum()) == 206_139
+    np.testing.assert_array_equal(cloud.points, xyz[finite].astype(np.float64))

@@ -296,6 +296,33 @@ def test_non_finite_vertices(tmp_path: Path) -> None:
         read_ply(_write(tmp_path, text))
 
 
+@pytest.mark.parametrize("binary", [True, False])
+def test_cloud_drops_non_finite_points_with_their_normals(tmp_path: Path, binary: bool) -> None:
+    points = np.array([[0, 0, 0], [np.nan, 0, 0], [1, 2, 3], [0, -np.inf, 0], [4, 5, 6]])
+    normals = np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0], [np.nan, 0, 0], [1, 0, 0]], float)
+    text = "ply\nformat ascii 1.0\nelement vertex 5\n" + "".join(
+        f"property float {a}\n" for a in ("x", "y", "z", "nx", "ny", "nz")
+    )
+    rows = np.concatenate([points, normals], axis=1)
+    if binary:
+        path = _write(tmp_path, text.replace("ascii", "binary_little_endian") + "end_header\n",
+                      rows.astype("<f4").tobytes())  # fmt: skip
+    else:
+        body = "".join(" ".join(repr(v) for v in r) + "\n" for r in rows.tolist())
+        path = _write(tmp_path, text + "end_header\n" + body)
+    cloud = read_ply(path)
+    assert isinstance(cloud, PointCloud) and cloud.normals is not None
+    np.testing.assert_array_equal(cloud.points, points[[0, 2, 4]])
+    np.testing.assert_array_equal(cloud.normals, normals[[0, 2, 4]])
+
+
+def test_cloud_without_finite_point_is_refused(tmp_path: Path) -> None:
+    text = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+    text += "property float z\nend_header\nnan 0 0\n0 inf 0\n"
+    with pytest.raises(FileFormatError, match=r"t\.ply: expected at least one point with finite"):
+        read_ply(_write(tmp_path, text))
+
+
 def test_missing_xyz_lists_fields_found(tmp_path: Path) -> None:
     text = ASCII_QUAD.replace("property float z", "property float w")
     with pytest.raises(FileFormatError, match=r"lacks properties z.*found x, y, w"):
