@@ -18,7 +18,12 @@ from typing import Any, NoReturn
 import numpy as np
 
 from afford_sim._version import __version__
-from afford_sim.commands._output import add_rerun_options, fraction, log_run_to_rerun
+from afford_sim.commands._output import (
+    add_allow_huge_option,
+    add_rerun_options,
+    fraction,
+    log_run_to_rerun,
+)
 from afford_sim.commands._output import positive_int as _positive_int
 from afford_sim.errors import AffordSimError, InputFileError
 
@@ -78,8 +83,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
     _check_output(args.output, ".npz", args.force)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    query = load_points(args.object, n_samples=args.object_points, rng=rng, min_points=4)
-    scene = load_points(args.scene, n_samples=args.scene_points, rng=rng, min_points=4)
+    huge = args.allow_huge
+    query = load_points(args.object, n_samples=args.object_points, rng=rng, min_points=4,
+                        allow_huge=huge)  # fmt: skip
+    scene = load_points(args.scene, n_samples=args.scene_points, rng=rng, min_points=4,
+                        allow_huge=huge)  # fmt: skip
     config = TensorConfig(clip_scale=args.clip_scale, lift_m=args.lift)
     if args.pose is not None:
         T_scene_object = _read_pose(args.pose)
@@ -154,14 +162,14 @@ def _check_output(path: str, suffix: str, force: bool = True) -> None:
 
 
 def _load_scene(
-    path: str, dense_points: int, rng: np.random.Generator
+    path: str, dense_points: int, rng: np.random.Generator, allow_huge: bool = False
 ) -> tuple[Any, Any, Any, str]:
     """Return (nn_points, test_candidates, candidate_normals or None, kind) for a scene file."""
     from afford_sim.geometry.mesh import TriangleMesh, vertex_normals
     from afford_sim.geometry.sampling import sample_surface
     from afford_sim.io import read_geometry
 
-    geometry = read_geometry(path)
+    geometry = read_geometry(path, allow_huge=allow_huge)
     if isinstance(geometry, TriangleMesh):
         if len(geometry.faces) == 0:
             return geometry.vertices, geometry.vertices, None, "points"
@@ -195,7 +203,9 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     threshold = args.threshold if args.threshold is not None else (0.7 if multi else 0.5)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    nn_points, candidates, cand_normals, kind = _load_scene(args.scene, args.dense_points, rng)
+    nn_points, candidates, cand_normals, kind = _load_scene(
+        args.scene, args.dense_points, rng, args.allow_huge
+    )
     scene = SceneIndex(nn_points)
     t_prep = time.perf_counter() - t0
     fraction = None if args.points is not None else args.sample
@@ -333,6 +343,7 @@ def _build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--lift", type=float, default=0.003, help="lift above the anchor, m (0.003)")
     tr.add_argument("--force", action="store_true", help="overwrite an existing output file")
     tr.add_argument("-q", "--quiet", action="store_true", help="no progress output")
+    add_allow_huge_option(tr)
     tr.set_defaults(func=_cmd_train)
 
     de = sub.add_parser(
@@ -371,6 +382,7 @@ def _build_parser() -> argparse.ArgumentParser:
     de.add_argument("-o", "--output", required=True, metavar="DET.json", help="detections file")
     de.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     add_rerun_options(de)
+    add_allow_huge_option(de)
     de.set_defaults(func=_cmd_detect)
 
     import importlib

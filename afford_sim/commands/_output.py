@@ -10,7 +10,14 @@ from typing import Any
 
 from afford_sim.errors import InputFileError
 
-__all__ = ["check_output_file", "fraction", "non_negative_int", "positive_float", "positive_int"]
+__all__ = [
+    "add_allow_huge_option",
+    "check_output_file",
+    "fraction",
+    "non_negative_int",
+    "positive_float",
+    "positive_int",
+]
 
 
 def check_output_file(path: str, suffix: str, force: bool) -> Path:
@@ -94,6 +101,17 @@ def fraction(text: str) -> float:
     if not 0.0 < value <= 1.0:
         raise argparse.ArgumentTypeError(f"expected a fraction in (0, 1], found {value}")
     return value
+
+
+def add_allow_huge_option(parser: Any) -> None:
+    """Add ``--allow-huge`` (``args.allow_huge``) to a subcommand that reads geometry files.
+
+    Pass ``allow_huge=args.allow_huge`` to :func:`afford_sim.io.read_geometry` or
+    :func:`afford_sim.io.load_points`: without it they refuse coordinates beyond 1e6 m.
+    """
+    parser.add_argument("--allow-huge", action="store_true",
+                        help="accept coordinates beyond 1e6 m in input files (refused by "
+                        "default as corrupt or in the wrong units)")  # fmt: skip
 
 
 def add_rerun_options(parser: Any) -> None:

@@ -11,6 +11,10 @@ extension  reads                            writes
 ``.stl``   mesh (:mod:`.stl`)               mesh
 ``.npz``   cloud with optional normals      cloud
 =========  ===============================  ===================================
+
+Reading refuses coordinates beyond :data:`~afford_sim.io._files.MAX_COORDINATE_M` (1e6 m) unless
+``allow_huge=True``: they are corrupt files or wrong units, and they break the nearest-neighbour
+trees of detection later, far from the file.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import numpy as np
 from afford_sim.errors import ConfigError, InputFileError, ShapeError
 from afford_sim.geometry.mesh import PointCloud, TriangleMesh
 from afford_sim.geometry.sampling import sample_surface
-from afford_sim.io._files import PathLike, require_file
+from afford_sim.io._files import MAX_COORDINATE_M, PathLike, check_magnitude, require_file
 from afford_sim.io.npz import read_npz, write_npz
 from afford_sim.io.obj import read_obj, write_obj
 from afford_sim.io.pcd import read_pcd, write_pcd
@@ -33,6 +37,7 @@ from afford_sim.io.ply import read_ply, write_ply
 from afford_sim.io.stl import read_stl, write_stl
 
 __all__ = [
+    "MAX_COORDINATE_M",
     "SUPPORTED_EXTENSIONS",
     "file_sha256",
     "load_points",
@@ -69,28 +74,38 @@ def _extension(path: PathLike, supported: tuple[str, ...], what: str) -> str:
     return ext
 
 
-def read_geometry(path: PathLike) -> TriangleMesh | PointCloud:
+def read_geometry(path: PathLike, *, allow_huge: bool = False) -> TriangleMesh | PointCloud:
     """Read a mesh or point cloud, choosing the reader by extension.
 
     Parameters
     ----------
     path : str or os.PathLike
         A ``.ply``, ``.pcd``, ``.obj``, ``.stl`` or ``.npz`` file (any letter case).
+    allow_huge : bool
+        Accept coordinates beyond ``MAX_COORDINATE_M`` (1e6 m); ``--allow-huge`` on the CLI.
 
     Returns
     -------
     geometry : TriangleMesh or PointCloud
-        What the file holds, coordinates ``(n, 3) float64`` in metres; never empty.
+        What the file holds, coordinates ``(n, 3) float64`` in metres; never empty. A point
+        cloud comes without its points that have a NaN or infinite coordinate (PLY, PCD and
+        OBJ; the count is logged).
 
     Raises
     ------
     InputFileError
-        If the extension is not supported, the file is missing, or it holds no points.
+        If the extension is not supported, the file is missing, it holds no points, or (without
+        ``allow_huge``) a coordinate exceeds ``MAX_COORDINATE_M``.
     FileFormatError
-        If the file is truncated or corrupt, lacks coordinates, or has non-finite ones.
+        If the file is truncated or corrupt, declares more than the readers' memory budget,
+        lacks coordinates, has a non-finite mesh vertex, or has no finite point.
     """
     ext = _extension(path, SUPPORTED_EXTENSIONS, "reading")
     geometry = _READERS[ext](path)
+    if isinstance(geometry, TriangleMesh):
+        check_magnitude(geometry.vertices, path, "vertices", allow_huge=allow_huge)
+    else:
+        check_magnitude(geometry.points, path, "points", allow_huge=allow_huge)
     log.debug("read %s: %s", path, type(geometry).__name__)
     return geometry
 
@@ -101,6 +116,7 @@ def load_points(
     n_samples: int,
     rng: np.random.Generator | None,
     min_points: int = 1,
+    allow_huge: bool = False,
 ) -> PointCloud:
     """Load a file as a point cloud, sampling meshes by area.
 
@@ -116,6 +132,8 @@ def load_points(
         the same points.
     min_points : int
         Fewest points acceptable (>= 1).
+    allow_huge : bool
+        Accept coordinates beyond ``MAX_COORDINATE_M`` (1e6 m), as :func:`read_geometry`.
 
     Returns
     -------
@@ -128,8 +146,9 @@ def load_points(
         If ``n_samples`` or ``min_points`` is below 1, or a mesh is asked for fewer samples
         than ``min_points``.
     InputFileError
-        If the file is missing or unsupported, holds fewer than ``min_points`` points, or is a
-        mesh with zero surface area.
+        If the file is missing or unsupported, holds fewer than ``min_points`` points, is a
+        mesh with zero surface area, or (without ``allow_huge``) has a coordinate beyond
+        ``MAX_COORDINATE_M``.
     FileFormatError
         If the file is truncated or corrupt.
     """
@@ -141,7 +160,7 @@ def load_points(
         or min_points < 1
     ):
         raise ConfigError(f"min_points: expected a positive integer, found {min_points!r}")
-    geometry = read_geometry(path)
+    geometry = read_geometry(path, allow_huge=allow_huge)
     if isinstance(geometry, TriangleMesh):
         if n_samples < min_points:
             raise ConfigError(
