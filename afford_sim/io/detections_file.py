@@ -9,9 +9,12 @@ from typing import Any
 from afford_sim.descriptors.detection import Detection
 from afford_sim.errors import FileFormatError
 from afford_sim.io._files import PathLike, require_file
+from afford_sim.io._json import read_json
 from afford_sim.io.atomic import atomic_open
 
 __all__ = ["read_detections", "write_detections"]
+
+_REMEDY = "pass the output of `afford-sim detect`"
 
 
 def write_detections(
@@ -50,21 +53,24 @@ def read_detections(path: PathLike) -> dict[str, Any]:
     Raises
     ------
     FileFormatError
-        Not JSON, or lacking the ``detections`` list.
+        Not JSON (or nested too deeply, or holding numbers beyond float64: see
+        :func:`~afford_sim.io._json.parse_json`), lacking the ``detections`` list, or with a
+        ``meta`` that is not an object. The entries themselves are checked one by one by their
+        consumer (``afford-sim validate`` keeps the verdicts before a bad entry).
     """
     p = require_file(path)
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise FileFormatError(
-            f"{p}: not a JSON detections file ({err}); pass the output of `afford-sim detect`",
-            path=str(p),
-        ) from err
+    doc = read_json(p, what="a JSON detections file", remedy=_REMEDY)
     if not isinstance(doc, dict) or not isinstance(doc.get("detections"), list):
+        found = type(doc).__name__ if not isinstance(doc, dict) else "no 'detections' list"
         raise FileFormatError(
-            f"{p}: expected an object with a 'detections' list; pass the output of "
-            "`afford-sim detect`",
+            f"{p}: expected an object with a 'detections' list, found {found}; {_REMEDY}",
             path=str(p),
         )
-    doc.setdefault("meta", {})
+    meta = doc.setdefault("meta", {})
+    if not isinstance(meta, dict):
+        raise FileFormatError(
+            f"{p}: expected 'meta' to be a JSON object of run metadata, found a JSON "
+            f"{type(meta).__name__}; {_REMEDY}",
+            path=str(p),
+        )
     return doc

@@ -94,3 +94,23 @@ def test_write_is_atomic_on_bad_meta(tmp_path: Path) -> None:
     with pytest.raises((TypeError, ValueError)):
         write_detections(path, [], {"bad": float("nan")})  # not JSON: refused before writing
     assert path.read_bytes() == before
+
+
+@pytest.mark.parametrize(
+    ("text", "found"),
+    [
+        ('{"detections": ' + "[" * 50_000 + "]" * 50_000 + "}", "nesting too deep"),
+        ('{"detections": [], "meta": [1, 2]}', "'meta' to be a JSON object"),
+        ('{"detections": [], "meta": "run 3"}', "'meta' to be a JSON object"),
+        ('{"detections": [{"density_kg_m3": ' + "7" * 401 + "}]}", "integer of 401 digits"),
+        ('{"detections": [{"score": NaN}]}', "literal NaN"),
+        ('{"detections": [{"score": 1e999}]}', "overflows float64"),
+    ],
+)
+def test_hostile_files_are_refused_naming_the_file(tmp_path: Path, text: str, found: str) -> None:
+    path = tmp_path / "hostile.json"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(FileFormatError, match=found) as err:  # was RecursionError, OverflowError
+        read_detections(path)
+    assert str(err.value).startswith(str(path)) and err.value.path == str(path)
+    assert "afford-sim detect" in str(err.value)
