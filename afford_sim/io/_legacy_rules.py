@@ -25,6 +25,7 @@ from afford_sim.errors import FileFormatError
 from afford_sim.io._legacy_text import LegacyTable
 
 __all__ = [
+    "FLOAT32_WHOLE_MAX",
     "N_BLOCKS",
     "LegacyTolerance",
     "check_blocks",
@@ -38,6 +39,8 @@ __all__ = [
 
 N_BLOCKS = 8
 """Orientation blocks of the format (the ``_8`` of the file names)."""
+FLOAT32_WHOLE_MAX = 2**24
+"""Largest row index or count the float32 tables store exactly (beyond it whole numbers skip)."""
 
 
 @dataclass(frozen=True)
@@ -68,14 +71,17 @@ def rule_error(path: Path, where: str, what: str, rule: str) -> FileFormatError:
 def whole_column(
     table: LegacyTable, col: int, lo: int, hi: int | None, name: str
 ) -> NDArray[np.int64]:
-    """Return column ``col`` as integers in ``[lo, hi]``, or raise at the first bad row."""
+    """Return column ``col`` as integers in ``[lo, hi]``, or raise at the first bad row.
+
+    ``hi`` None means :data:`FLOAT32_WHOLE_MAX`, the largest whole number float32 holds exactly,
+    so that a value like ``1e30`` is refused instead of wrapping when cast to int64.
+    """
     v = table.values[:, col]
-    bad = (v != np.round(v)) | (v < lo)
-    if hi is not None:
-        bad |= v > hi
+    top = FLOAT32_WHOLE_MAX if hi is None else hi
+    bad = (v != np.round(v)) | (v < lo) | (v > top)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
-        span = f"{lo}..{hi}" if hi is not None else f">= {lo}"
+        span = f"{lo}..{top}"
         raise table.fail(row, f"{name} = {v[row]!r}, expected a whole number in {span}")
     return v.astype(np.int64)
 

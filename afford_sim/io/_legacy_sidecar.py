@@ -26,6 +26,8 @@ from afford_sim._checks import check_pose
 from afford_sim._typing import Array, Poses
 from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
 from afford_sim.errors import AffordSimError, FileFormatError
+from afford_sim.io._descriptor_checks import MAX_VOXEL_INDEX
+from afford_sim.io._json import read_json
 
 __all__ = ["SIDECAR_FORMAT_VERSION", "Sidecar", "format_sidecar", "read_sidecar"]
 
@@ -85,6 +87,27 @@ def format_sidecar(desc: AgglomeratedDescriptor, descriptor_id: int) -> bytes:
     return json.dumps(doc, allow_nan=False, default=_json_default).encode("utf-8")
 
 
+def _stored_names(raw: object) -> list[tuple[str, ...]]:
+    """Return the sidecar's ``names`` as tuples ([] unless every item is a list of strings)."""
+    if not isinstance(raw, list):
+        return []
+    pairs = [tuple(n) for n in raw if isinstance(n, list) and all(isinstance(s, str) for s in n)]
+    return pairs if len(pairs) == len(raw) else []
+
+
+def _voxel_cells(raw: object, a: int) -> NDArray[np.int64]:
+    """Return one affordance's blocked voxels, (m, 3) whole numbers in the voxel-key range."""
+    cells = np.array(raw, dtype=np.float64).reshape(-1, 3)
+    ok = np.isfinite(cells) & (cells == np.round(cells)) & (np.abs(cells) <= MAX_VOXEL_INDEX)
+    if not ok.all():
+        row = int(np.flatnonzero(~ok.all(axis=1))[0])
+        raise ValueError(
+            f"blocked_voxels[{a}] row {row} is {cells[row].tolist()}, expected whole numbers "
+            f"within +-{MAX_VOXEL_INDEX}"
+        )
+    return cells.astype(np.int64)
+
+
 def read_sidecar(path: Path, names: list[tuple[str, str]]) -> Sidecar:
     """Read and check a sidecar against the csv's affordance names.
 
@@ -103,8 +126,9 @@ def read_sidecar(path: Path, names: list[tuple[str, str]]) -> Sidecar:
     Raises
     ------
     FileFormatError
-        Not JSON, another version, names that differ from the csv, or malformed poses,
-        diagonals or voxels.
+        Not JSON (or nested too deeply, or with numbers beyond float64), another version,
+        names that differ from the csv, or malformed poses (not rigid, translations beyond
+        1e6 m), diagonals or voxels (not whole numbers within the voxel-key range).
     """
 
     def bad(what: str) -> FileFormatError:
@@ -114,14 +138,13 @@ def read_sidecar(path: Path, names: list[tuple[str, str]]) -> Sidecar:
             path=str(path),
         )
 
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise bad(f"not valid JSON ({err})") from err
+    doc = read_json(
+        path, what="a legacy sidecar (JSON)",
+        remedy="export the descriptor again, or delete the sidecar to import with identity poses",
+    )  # fmt: skip
     if not isinstance(doc, dict) or doc.get("format_version") != SIDECAR_FORMAT_VERSION:
         raise bad(f"expected a JSON object with format_version {SIDECAR_FORMAT_VERSION}")
-    raw_names = doc.get("names")
-    stored = [tuple(n) for n in raw_names] if isinstance(raw_names, list) else []
+    stored = _stored_names(doc.get("names"))
     if stored != names:
         raise bad(f"its names {stored[:3]}... differ from the csv rows {names[:3]}...")
     n = len(names)
@@ -130,10 +153,11 @@ def read_sidecar(path: Path, names: list[tuple[str, str]]) -> Sidecar:
         poses = np.stack([check_pose(T, f"T_anchor_object[{a}]") for a, T in enumerate(poses)])
         diag = np.array(doc["query_diagonal_m"], dtype=np.float64).reshape(n)
         voxel_m = np.array(doc.get("voxel_m", []), dtype=np.float64).reshape(-1)
-        blocked = [
-            np.array(b, dtype=np.int64).reshape(-1, 3) for b in doc.get("blocked_voxels", [])
-        ]
-    except (KeyError, TypeError, ValueError, AffordSimError) as err:
+        raw_blocked = doc.get("blocked_voxels", [])
+        if not isinstance(raw_blocked, list):
+            raise TypeError(f"blocked_voxels is a JSON {type(raw_blocked).__name__}, not a list")
+        blocked = [_voxel_cells(b, a) for a, b in enumerate(raw_blocked)]
+    except (KeyError, TypeError, ValueError, OverflowError, AffordSimError) as err:
         raise bad(f"poses, diagonals or voxels are missing or malformed ({err})") from err
     if not np.all(np.isfinite(diag) & (diag > 0)):
         raise bad(f"query_diagonal_m must be positive, found {diag.tolist()[:8]}")
@@ -141,6 +165,12 @@ def read_sidecar(path: Path, names: list[tuple[str, str]]) -> Sidecar:
         raise bad(
             f"blocked_voxels ({len(blocked)}) and voxel_m ({len(voxel_m)}) must each have one "
             f"item per affordance ({n}) or none"
+        )
+    sized = np.array([len(b) > 0 for b in blocked], dtype=bool)
+    if np.any(~np.isfinite(voxel_m) | (voxel_m < 0) | (sized & ~(voxel_m > 0))):
+        raise bad(
+            f"voxel_m must be a positive edge in metres for every affordance with blocked "
+            f"voxels, found {voxel_m.tolist()[:8]}"
         )
     meta = doc.get("meta", {})
     return Sidecar(poses, diag, blocked, voxel_m, meta if isinstance(meta, dict) else {})

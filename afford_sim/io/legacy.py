@@ -31,16 +31,17 @@ float32 precision (and to 1e-10 m, the 10 printed decimals).
 from __future__ import annotations
 
 import logging
-import re
-from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
 from afford_sim.errors import ConfigError, InputFileError
+from afford_sim.io._descriptor_checks import check_agglomerated
 from afford_sim.io._files import PathLike
+from afford_sim.io._legacy_paths import LegacyPaths, find_legacy_ids, legacy_paths
 from afford_sim.io._legacy_rules import (
+    FLOAT32_WHOLE_MAX,
     N_BLOCKS,
     LegacyTolerance,
     check_blocks,
@@ -75,94 +76,12 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+_REEXPORT = "export or download the legacy descriptor again"
+
 AUTHORS_CROP_RADIUS_M = 0.806884
 """Crop radius hard-coded by the authors (half the human-sitting query diagonal), metres."""
 LEGACY_ORIENTATIONS = N_BLOCKS
 """Orientation blocks of the format (the ``_8`` of the file names)."""
-_FLOAT32_WHOLE_MAX = 2**24
-"""Largest row index the float32 ``members`` file stores exactly."""
-_NAME = re.compile(r"^New(\d+)_Approx_descriptor_8\.pcd$")
-
-
-@dataclass(frozen=True)
-class LegacyPaths:
-    """The files of one legacy descriptor.
-
-    Attributes
-    ----------
-    centroids, members, extra, points, vectors, vdata : pathlib.Path
-        The six ASCII PCD tables.
-    point_count : pathlib.Path
-        ``point_count<id>.dat``.
-    csv : pathlib.Path
-        ``tmp<id>.csv``.
-    sidecar : pathlib.Path
-        Our ``_poses.json`` (optional on import).
-    """
-
-    centroids: Path
-    members: Path
-    extra: Path
-    points: Path
-    vectors: Path
-    vdata: Path
-    point_count: Path
-    csv: Path
-    sidecar: Path
-
-    def required(self) -> tuple[Path, ...]:
-        """Return the eight files of the published format (all but the sidecar)."""
-        return self.all()[:-1]
-
-    def all(self) -> tuple[Path, ...]:
-        """Return every file, the sidecar last."""
-        return tuple(getattr(self, f.name) for f in fields(self))
-
-
-def legacy_paths(folder: PathLike, descriptor_id: int) -> LegacyPaths:
-    """Return the file names of legacy descriptor ``descriptor_id`` in ``folder``.
-
-    Parameters
-    ----------
-    folder : str or os.PathLike
-        Folder of the descriptor files.
-    descriptor_id : int
-        Non-negative descriptor id (the authors publish 992).
-
-    Returns
-    -------
-    paths : LegacyPaths
-        The nine paths (they need not exist).
-
-    Raises
-    ------
-    ConfigError
-        If the id is negative.
-    """
-    if int(descriptor_id) != descriptor_id or descriptor_id < 0:
-        raise ConfigError(f"descriptor id: expected a non-negative integer, found {descriptor_id}")
-    d = Path(folder)
-    base = f"New{int(descriptor_id)}_Approx_descriptor_8"
-    return LegacyPaths(
-        centroids=d / f"{base}.pcd",
-        members=d / f"{base}_members.pcd",
-        extra=d / f"{base}_extra.pcd",
-        points=d / f"{base}_points.pcd",
-        vectors=d / f"{base}_vectors.pcd",
-        vdata=d / f"{base}_vdata.pcd",
-        point_count=d / f"point_count{int(descriptor_id)}.dat",
-        csv=d / f"tmp{int(descriptor_id)}.csv",
-        sidecar=d / f"{base}_poses.json",
-    )
-
-
-def find_legacy_ids(folder: PathLike) -> list[int]:
-    """Return the ids of the legacy descriptors in ``folder`` (by their centroid file), sorted."""
-    d = Path(folder)
-    if not d.is_dir():
-        return []
-    ids = (_NAME.match(p.name) for p in d.iterdir())
-    return sorted(int(m.group(1)) for m in ids if m)
 
 
 # --- export ---------------------------------------------------------------------------------------
@@ -181,12 +100,12 @@ def _check_exportable(desc: AgglomeratedDescriptor) -> None:
             f"{desc.n_orientations}; agglomerate tensors trained with n_orientations=8"
         )
     n_rows = len(desc.weights)
-    if n_rows >= _FLOAT32_WHOLE_MAX or (
-        len(desc.keypoint_ids) and int(desc.keypoint_ids.max()) >= _FLOAT32_WHOLE_MAX
+    if n_rows >= FLOAT32_WHOLE_MAX or (
+        len(desc.keypoint_ids) and int(desc.keypoint_ids.max()) >= FLOAT32_WHOLE_MAX
     ):
         raise ConfigError(
             f"{n_rows} entries: the legacy format stores row indices as float32, exact only "
-            f"below {_FLOAT32_WHOLE_MAX}; use a larger cell or the .npz format"
+            f"below {FLOAT32_WHOLE_MAX}; use a larger cell or the .npz format"
         )
     n_c = desc.n_cells
     block = np.repeat(np.arange(len(desc.counts)) // max(n_c, 1), desc.counts)
@@ -305,6 +224,9 @@ def read_legacy(
         The folder or one of the eight files is missing.
     FileFormatError
         A broken rule; the message names the file, the row and the rule.
+    ConfigError, FrameError, ShapeError
+        Values that make no sense (:func:`~afford_sim.io._descriptor_checks.check_agglomerated`):
+        weights outside [0, 1], coordinates beyond 1e6 m, non-positive sizes.
     """
     tol = LegacyTolerance() if tolerance is None else tolerance
     paths = legacy_paths(folder, descriptor_id)
@@ -383,7 +305,7 @@ def read_legacy(
             "n_cells": len(counts),
             "n_entries": n_entries,
         }
-    return AgglomeratedDescriptor(
+    desc = AgglomeratedDescriptor(
         names=names,
         centroids=tables["centroids"].values,
         counts=counts,
@@ -401,3 +323,5 @@ def read_legacy(
         n_orientations=LEGACY_ORIENTATIONS,
         meta=meta,
     )
+    check_agglomerated(desc, d / paths.centroids.name, _REEXPORT)
+    return desc
