@@ -15,6 +15,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from afford_sim._checks import MAX_COORDINATE_M
 from afford_sim._typing import Pose
 from afford_sim.descriptors.tensor import TensorConfig
 from afford_sim.errors import ConfigError
@@ -23,6 +24,8 @@ from afford_sim.geometry.transforms import make_pose
 
 __all__ = [
     "DEFAULT_LIFT_M",
+    "MAX_CATALOGUE_NUMBER",
+    "MAX_SAMPLE_POINTS",
     "AnchorPlacement",
     "Placement",
     "PosePlacement",
@@ -36,6 +39,10 @@ __all__ = [
 
 DEFAULT_LIFT_M = TensorConfig().lift_m
 """Default lift of an anchor placement, metres (the authors' 3 mm)."""
+MAX_CATALOGUE_NUMBER = MAX_COORDINATE_M
+"""Largest magnitude of any catalogue number (metres, radians or a factor): 1e6, as for poses."""
+MAX_SAMPLE_POINTS = 10_000_000
+"""Most surface points an entry may ask for (the authors use 100 000 and 300 000)."""
 _POSE_KEYS = frozenset({"anchor", "translation_m", "roll_rad", "pitch_rad", "yaw_rad"})
 _ANCHOR_KEYS = frozenset({"anchor", "lift_m"})
 
@@ -121,19 +128,44 @@ def read_string(table: Mapping[str, Any], key: str, label: str) -> str:
     return value
 
 
+def _show(value: object) -> str:
+    """``repr`` of a value for a message, a huge integer shortened to its digit count."""
+    if isinstance(value, int) and abs(value) > MAX_CATALOGUE_NUMBER:
+        text = str(value)
+        return f"{text[:12]}... ({len(text.lstrip('-'))} digits)" if len(text) > 20 else text
+    return repr(value)
+
+
 def read_number(value: object, label: str, key: str, *, positive: bool = False) -> float:
-    """Return ``value`` as a finite float (and ``> 0`` if ``positive``); ``key`` names it."""
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise field_error(label, key, f"expected a finite number, found {value!r}")
+    """Return ``value`` as a finite float (and ``> 0`` if ``positive``); ``key`` names it.
+
+    Numbers beyond :data:`MAX_CATALOGUE_NUMBER` in magnitude are refused (a 401-digit integer
+    cannot even be converted to float).
+    """
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not abs(value) <= MAX_CATALOGUE_NUMBER  # before float(): huge ints, inf, nan
+        or not math.isfinite(value)
+    ):
+        raise field_error(
+            label,
+            key,
+            f"expected a finite number within +-{MAX_CATALOGUE_NUMBER:g}, found {_show(value)}",
+        )
     if positive and not value > 0:
         raise field_error(label, key, f"expected a positive number, found {value!r}")
     return float(value)
 
 
 def read_count(value: object, label: str, key: str) -> int:
-    """Return ``value`` as a point count: an integer ``>= 4``."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 4:
-        raise field_error(label, key, f"expected an integer >= 4, found {value!r}")
+    """Return ``value`` as a point count: an integer in ``4..MAX_SAMPLE_POINTS``."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 4 <= value <= MAX_SAMPLE_POINTS:
+        raise field_error(
+            label,
+            key,
+            f"expected an integer >= 4 and <= {MAX_SAMPLE_POINTS:,}, found {_show(value)}",
+        )
     return value
 
 

@@ -74,7 +74,8 @@ def read_catalogue(
     InputFileError
         Missing file.
     FileFormatError
-        Not UTF-8 or not valid TOML; the message names the file and the line.
+        Not UTF-8 or not valid TOML (including nesting too deep to parse and integers of over
+        4300 digits); the message names the file and the line.
     ConfigError
         An invalid entry; the message names the file, the entry and the field.
     """
@@ -92,6 +93,19 @@ def read_catalogue(
         raise FileFormatError(
             f"{p}:{m.group(1) if m else '?'}: invalid TOML at {where}: {reason}; fix the syntax "
             "there (strings in double quotes, one key = value per line)",
+            path=str(p),
+        ) from err
+    except RecursionError as err:
+        raise FileFormatError(
+            f"{p}: expected a catalogue of flat tables, found arrays or tables nested too deeply "
+            "to parse (thousands of levels); the file is corrupt: entries hold only numbers, "
+            "strings and one-level tables such as placement",
+            path=str(p),
+        ) from err
+    except ValueError as err:  # an integer beyond CPython's 4300-digit limit
+        raise FileFormatError(
+            f"{p}: expected TOML with ordinary numbers, found one the parser refuses ({err}); "
+            "fix the number (counts are integers, lengths metres)",
             path=str(p),
         ) from err
     try:

@@ -64,3 +64,40 @@ def test_entry_errors_name_the_file(tmp_path: Path) -> None:
     path.write_text(GOOD.replace('scene = "table_top"', 'scene = "tabel"'), encoding="utf-8")
     with pytest.raises(ConfigError, match=rf"{path}: catalogue entry 'Place-bowl'.*'scene'"):
         read_catalogue(path)
+
+
+HUGE = "7" * 401  # float() of it raises OverflowError
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field"),
+    [
+        ("placement = {", f"clip_scale = {HUGE}\nplacement = {{", "clip_scale"),
+        ("placement = {", "clip_scale = 1e400\nplacement = {", "clip_scale"),
+        ("placement = {", "n_object_points = 1000000000\nplacement = {", "n_object_points"),
+        ("placement = {", f"n_scene_points = {HUGE}\nplacement = {{", "n_scene_points"),
+        ("lift_m = 0.003", f"lift_m = -{HUGE}", "placement.lift_m"),
+        ("lift_m = 0.003", "lift_m = 2e6", "placement.lift_m"),
+        ("lift_m = 0.003", f"translation_m = [0, 0, {HUGE}]", "placement.translation_m"),
+    ],
+)
+def test_absurd_numbers_are_config_errors_naming_the_entry(
+    tmp_path: Path, old: str, new: str, field: str
+) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text(GOOD.replace(old, new), encoding="utf-8")
+    with pytest.raises(ConfigError, match=rf"{path}: catalogue entry 'Place-bowl'.*'{field}'") as e:
+        read_catalogue(path, check_placements=False)
+    assert HUGE not in str(e.value)  # a 401-digit number is shown by its digit count
+
+
+@pytest.mark.parametrize(
+    ("value", "found"),
+    [("[" * 50_000 + "]" * 50_000, "nested too deeply"), ("9" * 5000, "4300")],
+)
+def test_unparseable_values_are_file_format_errors(tmp_path: Path, value: str, found: str) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text(GOOD + f"junk = {value}\n", encoding="utf-8")  # RecursionError, ValueError
+    with pytest.raises(FileFormatError, match=found) as err:
+        read_catalogue(path, check_placements=False)
+    assert str(err.value).startswith(str(path)) and err.value.path == str(path)
