@@ -27,9 +27,7 @@ def test_translation_beyond_the_bound_is_a_frame_error(t: list[float]) -> None:
     assert "metres" in str(err.value)
 
 
-@pytest.mark.parametrize(
-    ("R", "det"), [(3.0 * np.eye(3), "det=27"), (np.zeros((3, 3)), "det=0")]
-)
+@pytest.mark.parametrize(("R", "det"), [(3.0 * np.eye(3), "det=27"), (np.zeros((3, 3)), "det=0")])
 def test_scaled_or_zero_rotation_is_a_frame_error(R: np.ndarray, det: str) -> None:
     T = np.eye(4)
     T[:3, :3] = R

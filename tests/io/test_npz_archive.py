@@ -73,9 +73,10 @@ def _peak_while_refused(read: Callable[[], Any], match: str) -> int:
 
 def _zeros_member(path: Path, header: bytes, n_bytes: int) -> Path:
     """A deflated archive whose points.npy is ``header`` then ``n_bytes`` zeros, streamed."""
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf, zf.open(
-        "points.npy", "w", force_zip64=True
-    ) as fh:
+    with (
+        zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf,
+        zf.open("points.npy", "w", force_zip64=True) as fh,
+    ):
         fh.write(header)
         chunk = bytes(1 << 20)
         while n_bytes:
@@ -276,9 +277,7 @@ def test_descriptor_with_a_corrupt_meta_member_is_refused(tensor_file: Path) -> 
     assert err.value.path == str(tensor_file)
 
 
-def test_descriptor_zip_bomb_is_refused(
-    tensor_file: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_descriptor_zip_bomb_is_refused(tensor_file: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(npz_archive, "NPZ_MEMORY_BUDGET_BYTES", 1024)
     with pytest.raises(FileFormatError, match=r"t\.npz: cannot read as an \.npz descriptor"):
         read_tensor(tensor_file)
