@@ -26,6 +26,7 @@ PACKAGE_ROOT = Path(__file__).resolve().parents[1] / "afford_sim"
 LAYERS: dict[str, int] = {
     "errors": 0, "_typing": 0, "_checks": 0, "_version": 0, "resources": 0, "_data": 0,
     "geometry": 1, "scenes": 2, "descriptors": 3, "saliency": 4, "validation": 5, "envs": 6,
+    "evaluation": 7,  # detection judged by independent truth: scans rooms (envs), drops poses
 }  # fmt: skip
 """Layer of each top-level module or subpackage of afford_sim."""
 EDGES = frozenset(

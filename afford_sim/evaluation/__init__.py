@@ -1,0 +1,38 @@
+"""Detection judged by independent ground truth (layer above validation).
+
+Labels come from the generated rooms' annotations and exact geometry
+(:mod:`afford_sim.evaluation.truth`) and from the per-point object labels of real captures
+(:mod:`afford_sim.evaluation.real_scan`), never from an iT's scores; ``validation/
+eval_detection.py`` scores every detector variant against them. Importing this package imports
+numpy and scipy only.
+"""
+
+from afford_sim.evaluation.config import TruthConfig
+from afford_sim.evaluation.footprint import ObjectFootprint
+from afford_sim.evaluation.footprint import footprint_from_entry
+from afford_sim.evaluation.footprint import footprint_from_points
+from afford_sim.evaluation.real_scan import LabelledScan
+from afford_sim.evaluation.real_scan import labelled_scan
+from afford_sim.evaluation.real_scan import real_place_labels
+from afford_sim.evaluation.real_scan import real_scan_pieces
+from afford_sim.evaluation.solids import ConvexSolids
+from afford_sim.evaluation.test_points import sample_from_masks
+from afford_sim.evaluation.test_points import sample_test_points
+from afford_sim.evaluation.truth import TruthScene
+from afford_sim.evaluation.truth import affordance_labels
+
+__all__ = [
+    "ConvexSolids",
+    "LabelledScan",
+    "ObjectFootprint",
+    "TruthConfig",
+    "TruthScene",
+    "affordance_labels",
+    "footprint_from_entry",
+    "footprint_from_points",
+    "labelled_scan",
+    "real_place_labels",
+    "real_scan_pieces",
+    "sample_from_masks",
+    "sample_test_points",
+]

@@ -1,0 +1,124 @@
+"""What the ground truth needs to know of a query object: its footprint relative to the anchor.
+
+A descriptor detects an affordance by putting its training *anchor* on a test point; the query
+object then sits where it sat relative to the anchor in the example (``T_anchor_object``). For
+Place the anchor is the object's bottom-mid, for Fill it is the tap outlet above the object, for
+Hang the hook's saddle inside the object's loop, for Sit the seat contact point. The labels of
+:mod:`afford_sim.evaluation.truth` judge that placement, so they need the object's points in
+the anchor frame (z up, the anchor at the origin), taken from the catalogue's example pose and
+the object mesh of :mod:`afford_sim.scenes`, never from an iT.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from afford_sim._checks import check_points
+from afford_sim._typing import Points3, Vector3
+from afford_sim.descriptors.catalogue import CatalogueEntry, entry_pose
+from afford_sim.geometry.sampling import sample_surface
+from afford_sim.geometry.transforms import transform_points
+
+__all__ = ["ObjectFootprint", "footprint_from_entry", "footprint_from_points"]
+
+_RIM_BAND_M = 0.01
+"""Points within this of the object's top form its rim (the opening of a vessel), metres."""
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectFootprint:
+    """A query object as the ground truth sees it, in the anchor frame.
+
+    Attributes
+    ----------
+    name : str
+        Affordance name, e.g. ``"Place-bowl"``.
+    kind : str
+        ``"Place"``, ``"Hang"``, ``"Fill"`` or ``"Sit"``.
+    points_anchor : (n, 3) float64
+        Surface points of the placed object, anchor frame (anchor at the origin, z up), metres.
+    base_anchor : (3,) float64
+        Bottom-mid of the object (centre of its bounding box's bottom face), anchor frame,
+        metres: the point that stands on a support.
+    radius_m : float
+        Largest horizontal distance of an object point from the vertical axis through
+        ``base_anchor``, metres.
+    height_m : float
+        Vertical extent of the object, metres.
+    opening_radius_m : float
+        Largest horizontal distance from that axis of the points within 1 cm of the top (the
+        rim of a vessel), metres.
+    """
+
+    name: str
+    kind: str
+    points_anchor: Points3
+    base_anchor: Vector3
+    radius_m: float
+    height_m: float
+    opening_radius_m: float
+
+
+def footprint_from_points(name: str, points_anchor: Points3) -> ObjectFootprint:
+    """Build a footprint from object points already in the anchor frame.
+
+    Parameters
+    ----------
+    name : str
+        ``"<Affordance>-<object>"``; the affordance kind is the part before the first ``-``.
+    points_anchor : (n, 3) float64
+        Object surface points, anchor frame, metres; ``n >= 1``.
+
+    Returns
+    -------
+    footprint : ObjectFootprint
+
+    Raises
+    ------
+    ShapeError
+        If the points are not a non-empty finite ``(n, 3)`` array.
+    """
+    pts = check_points(points_anchor, "points_anchor", min_count=1)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    base = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+    radial = np.linalg.norm(pts[:, :2] - base[:2], axis=1)
+    rim = pts[:, 2] >= hi[2] - _RIM_BAND_M
+    return ObjectFootprint(
+        name=name,
+        kind=name.split("-", 1)[0],
+        points_anchor=pts,
+        base_anchor=base,
+        radius_m=float(radial.max()),
+        height_m=float(hi[2] - lo[2]),
+        opening_radius_m=float(radial[rim].max()),
+    )
+
+
+def footprint_from_entry(
+    entry: CatalogueEntry, n_points: int = 2000, rng: np.random.Generator | None = None
+) -> ObjectFootprint:
+    """Footprint of a catalogue entry's query object at its example pose.
+
+    Parameters
+    ----------
+    entry : CatalogueEntry
+        The example interaction (object name, scene object, placement).
+    n_points : int
+        Surface samples of the object (its vertices are added to them).
+    rng : numpy.random.Generator, optional
+        Source of the surface samples; ``None`` means ``default_rng(0)`` (labels must not
+        change between runs).
+
+    Returns
+    -------
+    footprint : ObjectFootprint
+    """
+    from afford_sim.scenes import build_object
+
+    rng = np.random.default_rng(0) if rng is None else rng
+    mesh = build_object(entry.object_name)
+    T_scene_object, anchor = entry_pose(entry)
+    pts_object = np.concatenate([mesh.vertices, sample_surface(mesh, n_points, rng).points])
+    return footprint_from_points(entry.name, transform_points(T_scene_object, pts_object) - anchor)

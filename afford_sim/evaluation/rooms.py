@@ -1,0 +1,79 @@
+"""Generated rooms scanned for evaluation: the scene, its truth and the simulated RGB-D cloud.
+
+The room comes from :func:`afford_sim.scenes.rooms.generate_scene` (kind and seed), the cloud
+from the simulated scanner of :mod:`afford_sim.envs.scan` (MuJoCo depth rendering, headless:
+``MUJOCO_GL=egl`` is set when unset, before mujoco is imported). The room and the scan draw from
+two generators seeded alike, as ``afford-sim scene scan`` and ``validation/eval_pr.py`` do.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from afford_sim._typing import Points3
+from afford_sim.evaluation.truth import TruthScene
+from afford_sim.scenes.rooms import Scene, generate_scene
+
+__all__ = ["ScannedRoom", "scan_room"]
+
+
+@dataclass(frozen=True, eq=False)
+class ScannedRoom:
+    """A generated room and its simulated scan.
+
+    Attributes
+    ----------
+    scene : Scene
+        The room (mesh, convex parts, annotations), world frame.
+    truth : TruthScene
+        Its annotations and solids for the labels.
+    cloud : (n, 3) float64
+        Fused scan points, world frame, metres.
+    viewpoints : (n, 3) float64
+        Centre of the camera that saw each point, world frame, metres.
+    """
+
+    scene: Scene
+    truth: TruthScene
+    cloud: Points3
+    viewpoints: Points3
+
+
+def scan_room(kind: str, seed: int, n_views: int) -> ScannedRoom:
+    """Generate a room and scan it with ``n_views`` simulated depth cameras.
+
+    Parameters
+    ----------
+    kind : str
+        ``"kitchen"``, ``"living"`` or ``"office"``.
+    seed : int
+        Seed of the room and of the scan (two generators seeded alike).
+    n_views : int
+        Cameras of the scan.
+
+    Returns
+    -------
+    room : ScannedRoom
+
+    Raises
+    ------
+    DependencyNotInstalled
+        If MuJoCo (or its OpenGL backend) is missing.
+    """
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from afford_sim.envs.scan import ScanConfig, obstacles_from_annotations, simulate_scan
+    from afford_sim.scenes.annotations import annotations_to_dict
+    from afford_sim.scenes.mjcf import scene_to_mjcf
+
+    scene = generate_scene(kind, np.random.default_rng(seed))
+    doc = annotations_to_dict(scene, {"seed": seed})
+    scan = simulate_scan(
+        scene_to_mjcf(scene), doc["room_size_m"], obstacles_from_annotations(doc),
+        ScanConfig(n_views=n_views), np.random.default_rng(seed),
+    )  # fmt: skip
+    cameras = np.stack([v.T_world_camera[:3, 3] for v in scan.views])
+    cloud = np.asarray(scan.points_world, dtype=np.float64)
+    return ScannedRoom(scene, TruthScene.from_scene(scene), cloud, cameras[scan.view_index])

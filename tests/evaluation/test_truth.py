@@ -1,0 +1,135 @@
+"""Ground-truth labels of generated rooms, on the hand-built room of conftest.py."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from afford_sim.errors import ConfigError, ShapeError
+from afford_sim.evaluation import TruthConfig, affordance_labels, footprint_from_points
+from afford_sim.evaluation.solids import ConvexSolids
+from afford_sim.evaluation.truth import TruthScene
+
+T = 0.75  # table top height of the tiny room
+
+
+def _labels(room, points, fp, **kw):
+    return affordance_labels(room, np.asarray(points, dtype=float), fp, TruthConfig(**kw)).tolist()
+
+
+def test_place_middle_of_table_edge_and_shelf(tiny_room, can) -> None:
+    pts = [
+        (1.6, 1.3, T),  # middle of the table
+        (1.99, 1.3, T),  # 1 cm from the edge, radius 5 cm
+        (1.15, 1.3, T),  # under the board 3 cm above the top; the can is 10 cm tall
+        (0.5, 1.5, 0.0),  # free floor
+        (1.6, 1.3, T + 0.05),  # 5 cm above the table: on nothing
+    ]
+    assert _labels(tiny_room, pts, can) == [True, False, False, True, False]
+
+
+def test_place_under_the_board_fits_a_flat_object(tiny_room) -> None:
+    a = np.linspace(0.0, 2.0 * np.pi, 32, endpoint=False)
+    disc = np.column_stack([0.05 * np.cos(a), 0.05 * np.sin(a), np.full(32, 0.02)])
+    flat = footprint_from_points("Place-coaster", np.vstack([disc, disc * [1, 1, 0]]))
+    assert flat.height_m == pytest.approx(0.02)
+    assert _labels(tiny_room, [(1.15, 1.3, T)], flat) == [True]
+
+
+def test_place_height_tolerance(tiny_room, can) -> None:
+    assert _labels(tiny_room, [(1.6, 1.3, T + 0.009)], can) == [True]
+    assert _labels(tiny_room, [(1.6, 1.3, T + 0.009)], can, height_tol_m=0.005) == [False]
+
+
+def test_hang_within_reach_of_the_hook(tiny_room, hanging_ring) -> None:
+    pts = [(0.5, 2.92, 1.5), (0.51, 2.93, 1.49), (0.5, 2.8, 1.5), (1.5, 1.5, 1.5)]
+    assert _labels(tiny_room, pts, hanging_ring) == [True, True, False, False]
+
+
+def test_hang_needs_clearance(tiny_room, hanging_ring) -> None:
+    # the same hook with a block just under its arm: the ring cannot hang in any orientation
+    pieces = {n: np.asarray(e) for n, e in _pieces(tiny_room).items()}
+    pieces["shelf/0"] = _box((0.3, 2.7, 1.40), (0.7, 3.0, 1.47))
+    blocked = TruthScene(tiny_room.annotations, ConvexSolids.from_pieces(pieces))
+    assert _labels(blocked, [(0.5, 2.92, 1.5)], hanging_ring) == [False]
+
+
+def test_fill_in_basin_under_tap(tiny_room, cup_under_tap) -> None:
+    pts = [
+        (2.5, 0.4, 0.95),  # the outlet: the cup stands in the basin right under it
+        (2.5, 0.55, 0.95),  # cup in the basin but 15 cm from under the outlet
+        (1.5, 1.3, T),  # a bare table: the cup 35 cm below it, in no basin
+        (1.5, 1.3, T + 0.347),  # the cup standing on the bare table: no tap, no basin
+    ]
+    assert _labels(tiny_room, pts, cup_under_tap) == [True, False, False, False]
+
+
+def test_sit_on_seat(tiny_room) -> None:
+    human = footprint_from_points("Sit-human", np.array([[0, 0, -0.45], [0.3, 0.2, 0.8]]))
+    pts = [(0.4, 0.4, 0.45), (0.25, 0.4, 0.45), (1.6, 1.3, T)]
+    assert _labels(tiny_room, pts, human) == [True, False, False]
+
+
+def test_labels_move_with_the_room(tiny_room, can, cup_under_tap, hanging_ring) -> None:
+    shift = np.array([1.3, -0.7, 0.2])
+    moved = _moved(tiny_room, shift)
+    pts = np.array(
+        [
+            (1.6, 1.3, T),
+            (1.99, 1.3, T),
+            (1.15, 1.3, T),
+            (0.5, 2.92, 1.5),
+            (2.5, 0.4, 0.95),
+            (0.5, 1.5, 0.0),
+        ]
+    )
+    for fp in (can, cup_under_tap, hanging_ring):
+        a = affordance_labels(tiny_room, pts, fp)
+        b = affordance_labels(moved, pts + shift, fp)
+        assert a.tolist() == b.tolist()
+
+
+def test_empty_and_errors(tiny_room, can) -> None:
+    assert affordance_labels(tiny_room, np.zeros((0, 3)), can).shape == (0,)
+    with pytest.raises(ShapeError):
+        affordance_labels(tiny_room, np.zeros((3, 2)), can)
+    with pytest.raises(ConfigError, match="kind"):
+        affordance_labels(tiny_room, np.zeros((1, 3)), footprint_from_points("Push-box", np.eye(3)))
+    with pytest.raises(ConfigError, match="min_coverage"):
+        TruthConfig(min_coverage=1.5)
+
+
+# helpers ----------------------------------------------------------------------------------------
+def _box(lo, hi):
+    return np.array(
+        [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])],
+        dtype=float,
+    )
+
+
+def _pieces(room: TruthScene) -> dict[str, np.ndarray]:
+    s = room.solids
+    return {n: _box(lo, hi) for n, lo, hi in zip(s.names, s.lo, s.hi, strict=True)}
+
+
+def _moved(room: TruthScene, shift: np.ndarray) -> TruthScene:
+    from dataclasses import replace
+
+    from afford_sim.scenes.annotations import SceneAnnotations
+
+    a = room.annotations
+    supports = tuple(
+        replace(
+            s,
+            height_m=s.height_m + shift[2],
+            polygon_xy=s.polygon_xy + shift[:2],
+            holes_xy=tuple(h + shift[:2] for h in s.holes_xy),
+        )
+        for s in a.supports
+    )
+    hooks = tuple(replace(h, point=h.point + shift) for h in a.hooks)
+    taps = tuple(replace(t, point=t.point + shift) for t in a.taps)
+    pieces = {n: p + shift for n, p in _pieces(room).items()}
+    return TruthScene(
+        SceneAnnotations(supports, hooks, taps, a.seats), ConvexSolids.from_pieces(pieces)
+    )
