@@ -238,7 +238,10 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         params.update({"descriptor_kind": "agglomerated", "alpha": mconfig.alpha})
         update, close = _progress(len(test_points), label, args.quiet)
         try:
-            result = detect_affordances(scene, test_points, descriptor, mconfig, progress=update)
+            result = detect_affordances(
+                scene, test_points, descriptor, mconfig, test_normals=test_normals,
+                progress=update,
+            )  # fmt: skip
         finally:
             close()
     else:
@@ -260,6 +263,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
             )  # fmt: skip
         finally:
             close()
+    params["normal_check"] = bool(result.stats["normal_check"])  # what ran, not what was asked
     meta = {
         "afford_sim_version": __version__,
         "scene": {"path": str(args.scene), "sha256": file_sha256(args.scene), "kind": kind},

@@ -431,3 +431,34 @@ def test_sample_zero_gives_one_line(
     code, _, err = run(capsys, *_detect(files, descriptor, tmp_path / "o.json", "--sample", "0"))
     assert code == 2
     assert len(err.strip().splitlines()) == 1, err
+
+
+def test_multi_affordance_detect_runs_the_normal_check_it_records(
+    capsys: pytest.CaptureFixture[str], descriptor: Path, tmp_path: Path
+) -> None:
+    # A board floating at z = 0.3 m, 8 cm thick (thicker than the bowl), as a cloud with its
+    # outward normals: +z on top, -z underneath. Under it a bowl upside down sees a flat
+    # surface like the table and scores as high, so only the normal check can refuse it.
+    multi = tmp_path / "multi.npz"
+    code, _, _ = run(capsys, "agglomerate", descriptor, "-o", multi)
+    assert code == 0
+    rng = np.random.default_rng(3)
+    n = 40_000
+    top = np.c_[rng.uniform(-0.4, 0.4, (n, 2)), np.full(n, 0.38)]
+    under = np.c_[rng.uniform(-0.4, 0.4, (n, 2)), np.full(n, 0.30)]
+    normals = np.repeat([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]], n, axis=0)
+    board = tmp_path / "board.ply"
+    write_points(board, PointCloud(np.concatenate([top, under]), normals))
+    heights = {}
+    for name, extra in (("checked", ()), ("unchecked", ("--no-normal-check",))):
+        out = tmp_path / f"{name}.json"
+        args = ["detect", board, "--descriptor", multi, "-o", out, "-q", "--points", "30"]
+        code, _, _ = run(capsys, *args, *extra)
+        assert code == 0
+        doc = json.loads(out.read_text(encoding="utf-8"))
+        assert doc["meta"]["params"]["descriptor_kind"] == "agglomerated"
+        assert doc["meta"]["params"]["normal_check"] is (name == "checked")
+        heights[name] = [round(d["point"][2], 6) for d in doc["detections"]]
+    assert heights["checked"] and set(heights["checked"]) == {0.38}  # tops only
+    assert 0.3 in heights["unchecked"]  # the underside scores high enough without the check
+    assert heights["checked"] == [z for z in heights["unchecked"] if z == 0.38]

@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from afford_sim._typing import Array, Points3, Poses
+from afford_sim.descriptors.provenance import estimate_anchor_normal
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.rotations import yaw_matrices
@@ -155,7 +156,7 @@ class AgglomeratedDescriptor:
     n_orientations : int
         Orientation blocks.
     meta : dict
-        Parameters and statistics (cell size, rules, keypoint reduction).
+        Parameters and statistics (cell size, rules, keypoint reduction, anchor normals).
     """
 
     names: list[tuple[str, str]]
@@ -191,6 +192,23 @@ class AgglomeratedDescriptor:
         if self.layout == "joint":
             return len(self.counts)
         return len(self.counts) // self.n_orientations
+
+    @property
+    def anchor_normals(self) -> Array:
+        """(n_aff, 3) float64 unit scene normal at each training anchor, orientation 0.
+
+        The iTs' :attr:`InteractionTensor.anchor_normal`, kept by :func:`agglomerate` in
+        ``meta["anchor_normals"]``; without it (older files, the legacy format) estimated alike
+        from the orientation-0 entries nearest the anchor, so every descriptor has one.
+        """
+        stored = np.asarray(self.meta.get("anchor_normals", ()), dtype=np.float64)
+        if stored.shape == (self.n_affordances, 3) and np.all(np.isfinite(stored)):
+            return stored
+        out = np.zeros((self.n_affordances, 3))
+        for a in range(self.n_affordances):
+            rows = (self.affordance_ids == a) & (self.orientations == 0)
+            out[a] = estimate_anchor_normal(self.points[rows], self.vectors[rows])
+        return out
 
     @property
     def crop_radius_m(self) -> float:
@@ -351,6 +369,7 @@ def agglomerate(
         "layout": config.layout,
         "n_affordances": len(tensors),
         "n_keypoints_in": n_keypoints * n_o,
+        "anchor_normals": [[float(x) for x in t.anchor_normal] for t in tensors],
     }
     if config.layout == "joint":
         counts, centroids, points = counts0, centroid, x[keep]

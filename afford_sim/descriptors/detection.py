@@ -45,6 +45,7 @@ from afford_sim.geometry.neighbours import SceneIndex
 __all__ = [
     "METHODS",
     "MODES",
+    "NORMAL_MIN_COS",
     "Detection",
     "DetectionConfig",
     "DetectionResult",
@@ -58,6 +59,9 @@ MODES = ("best", "all")
 """Acceptance modes: best orientation per test point, or every orientation above threshold."""
 METHODS = ("fast", "reference")
 """Nearest-neighbour paths: batched global KD-tree, or crop + KD-tree per test point."""
+NORMAL_MIN_COS = 0.5
+"""Normal check: smallest cosine between a test point's normal and the rotated anchor normal
+(within 60 degrees), single and multi-affordance detection alike (our addition)."""
 
 
 @dataclass(frozen=True)
@@ -90,8 +94,8 @@ class DetectionConfig:
         With test-point normals given, require the surface to face like the training anchor's
         (our addition).
     normal_min_cos : float
-        Smallest cosine between a test point's normal and the rotated anchor normal (0.5, i.e.
-        within 60 degrees).
+        Smallest cosine between a test point's normal and the rotated anchor normal
+        (:data:`NORMAL_MIN_COS`, 0.5, i.e. within 60 degrees).
     """
 
     threshold: float = 0.5
@@ -104,7 +108,7 @@ class DetectionConfig:
     free_space: bool = True
     free_space_min_points: int = FREE_SPACE_MIN_POINTS
     normal_check: bool = True
-    normal_min_cos: float = 0.5
+    normal_min_cos: float = NORMAL_MIN_COS
 
     def __post_init__(self) -> None:
         for name, value, allowed in (
@@ -320,7 +324,7 @@ def detect_affordance(
         Outward unit normals of the scene surface at the test points (e.g. the face normals of
         a mesh); rows of zeros mean "unknown". When given, a placement is accepted only where
         the surface faces like the training anchor's (``normal_min_cos``): a bowl is not placed
-        on the underside of a board.
+        on the underside of a board. ``stats["normal_check"]`` is 1.0 when the check ran.
     progress : callable, optional
         Called with the number of test points finished since the last call.
 
@@ -355,6 +359,7 @@ def detect_affordance(
         "n_detections": float(len(detections)),
         "n_rejected_free_space": float(rejected["rejected_free_space"]),
         "n_rejected_normal": float(rejected["rejected_normal"]),
+        "normal_check": float(normals is not None and config.normal_check),
         "score_time_s": elapsed,
         "test_points_per_s": len(pts) / elapsed if elapsed > 0 else float("inf"),
     }

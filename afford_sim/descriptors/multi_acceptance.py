@@ -1,8 +1,11 @@
 """Acceptance in multi-affordance detection: which scored placements become detections.
 
 Per (test point, affordance) the highest-scoring orientation with score ``>= threshold`` that
-passes the checks (our additions, not the authors'): the free-space check of
-:mod:`afford_sim.descriptors.free_space`, shared per test point (:func:`blocked_placements`).
+passes the checks (our additions, not the authors'): the normal check (where the test points'
+surface normals are known, the surface must face within ``arccos(normal_min_cos)`` of the
+affordance's training anchor normal turned to the orientation, so a bowl is not placed on the
+underside of a board) and the free-space check of :mod:`afford_sim.descriptors.free_space`,
+shared per test point (:func:`blocked_placements`).
 This is the rule of single detection (:mod:`afford_sim.descriptors.detection`): a rejected best
 orientation does not hide a valid second one. The authors' best mode has no checks and takes
 the best orientation (``it-method.md`` §2.4 step 7).
@@ -15,6 +18,7 @@ from numpy.typing import NDArray
 
 from afford_sim._typing import Array, Points3
 from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
+from afford_sim.descriptors.detection import NORMAL_MIN_COS
 from afford_sim.descriptors.free_space import blocked_reach_m
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.rotations import yaw_matrices
@@ -111,13 +115,16 @@ def accept_placements(
     threshold: float,
     *,
     free_space_min_points: int | None,
+    normals: Points3 | None = None,
+    normal_min_cos: float = NORMAL_MIN_COS,
 ) -> tuple[Triples, dict[str, int]]:
     """Choose the accepted (test point, affordance, orientation) triples; count rejections.
 
     For every (test point, affordance) the highest-scoring orientation ``>= threshold`` that
-    passes the free-space check, as single detection does: a rejected best orientation does not
-    hide a valid second one. Orientations are checked in rounds of descending score, each round
-    sharing the free-space work of :func:`blocked_placements` over all pairs still open.
+    passes the normal and free-space checks, as single detection does: a rejected best
+    orientation does not hide a valid second one. Orientations are checked in rounds of
+    descending score, each round sharing the free-space work of :func:`blocked_placements` over
+    all pairs still open.
     Rejections are counted per (test point, affordance, orientation) checked, as in single
     detection.
 
@@ -135,18 +142,26 @@ def accept_placements(
         Smallest accepted score (inclusive).
     free_space_min_points : int or None
         Blocking points that reject a placement; ``None`` skips the free-space check.
+    normals : (n, 3) float64, optional
+        Outward unit surface normals at the test points, world frame; rows of zeros mean
+        "unknown". ``None`` skips the normal check.
+    normal_min_cos : float
+        Smallest cosine between a test point's normal and the affordance's anchor normal turned
+        to the orientation.
 
     Returns
     -------
     accepted : Triples
         At most one orientation per (test point, affordance).
     rejected : dict
-        ``"rejected_free_space"``: checks the free-space test rejected.
+        ``"rejected_free_space"`` and ``"rejected_normal"``: checks each test rejected.
     """
     rot = yaw_matrices(desc.n_orientations)
     order = np.argsort(-scores, axis=2, kind="stable")
     ii, aa = np.nonzero(scores.max(axis=2) >= threshold)
-    counts = {"rejected_free_space": 0}
+    counts = {"rejected_free_space": 0, "rejected_normal": 0}
+    if normals is not None:  # (n_aff, n_o, 3) each anchor normal at each orientation
+        anchor = np.einsum("oij,aj->aoi", rot, desc.anchor_normals)
     kept: list[tuple[NDArray[np.int64], ...]] = []
     for rank in range(desc.n_orientations):
         oo = order[ii, aa, rank]
@@ -155,10 +170,19 @@ def accept_placements(
         if len(ii) == 0:
             break
         ok = np.ones(len(ii), dtype=bool)
-        if free_space_min_points is not None:
-            blocked = blocked_placements(scene, pts, desc, (ii, aa, oo), rot, free_space_min_points)
+        if normals is not None:
+            n = normals[ii]
+            known = np.einsum("ij,ij->i", n, n) > 0
+            facing = np.einsum("ij,ij->i", n, anchor[aa, oo]) >= normal_min_cos
+            ok = ~known | facing
+            counts["rejected_normal"] += int((~ok).sum())
+        if free_space_min_points is not None and ok.any():
+            sel = np.flatnonzero(ok)
+            blocked = blocked_placements(
+                scene, pts, desc, (ii[sel], aa[sel], oo[sel]), rot, free_space_min_points
+            )
             counts["rejected_free_space"] += int(blocked.sum())
-            ok &= ~blocked
+            ok[sel[blocked]] = False
         kept.append((ii[ok], aa[ok], oo[ok]))
         ii, aa = ii[~ok], aa[~ok]
     if not kept:

@@ -6,10 +6,12 @@ entry of the cell (score formulas of :mod:`afford_sim.descriptors.scoring`); con
 summed per (affordance, orientation) and divided by that group's weight sum, giving an
 ``n_affordances x 8`` score matrix per test point. The crop radius is half the largest query
 diagonal. Accepted: per (test point, affordance) the highest-scoring orientation with score
-``>= threshold`` (0.7 for plain agglomeration, the paper's human-study threshold) that passes the
-free-space check of :mod:`afford_sim.descriptors.free_space` (our addition; ``free_space=False``
-turns it off), as in single detection: a rejected best orientation does not hide a valid second
-one (the authors' best mode has no such check and takes the best orientation, §2.4).
+``>= threshold`` (0.7 for plain agglomeration, the paper's human-study threshold) that passes
+our two checks (:mod:`afford_sim.descriptors.multi_acceptance`), as in single detection: the
+free-space check of :mod:`afford_sim.descriptors.free_space` (``free_space=False`` turns it off)
+and, where test-point normals are given, the normal check (``normal_check=False``). A rejected
+best orientation does not hide a valid second one. The authors' best mode has no checks and
+takes the best orientation (§2.4).
 
 Three nearest-neighbour paths: ``"reference"`` (crop + KD-tree per test point, like the
 original), ``"fast"`` (the same search batched in a thread pool; equal scores) and
@@ -28,11 +30,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from afford_sim._checks import check_points
+from afford_sim._checks import check_points, check_shape
 from afford_sim._typing import Array, Points3
 from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
 from afford_sim.descriptors.detection import (
     METHODS,
+    NORMAL_MIN_COS,
     Detection,
     DetectionResult,
     map_placed_batches,
@@ -79,6 +82,12 @@ class MultiDetectionConfig:
     free_space_min_points : int
         Scene points inside the object's surface voxels that reject a placement
         (:data:`~afford_sim.descriptors.free_space.FREE_SPACE_MIN_POINTS`, 5).
+    normal_check : bool
+        With test-point normals given, require the surface to face like each affordance's
+        training anchor (our addition, as in single detection).
+    normal_min_cos : float
+        Smallest cosine between a test point's normal and the rotated anchor normal
+        (:data:`~afford_sim.descriptors.detection.NORMAL_MIN_COS`, 0.5: within 60 degrees).
     """
 
     threshold: float = 0.7
@@ -90,6 +99,8 @@ class MultiDetectionConfig:
     bucket_m: float = 0.03
     free_space: bool = True
     free_space_min_points: int = FREE_SPACE_MIN_POINTS
+    normal_check: bool = True
+    normal_min_cos: float = NORMAL_MIN_COS
 
     def __post_init__(self) -> None:
         if self.score not in SCORE_KINDS:
@@ -261,6 +272,7 @@ def detect_affordances(
     desc: AgglomeratedDescriptor,
     config: MultiDetectionConfig | None = None,
     *,
+    test_normals: Points3 | None = None,
     progress: Callable[[int], None] | None = None,
     grid: BucketGrid | None = None,
 ) -> DetectionResult:
@@ -276,6 +288,12 @@ def detect_affordances(
         Multi-affordance descriptor.
     config : MultiDetectionConfig, optional
         Detection parameters.
+    test_normals : (n, 3) float64, optional
+        Outward unit normals of the scene surface at the test points, world frame (a mesh's
+        vertex normals, a scan's camera-facing normals); rows of zeros mean "unknown". When
+        given (and ``config.normal_check``), a placement is accepted only where the surface
+        faces like the affordance's training anchor: a bowl is not placed on the underside of a
+        board. ``stats["normal_check"]`` is 1.0 when the check ran, else 0.0.
     progress : callable, optional
         Called with the number of test points finished since the last call.
     grid : BucketGrid, optional
@@ -294,9 +312,13 @@ def detect_affordances(
     scores = score_multi(scene, pts, desc, config, progress=progress, grid=grid)
     elapsed = time.perf_counter() - t0
     t1 = time.perf_counter()
+    normals = None
+    if test_normals is not None and config.normal_check:
+        normals = check_shape(test_normals, (len(pts), 3), "test_normals")
     (ii, aa, oo), rejected = accept_placements(
         scene, pts, desc, scores, config.threshold,
         free_space_min_points=config.free_space_min_points if config.free_space else None,
+        normals=normals, normal_min_cos=config.normal_min_cos,
     )  # fmt: skip
     free_space_s = time.perf_counter() - t1
     detections = []
@@ -318,6 +340,8 @@ def detect_affordances(
         "n_test_points": float(len(pts)),
         "n_detections": float(len(detections)),
         "n_rejected_free_space": float(rejected["rejected_free_space"]),
+        "n_rejected_normal": float(rejected["rejected_normal"]),
+        "normal_check": float(normals is not None),
         "score_time_s": elapsed,
         "free_space_time_s": free_space_s,
         "test_points_per_s": len(pts) / elapsed if elapsed > 0 else float("inf"),

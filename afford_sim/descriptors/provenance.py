@@ -17,7 +17,17 @@ from afford_sim._checks import check_points
 from afford_sim._typing import Points3, Vector3
 from afford_sim.errors import ConfigError
 
-__all__ = ["compute_provenance_vectors", "place_filter_mask"]
+__all__ = [
+    "ANCHOR_NORMAL_KEYPOINTS",
+    "compute_provenance_vectors",
+    "estimate_anchor_normal",
+    "place_filter_mask",
+]
+
+ANCHOR_NORMAL_KEYPOINTS = 32
+"""Keypoints nearest the anchor whose vectors estimate the anchor's surface normal."""
+_MIN_LENGTH_M = 1e-12
+"""Shorter vectors are not normalised (numerical guard, metres)."""
 
 
 def compute_provenance_vectors(
@@ -73,3 +83,32 @@ def place_filter_mask(vectors: Points3) -> np.ndarray:
         True where ``v_z <= 0`` (the authors test ``v_z > 0`` for deletion, threshold 0).
     """
     return np.asarray(vectors[:, 2] <= 0.0)
+
+
+def estimate_anchor_normal(points_anchor: Points3, vectors: Points3) -> Vector3:
+    """Estimate the scene surface normal at the anchor from keypoints and their vectors.
+
+    The provenance vectors of the keypoints nearest the anchor point from the bisector onto the
+    scene surface next to the contact, so their negated mean direction is the surface normal,
+    oriented towards the query object (``+z`` for Place on a table, down for Fill under a tap).
+
+    Parameters
+    ----------
+    points_anchor : (k, 3) float64
+        Keypoints, anchor frame at orientation 0, metres.
+    vectors : (k, 3) float64
+        Their provenance vectors, anchor frame, metres.
+
+    Returns
+    -------
+    normal : (3,) float64
+        Unit normal from the :data:`ANCHOR_NORMAL_KEYPOINTS` keypoints nearest the anchor;
+        ``+z`` when the vectors cancel out (or there are none).
+    """
+    pts = np.asarray(points_anchor, dtype=np.float64).reshape(-1, 3)
+    vec = np.asarray(vectors, dtype=np.float64).reshape(-1, 3)
+    near = np.argsort(np.einsum("ij,ij->i", pts, pts))[:ANCHOR_NORMAL_KEYPOINTS]
+    lengths = np.maximum(np.linalg.norm(vec[near], axis=1, keepdims=True), _MIN_LENGTH_M)
+    n = -(vec[near] / lengths).mean(axis=0) if len(near) else np.zeros(3)
+    length = float(np.linalg.norm(n))
+    return np.asarray(n / length) if length > 0 else np.array([0.0, 0.0, 1.0])

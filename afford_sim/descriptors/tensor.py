@@ -28,7 +28,11 @@ from afford_sim._typing import Array, Indices, Points3, Pose, Rotation, Vector3
 from afford_sim.descriptors.bisector import compute_bisector
 from afford_sim.descriptors.free_space import FreeSpaceConfig, blocked_reach_m, blocked_voxels
 from afford_sim.descriptors.keypoints import SAMPLERS, keypoint_weights, sample_keypoints
-from afford_sim.descriptors.provenance import compute_provenance_vectors, place_filter_mask
+from afford_sim.descriptors.provenance import (
+    compute_provenance_vectors,
+    estimate_anchor_normal,
+    place_filter_mask,
+)
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.rotations import yaw_matrices
 from afford_sim.geometry.transforms import compose, transform_points, translation
@@ -44,9 +48,6 @@ __all__ = [
 
 FORMAT_VERSION = 1
 """Version of the descriptor layout; bumped on any incompatible change of stored arrays."""
-
-_ANCHOR_NORMAL_KEYPOINTS = 32
-"""Keypoints nearest the anchor whose vectors estimate the anchor's surface normal."""
 
 
 @dataclass(frozen=True)
@@ -178,11 +179,7 @@ class InteractionTensor:
         """
         pts = np.concatenate([ks.points for ks in self.keypoints.values()])
         vec = np.concatenate([ks.vectors for ks in self.keypoints.values()])
-        near = np.argsort(np.einsum("ij,ij->i", pts, pts))[:_ANCHOR_NORMAL_KEYPOINTS]
-        unit = vec[near] / np.maximum(np.linalg.norm(vec[near], axis=1, keepdims=True), 1e-12)
-        n = -unit.mean(axis=0)
-        length = float(np.linalg.norm(n))
-        return np.asarray(n / length) if length > 0 else np.array([0.0, 0.0, 1.0])
+        return estimate_anchor_normal(pts, vec)
 
     @property
     def object_reach_m(self) -> float:

@@ -328,3 +328,81 @@ def test_a_blocked_best_orientation_does_not_hide_a_free_second_one(
     assert boxes[0].score == scores[want]
     off = detect_affordances(scene, point, desc, MultiDetectionConfig(0.5, free_space=False))
     assert [d.orientation for d in off.detections if d.object_name == "box"] == [scores.argmax()]
+
+
+# --- the normal check (as in single detection) ---------------------------------------------------
+
+
+def _board(rng: np.random.Generator) -> tuple[SceneIndex, np.ndarray, np.ndarray]:
+    """A 60 x 60 x 8 cm board floating at z = 0.3 m: its index, 5 top and 5 underside points."""
+    board = box_mesh([-0.3, -0.3, 0.3], [0.3, 0.3, 0.38])
+    pts = sample_surface(board, int(66_000 * board.area), rng).points
+    central = np.linalg.norm(pts[:, :2], axis=1) < 0.1
+    top = pts[central & (np.abs(pts[:, 2] - 0.38) < 1e-9)][:5]
+    under = pts[central & (np.abs(pts[:, 2] - 0.3) < 1e-9)][:5]
+    return SceneIndex(pts), top, under
+
+
+def test_normal_check_rejects_the_underside_of_a_board(desc: AgglomeratedDescriptor) -> None:
+    # Surface samples have no inside: under a board thicker than the bowl, the bowl "hanging"
+    # upside down below it sees a flat surface like a table top and scores as high. Only the
+    # outward normal (-z there) says that the surface faces away from the table's (+z).
+    index, top, under = _board(np.random.default_rng(8))
+    config = MultiDetectionConfig()
+    bowl = desc.names.index(("Place", "bowl"))
+    scores = score_multi(index, under, desc, config)
+    assert (scores[:, bowl].max(axis=1) >= config.threshold).all()  # high, facing the wrong way
+    down, up = np.tile([0.0, 0.0, -1.0], (5, 1)), np.tile([0.0, 0.0, 1.0], (5, 1))
+    checked = detect_affordances(index, under, desc, config, test_normals=down)
+    assert checked.detections == [] and checked.stats["normal_check"] == 1.0
+    # every orientation above the threshold was tried, and each faced the wrong way
+    assert checked.stats["n_rejected_normal"] == int((scores >= config.threshold).sum())
+    unchecked = detect_affordances(index, under, desc, config)
+    assert unchecked.stats["normal_check"] == 0.0
+    found = {tuple(d.point) for d in unchecked.detections if d.object_name == "bowl"}
+    assert found == {tuple(p) for p in under}
+    switched_off = MultiDetectionConfig(normal_check=False)
+    off = detect_affordances(index, under, desc, switched_off, test_normals=down)
+    assert off.stats["normal_check"] == 0.0 and len(off.detections) == len(unchecked.detections)
+    # the same check keeps the top, which faces like the training table
+    kept = detect_affordances(index, top, desc, config, test_normals=up)
+    assert {tuple(d.point) for d in kept.detections if d.object_name == "bowl"} == {
+        tuple(p) for p in top
+    }
+    assert kept.stats["n_rejected_normal"] == 0
+
+
+def test_unknown_normals_are_not_checked(desc: AgglomeratedDescriptor) -> None:
+    index, _, under = _board(np.random.default_rng(8))
+    unknown = np.zeros((len(under), 3))
+    result = detect_affordances(index, under, desc, test_normals=unknown)
+    plain = detect_affordances(index, under, desc)
+    assert len(result.detections) == len(plain.detections) > 0
+    assert result.stats["n_rejected_normal"] == 0
+
+
+def test_anchor_normals_are_the_its_and_estimated_alike_without_them(
+    desc: AgglomeratedDescriptor, trained: tuple[list[InteractionTensor], np.ndarray]
+) -> None:
+    from dataclasses import replace
+
+    from afford_sim.descriptors.detection import NORMAL_MIN_COS
+
+    tensors, _ = trained
+    np.testing.assert_array_equal(desc.anchor_normals, [t.anchor_normal for t in tensors])
+    # A descriptor without them (the legacy format) estimates them from its own entries; both
+    # examples are Place on a table top, whose outward normal is +z.
+    bare = replace(desc, meta={k: v for k, v in desc.meta.items() if k != "anchor_normals"})
+    estimated = bare.anchor_normals
+    assert estimated.shape == (2, 3)
+    np.testing.assert_allclose(np.linalg.norm(estimated, axis=1), 1.0)
+    assert (estimated[:, 2] > NORMAL_MIN_COS).all()
+    assert (desc.anchor_normals[:, 2] > NORMAL_MIN_COS).all()
+
+
+def test_test_normals_must_match_the_test_points(desc: AgglomeratedDescriptor) -> None:
+    from afford_sim.errors import ShapeError
+
+    index, top, _ = _board(np.random.default_rng(8))
+    with pytest.raises(ShapeError, match="test_normals"):
+        detect_affordances(index, top, desc, test_normals=np.zeros((2, 3)))
