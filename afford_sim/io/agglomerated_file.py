@@ -232,12 +232,14 @@ def _check_layout(
 
 
 def _names(p: Path, raw: object) -> list[tuple[str, str]]:
-    if not isinstance(raw, list) or not all(
+    if not isinstance(raw, list) or not raw or not all(
         isinstance(n, list) and len(n) == 2 and all(isinstance(s, str) and s for s in n)
         for n in raw
     ):
         raise _corrupt(
-            p, f"metadata 'names' is {str(raw)[:80]}, expected [affordance, object] string pairs"
+            p,
+            f"metadata 'names' is {str(raw)[:80]}, expected one or more [affordance, object] "
+            "string pairs",
         )
     return [(a, o) for a, o in raw]
 

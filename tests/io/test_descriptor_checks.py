@@ -182,7 +182,7 @@ def test_agglomerated_layout_must_be_a_string(multi: Path) -> None:
     _refused(read_agglomerated, bad, FileFormatError, "'layout' is")
 
 
-@pytest.mark.parametrize("names", [[[None, None]], [[1, 2]], [["Place", ""]], [["Place"]], 5])
+@pytest.mark.parametrize("names", [[[None, None]], [[1, 2]], [["Place", ""]], [["Place"]], 5, []])
 def test_agglomerated_names_must_be_string_pairs(multi: Path, names: object) -> None:
     bad = _with_meta(multi, names=names)
     _refused(read_agglomerated, bad, FileFormatError, "'names' is")
