@@ -17,7 +17,8 @@ import numpy as np
 from afford_sim.errors import FileFormatError
 from afford_sim.io._files import PathLike, require_file
 from afford_sim.io._json import parse_json
-from afford_sim.io._npz_archive import NpzArchive, is_npy_file, open_npz
+from afford_sim.io._npy import is_npy_file
+from afford_sim.io._npz_archive import NpzArchive, open_npz
 
 __all__ = ["get_array", "open_descriptor_npz"]
 

@@ -2,9 +2,9 @@
 
 The archive holds ``points`` as ``(n, 3)``, or a single array of any name; ``normals``, when
 present, must have the same shape. Archives are read with the bounded checks of
-:mod:`afford_sim.io._npz_archive`: object arrays are refused instead of running code, and no
-array is allocated before its declared size is checked against the archive and
-:data:`~afford_sim.io._npz_archive.NPZ_MEMORY_BUDGET_BYTES`.
+:mod:`afford_sim.io._npz_archive` and :mod:`afford_sim.io._npy`: object arrays are refused
+instead of running code, and no array is allocated before its declared size is checked against
+the archive and :data:`~afford_sim.io._npy.NPZ_MEMORY_BUDGET_BYTES`.
 """
 
 from __future__ import annotations
@@ -20,7 +20,8 @@ from afford_sim._checks import check_points
 from afford_sim.errors import FileFormatError
 from afford_sim.geometry.mesh import PointCloud
 from afford_sim.io._files import PathLike, check_finite, check_not_empty, require_file
-from afford_sim.io._npz_archive import is_npy_file, open_npz, read_npy
+from afford_sim.io._npy import is_npy_file, read_npy
+from afford_sim.io._npz_archive import open_npz
 from afford_sim.io.atomic import atomic_write
 
 __all__ = ["read_npz", "write_npz"]

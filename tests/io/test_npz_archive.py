@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-import afford_sim.io._npz_archive as npz_archive
+import afford_sim.io._npy as npy_module
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.errors import FileFormatError
 from afford_sim.io._npz_archive import open_npz
@@ -135,7 +135,7 @@ def test_zip_bomb_over_the_budget_is_refused_before_decompressing(
     header = _npy(np.zeros((n_rows, 3)))[:128]
     path = _zeros_member(tmp_path / "bomb.npz", header, n_rows * 24)
     assert path.stat().st_size < 200_000
-    monkeypatch.setattr(npz_archive, "NPZ_MEMORY_BUDGET_BYTES", 64 * 1024**2)
+    monkeypatch.setattr(npy_module, "NPZ_MEMORY_BUDGET_BYTES", 64 * 1024**2)
     peak = _peak_while_refused(lambda: read_npz(path), r"bomb\.npz: .*memory budget")
     assert peak < SMALL_PEAK_BYTES
 
@@ -154,7 +154,7 @@ def test_single_array_over_the_budget_is_refused(
 ) -> None:
     path = tmp_path / "c.npz"
     np.savez(path, points=np.zeros((1000, 3)))
-    monkeypatch.setattr(npz_archive, "NPZ_MEMORY_BUDGET_BYTES", 1000)
+    monkeypatch.setattr(npy_module, "NPZ_MEMORY_BUDGET_BYTES", 1000)
     with pytest.raises(FileFormatError, match="memory budget") as err:
         read_npz(path)
     assert err.value.path == str(path)
@@ -278,6 +278,6 @@ def test_descriptor_with_a_corrupt_meta_member_is_refused(tensor_file: Path) -> 
 
 
 def test_descriptor_zip_bomb_is_refused(tensor_file: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(npz_archive, "NPZ_MEMORY_BUDGET_BYTES", 1024)
+    monkeypatch.setattr(npy_module, "NPZ_MEMORY_BUDGET_BYTES", 1024)
     with pytest.raises(FileFormatError, match=r"t\.npz: cannot read as an \.npz descriptor"):
         read_tensor(tensor_file)
