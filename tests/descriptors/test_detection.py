@@ -35,10 +35,17 @@ from afford_sim.geometry.transforms import make_pose, random_rigid_transform, tr
 if TYPE_CHECKING:
     from conftest import SmallRoom, TrainedExample
 
-FREE_SCORE_MIN = 0.6
-"""Raw iT score a free horizontal surface must exceed (measured 0.80-0.85 in the room)."""
-WALL_SCORE_MAX = 0.3
-"""Raw iT score a vertical wall must stay below (measured ~0.14)."""
+TAU = DetectionConfig().threshold
+"""The acceptance threshold (the authors' 0.5): what "scores high enough to be detected" means."""
+PERPENDICULAR_BOUND = float(np.exp(-1.0 / (8.0 * DetectionConfig().alpha ** 2)))
+"""Highest score when every test vector is perpendicular to its provenance vector (0.458).
+
+With ``t . v <= 0``, ``|t - v|^2 >= |v|^2``, so ``Delta >= 1`` and each term is at most
+``w exp(-1 / (2 sigma^2))``; ``sigma = alpha (1 + w) <= 2 alpha`` gives the bound for the
+normalised score (spec §2.4). It is below ``TAU``.
+"""
+NOISE_M = (0.0, 0.001, 0.003, 0.01)
+"""Gaussian noise added to the training scene, metres."""
 INVARIANCE_ATOL = 1e-6
 """Score change allowed when scene and descriptor move together (rounding only)."""
 
@@ -194,15 +201,40 @@ def test_raw_scores_separate_surfaces_from_walls(
     by_region: dict[str, list[float]] = {}
     for name, s in zip(names, best, strict=True):
         by_region.setdefault(name, []).append(float(s))
+    # Free horizontal surfaces: each crop holds one flat plane, like the training table top, so
+    # they clear the threshold (the bowl is detected there, test above).
     for name in ("floor", "table top", "board top"):
-        assert min(by_region[name]) > FREE_SCORE_MIN, (name, by_region[name])
-    assert max(by_region["wall"]) < WALL_SCORE_MAX, by_region["wall"]
-    # Under the 2.5 cm overhang the raw iT score is about 0.5 (measured 0.53-0.54): the dense,
-    # heavy keypoints between the bowl's foot and the floor still match, and only the light ones
-    # higher up meet the board. That is why detection has a free-space check
-    # (afford_sim/descriptors/free_space.py): tau = 0.5 alone cannot reject these.
+        assert min(by_region[name]) >= TAU, (name, by_region[name])
+    # A wall: every crop point lies on the vertical face, so each test vector is horizontal,
+    # while Place's provenance vectors point down onto the table: perpendicular, so the score
+    # stays under PERPENDICULAR_BOUND, whatever the sampling.
+    assert PERPENDICULAR_BOUND < TAU
+    assert max(by_region["wall"]) < PERPENDICULAR_BOUND, by_region["wall"]
+    # Under the 2.5 cm overhang the floor still holds the dense, heavy keypoints between the
+    # bowl's foot and the floor, so the score alone accepts it (which is why detection has a
+    # free-space check, afford_sim/descriptors/free_space.py; next test). But the board takes
+    # over the nearest neighbours of the light keypoints nearer to it (their test vectors point
+    # up, away from their provenance vectors), so it scores below every free floor point.
     under = by_region["under overhang"]
-    assert all(0.4 < s < FREE_SCORE_MIN for s in under), under
+    assert min(under) >= TAU, under
+    assert max(under) < min(by_region["floor"]), (under, by_region["floor"])
+
+
+def test_noise_on_the_training_scene_lowers_the_anchor_score(place_bowl: TrainedExample) -> None:
+    # The training scene itself scores about 1 at its anchor (all Delta ~ 0); moving its points
+    # by more and more noise (the same directions, scaled) moves the test vectors away from the
+    # provenance vectors, so the score can only fall.
+    tensor = place_bowl.tensor
+    noise = np.random.default_rng(0).standard_normal(place_bowl.scene_points.shape)
+    scores = [
+        score_test_points(
+            SceneIndex(place_bowl.scene_points + sigma * noise), tensor.anchor_scene[None], tensor
+        )[0, 0]
+        for sigma in NOISE_M
+    ]
+    assert scores[0] >= 0.99
+    assert np.all(np.diff(scores) < 0), scores
+    assert scores[-1] < TAU  # 1 cm of noise on 3 mm vectors: no longer the training interaction
 
 
 def test_free_space_check_is_what_rejects_the_overhang(
@@ -400,7 +432,7 @@ def test_test_point_with_an_empty_crop_scores_zero(
     far = np.array([[10.0, 10.0, 10.0], [0.0, 0.0, 0.0]])  # far away; the origin is allowed
     scores = score_test_points(room_index, far, place_bowl_tensor)
     np.testing.assert_array_equal(scores[0], 0.0)
-    assert scores[1].max() > 0.6  # (0, 0, 0) is on the room's floor: scored like any other
+    assert scores[1].max() >= TAU  # (0, 0, 0) is free floor: scored (and accepted) like any other
 
 
 def test_progress_reports_every_test_point(
