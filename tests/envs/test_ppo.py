@@ -11,7 +11,9 @@ from afford_sim.envs.what_can_i_do import WhatCanIDoHereEnv
 
 
 @pytest.mark.slow
-def test_ppo_multi_input_policy_learns_256_steps():
+def test_ppo_multi_input_policy_trains_256_steps():
+    # A smoke test that SB3 PPO runs on the env: it checks the env, the step count and that the
+    # policy predicts valid actions, not that the policy improves (256 steps are too few).
     sb3 = pytest.importorskip("stable_baselines3", reason='pip install -e ".[rl]"')
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
