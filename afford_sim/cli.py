@@ -21,8 +21,10 @@ from afford_sim._version import __version__
 from afford_sim.commands._output import (
     add_allow_huge_option,
     add_rerun_options,
+    add_scene_options,
     fraction,
     log_run_to_rerun,
+    scene_options,
 )
 from afford_sim.commands._output import positive_int as _positive_int
 from afford_sim.errors import AffordSimError, InputFileError
@@ -162,26 +164,40 @@ def _check_output(path: str, suffix: str, force: bool = True) -> None:
 
 
 def _load_scene(
-    path: str, dense_points: int, rng: np.random.Generator, allow_huge: bool = False
-) -> tuple[Any, Any, Any, str]:
-    """Return (nn_points, test_candidates, candidate_normals or None, kind) for a scene file."""
-    from afford_sim.geometry.mesh import TriangleMesh, vertex_normals
-    from afford_sim.geometry.sampling import sample_surface
-    from afford_sim.io import read_geometry
+    path: str,
+    dense_points: int,
+    rng: np.random.Generator,
+    options: Any = None,
+    test_points: str = "vertices",
+) -> tuple[Any, Any, Any, str, Any]:
+    """Return (nn_points, test_candidates, candidate_normals or None, kind, frame) for a scene.
 
-    geometry = read_geometry(path, allow_huge=allow_huge)
+    Everything is in the z-up frame of ``frame`` (an
+    :class:`afford_sim.io.scene_frame.OrientedScene`), which maps results back to the file's.
+    Mesh test candidates are its vertices (the authors') or ``test_points="surface"``:
+    ``dense_points`` area-uniform surface samples with their faces' normals.
+    """
+    from afford_sim.geometry.mesh import TriangleMesh, triangle_normals, vertex_normals
+    from afford_sim.geometry.sampling import sample_surface
+    from afford_sim.io.scene_frame import read_scene
+
+    frame = read_scene(path, options, rng)
+    geometry = frame.geometry
     if isinstance(geometry, TriangleMesh):
         if len(geometry.faces) == 0:
-            return geometry.vertices, geometry.vertices, None, "points"
-        dense = sample_surface(geometry, dense_points, rng).points
+            return geometry.vertices, geometry.vertices, None, "points", frame
+        sample = sample_surface(geometry, dense_points, rng)
+        if test_points == "surface":
+            normals = triangle_normals(geometry.vertices, geometry.faces)[sample.face_index]
+            return sample.points, sample.points, normals, "mesh", frame
         normals = vertex_normals(geometry.vertices, geometry.faces)
-        return dense, geometry.vertices, normals, "mesh"
+        return sample.points, geometry.vertices, normals, "mesh", frame
     if len(geometry) < 2:
         raise InputFileError(
             f"{path}: expected a scene cloud of at least 2 points, found {len(geometry)}",
             path=str(path),
         )
-    return geometry.points, geometry.points, geometry.normals, "points"
+    return geometry.points, geometry.points, geometry.normals, "points", frame
 
 
 def _cmd_detect(args: argparse.Namespace) -> int:
@@ -203,8 +219,8 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     threshold = args.threshold if args.threshold is not None else (0.7 if multi else 0.5)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    nn_points, candidates, cand_normals, kind = _load_scene(
-        args.scene, args.dense_points, rng, args.allow_huge
+    nn_points, candidates, cand_normals, kind, frame = _load_scene(
+        args.scene, args.dense_points, rng, scene_options(args), args.test_points
     )
     scene = SceneIndex(nn_points)
     t_prep = time.perf_counter() - t0
@@ -266,7 +282,11 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     params["normal_check"] = bool(result.stats["normal_check"])  # what ran, not what was asked
     meta = {
         "afford_sim_version": __version__,
-        "scene": {"path": str(args.scene), "sha256": file_sha256(args.scene), "kind": kind},
+        "scene": {
+            "path": str(args.scene), "sha256": file_sha256(args.scene), "kind": kind,
+            "test_points": args.test_points if kind == "mesh" else "points",
+            **frame.meta(),
+        },
         "descriptor": {"path": str(args.descriptor), "sha256": file_sha256(args.descriptor)},
         "n_scene_points": len(nn_points),
         "n_test_points": len(test_points),
@@ -280,9 +300,11 @@ def _cmd_detect(args: argparse.Namespace) -> int:
         "units": "m",
         "pose_convention": "T_world_object, 4x4 row-major, column vectors",
     }
-    write_detections(args.output, result.detections, meta)
-    log_run_to_rerun(args, "afford-sim-detect", scene_points=nn_points, test_points=test_points,
-                     detections=result.detections)  # fmt: skip
+    detections = [frame.detection_to_file(d) for d in result.detections]
+    write_detections(args.output, detections, meta)
+    log_run_to_rerun(args, "afford-sim-detect", scene_points=frame.points_to_file(nn_points),
+                     test_points=frame.points_to_file(test_points),
+                     detections=detections)  # fmt: skip
     rate = result.stats["test_points_per_s"]
     print(
         f"wrote {args.output}: {len(result.detections)} detections of {label} at "
@@ -386,7 +408,11 @@ def _build_parser() -> argparse.ArgumentParser:
     de.add_argument("-o", "--output", required=True, metavar="DET.json", help="detections file")
     de.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     add_rerun_options(de)
-    add_allow_huge_option(de)
+    de.add_argument("--test-points", choices=("vertices", "surface"), default="vertices",
+                    help="mesh scenes: test at the vertices (default, as the authors) or at "
+                    "area-uniform surface samples (CAD-like meshes, whose vertices sit at "
+                    "corners and edges)")  # fmt: skip
+    add_scene_options(de)
     de.set_defaults(func=_cmd_detect)
 
     import importlib

@@ -117,6 +117,7 @@ def run_demo(
     per_affordance: int = 1,
     max_checks: int = 24,
     library: str | Path | None = None,
+    scene_options: Any = None,
     say: Callable[[str], None] = lambda text: None,
     progress: ProgressFactory = _no_progress,
 ) -> dict[str, Any]:
@@ -140,6 +141,9 @@ def run_demo(
         Most physics checks in all.
     library : str or Path, optional
         Descriptor library folder; the shipped ``descriptors/library/`` by default.
+    scene_options : afford_sim.io.scene_frame.SceneOptions, optional
+        How to read ``scene``: up (a camera-frame capture is turned z-up for detection and
+        physics; detections are written in the file's frame), thinning voxel, coordinate bound.
     say : callable
         Receives one line per stage.
     progress : callable
@@ -170,7 +174,7 @@ def run_demo(
     t0 = time.perf_counter()
     say("[1/5] scene: " + ("scanning the default kitchen" if scene is None else f"reading {scene}"))
     demo_scene = (load_default_kitchen(rng, n_points) if scene is None
-                  else load_scene_file(scene, rng, n_points))  # fmt: skip
+                  else load_scene_file(scene, rng, n_points, options=scene_options))  # fmt: skip
     index = SceneIndex(demo_scene.cloud)
     timings["scene"] = time.perf_counter() - t0
     for note in demo_scene.notes:
@@ -227,7 +231,13 @@ def run_demo(
         "seed": seed, "units": "m", "afford_sim_version": __version__,
         "pose_convention": "T_world_object, 4x4 row-major, column vectors",
     }  # fmt: skip
-    write_detections(out / "detections.json", detections, meta)
+    frame = demo_scene.frame
+    if frame is not None:
+        meta["frame"] = {**frame.meta(), "verdicts": "physics ran in the z-up frame"}
+        write_detections(out / "detections.json",
+                         [frame.detection_to_file(d) for d in detections], meta)  # fmt: skip
+    else:
+        write_detections(out / "detections.json", detections, meta)
     _write_json(out / "verdicts.json", {"verdicts": verdicts, "summary": summarise(verdicts),
                                         "meta": meta})  # fmt: skip
     _write_picture(out / "demo.png", demo_scene.cloud, detections, chosen, verdicts, rng)

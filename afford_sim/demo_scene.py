@@ -32,6 +32,7 @@ import numpy as np
 from afford_sim._typing import Points3
 from afford_sim.errors import DependencyNotInstalled, InputFileError
 from afford_sim.geometry.mesh import TriangleMesh
+from afford_sim.io.scene_frame import OrientedScene, SceneOptions, read_scene
 
 __all__ = ["DemoScene", "default_kitchen_dir", "load_default_kitchen", "load_scene_file"]
 
@@ -60,6 +61,8 @@ class DemoScene:
     concave : dict of str to TriangleMesh, optional
         An open scan mesh to collide as it is (PyBullet's static concave meshes) instead of
         ``pieces``.
+    frame : OrientedScene, optional
+        A file scene's way back to the file's frame (everything above is in its z-up frame).
     """
 
     label: str
@@ -69,6 +72,7 @@ class DemoScene:
     pieces: Callable[[], dict[str, Points3]]
     notes: list[str]
     concave: dict[str, TriangleMesh] | None = None
+    frame: OrientedScene | None = None
 
 
 def default_kitchen_dir() -> Path:
@@ -162,19 +166,23 @@ def load_scene_file(
     n_test_points: int,
     *,
     dense_points: int = 2_000_000,
+    options: SceneOptions | None = None,
 ) -> DemoScene:
     """Load a scan or mesh file as a demo scene.
 
     Parameters
     ----------
     path : str or Path
-        PLY/PCD/OBJ/STL file (a mesh or a point cloud), world frame z up, metres.
+        PLY/PCD/OBJ/STL file (a mesh or a point cloud), metres; z up unless ``options`` say
+        where up is (the scene is then turned z-up, and ``frame`` leads back).
     rng : numpy.random.Generator
         Source of the dense samples and of the test points.
     n_test_points : int
         Number of test points (mesh vertices or cloud points, drawn uniformly).
     dense_points : int
         Surface samples of a mesh used for nearest-neighbour searches.
+    options : SceneOptions, optional
+        Up, thinning voxel and coordinate bound (:func:`afford_sim.io.scene_frame.read_scene`).
 
     Returns
     -------
@@ -187,7 +195,6 @@ def load_scene_file(
     """
     from afford_sim.geometry.mesh import vertex_normals
     from afford_sim.geometry.sampling import sample_surface
-    from afford_sim.io import read_geometry
 
     p = Path(path)
     if p.is_dir():
@@ -195,8 +202,9 @@ def load_scene_file(
             f"{p}: is a folder; --scene takes a scan or mesh file (PLY, PCD, OBJ, STL)",
             path=str(p),
         )
-    geometry = read_geometry(p)
-    notes: list[str] = []
+    frame = read_scene(p, options, rng)
+    geometry = frame.geometry
+    notes: list[str] = list(frame.notes)
     if isinstance(geometry, TriangleMesh):
 
         def mesh_pieces() -> dict[str, Points3]:
@@ -234,7 +242,7 @@ def load_scene_file(
         normals = vertex_normals(geometry.vertices, geometry.faces)[pick]
         label = f"{p.name} (mesh, {len(geometry.vertices):,} vertices)"
         return DemoScene(label, dense, geometry.vertices[pick], normals, mesh_pieces, notes,
-                         concave)  # fmt: skip
+                         concave, frame)  # fmt: skip
     from afford_sim.geometry.normals import fit_local_planes
 
     cloud = geometry.points
@@ -251,4 +259,4 @@ def load_scene_file(
         return pieces_from_geometry(geometry)  # surface reconstruction (open3d), then CoACD
 
     label = f"{p.name} (point cloud, {len(cloud):,} points)"
-    return DemoScene(label, cloud, on_plane, normals, cloud_pieces, notes)
+    return DemoScene(label, cloud, on_plane, normals, cloud_pieces, notes, frame=frame)

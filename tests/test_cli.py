@@ -193,9 +193,17 @@ def test_detect_writes_the_documented_schema(
     meta = doc["meta"]
     assert meta["n_test_points"] == 12 and meta["seed"] == 0 and meta["units"] == "m"
     scene = files / "room.npz"
-    assert meta["scene"] == {"path": str(scene), "sha256": file_sha256(scene), "kind": "points"}
+    assert meta["scene"] == {
+        "path": str(scene), "sha256": file_sha256(scene), "kind": "points",
+        "test_points": "points", "T_up_file": np.eye(4).tolist(), "n_file_points": 90_000,
+        "frame": "poses and points are in the file's frame; T_up_file took the scene to z-up "
+        "for detection",
+        # the room is sampled at 1.9 mm, denser than the default 2 mm voxel: thinned
+        "notes": [f"thinned from 90,000 to {meta['n_scene_points']:,} points (2 mm voxels; the "
+                  "capture's spacing was 1.9 mm)"],
+    }  # fmt: skip
     assert meta["descriptor"]["sha256"] == file_sha256(descriptor)
-    assert meta["n_scene_points"] == 90_000
+    assert 0.8 * 90_000 < meta["n_scene_points"] < 90_000
     params = meta["params"]
     assert params["threshold"] == 0.5 and params["score"] == "code" and params["mode"] == "best"
     assert params["sampler"] == "uniform" and params["free_space"] is True
@@ -249,7 +257,7 @@ def test_detect_options_reach_the_config(
 ) -> None:
     out = tmp_path / "det.json"
     options = ["--sample", "0.0001", "--mode", "all", "--no-free-space", "--threshold", "0.4",
-               "--sampler", "weighted", "--method", "reference"]  # fmt: skip
+               "--sampler", "weighted", "--method", "reference", "--voxel", "0"]  # fmt: skip
     code, _, _ = run(capsys, *_detect(files, descriptor, out, *options))
     assert code == 0
     doc = json.loads(out.read_text(encoding="utf-8"))

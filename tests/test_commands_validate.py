@@ -285,3 +285,33 @@ def test_bullet_collides_an_open_scan_mesh_as_it_is(
     assert "concave mesh" in capsys.readouterr().out
     verdicts = json.loads(out.read_text(encoding="utf-8"))["verdicts"]
     assert [v["verdict"] for v in verdicts] == ["stable", "unstable", "penetrating"], verdicts
+
+
+def test_a_camera_frame_scene_is_checked_in_the_frame_its_detections_were_made_in(
+    tmp_path: Path,
+) -> None:
+    """A slab and a cube pose given in a camera frame (world up = file -y + tilt): with the
+    T_up_file that detect records, gravity is the scene's; without it, gravity is the file's -z,
+    along which the slab is a 50 deg incline, and the cube slides off."""
+    from afford_sim.geometry.gravity import rotation_to_z_up
+
+    up_file = np.array([0.0, -np.cos(np.deg2rad(50)), -np.sin(np.deg2rad(50))])
+    T_up_file = rotation_to_z_up(up_file)
+    T_file_up = np.linalg.inv(T_up_file)
+    slab = box_mesh([-1.0, -1.0, -0.1], [1.0, 1.0, 0.0])
+    slab_file = TriangleMesh(slab.vertices @ T_file_up[:3, :3].T, slab.faces)
+    write_mesh(tmp_path / "slab.ply", slab_file)
+    write_mesh(tmp_path / "cube.ply", box_mesh([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1]))
+    pose_file = T_file_up @ np.asarray(_pose(0.0, 0.0, LIFT_M))
+    det = {"affordance": "Place", "object_mesh": "cube.ply", "pose": pose_file.tolist()}
+    meta = {"scene": {"T_up_file": T_up_file.tolist()}}
+    verdicts = []
+    for name, doc_meta in (("with", meta), ("without", {})):
+        path = tmp_path / f"det-{name}.json"
+        path.write_text(json.dumps({"detections": [det], "meta": doc_meta}), encoding="utf-8")
+        out = tmp_path / f"verdicts-{name}.json"
+        code = main(["validate", str(path), "--scene", str(tmp_path / "slab.ply"), "-o",
+                     str(out), "--voxel", "0"])  # fmt: skip
+        assert code == 0
+        verdicts.append(json.loads(out.read_text(encoding="utf-8"))["verdicts"][0]["verdict"])
+    assert verdicts == ["stable", "unstable"], verdicts

@@ -12,11 +12,13 @@ from afford_sim.errors import InputFileError
 
 __all__ = [
     "add_allow_huge_option",
+    "add_scene_options",
     "check_output_file",
     "fraction",
     "non_negative_int",
     "positive_float",
     "positive_int",
+    "scene_options",
 ]
 
 
@@ -112,6 +114,34 @@ def add_allow_huge_option(parser: Any) -> None:
     parser.add_argument("--allow-huge", action="store_true",
                         help="accept coordinates beyond 1e6 m in input files (refused by "
                         "default as corrupt or in the wrong units)")  # fmt: skip
+
+
+def add_scene_options(parser: Any) -> None:
+    """Add the options of a user's scene file: ``--up``, ``--voxel`` and ``--allow-huge``.
+
+    :func:`scene_options` turns the parsed values into the ``SceneOptions`` of
+    :func:`afford_sim.io.scene_frame.read_scene`.
+    """
+    from afford_sim.io.scene_frame import DEFAULT_VOXEL_M
+
+    parser.add_argument("--up", nargs="+", default=None, metavar="X Y Z|auto",
+                        help="the scene's up in file coordinates (e.g. 0 -1 0 for a camera-frame "
+                        "capture), or 'auto': from the dominant supporting plane, with the "
+                        "camera's -y as the prior; default: the file is z-up. Detections are "
+                        "reported in the file's frame")  # fmt: skip
+    parser.add_argument("--voxel", type=float, default=DEFAULT_VOXEL_M, metavar="M",
+                        help="thin point clouds denser than this to one point per voxel, m "
+                        f"(default {DEFAULT_VOXEL_M}; 0 keeps every point)")  # fmt: skip
+    add_allow_huge_option(parser)
+
+
+def scene_options(args: Any) -> Any:
+    """Return the :class:`~afford_sim.io.scene_frame.SceneOptions` of :func:`add_scene_options`."""
+    from afford_sim.io.scene_frame import SceneOptions, parse_up
+
+    return SceneOptions(
+        up=parse_up(args.up), voxel_m=args.voxel or None, allow_huge=args.allow_huge
+    )
 
 
 def add_rerun_options(parser: Any) -> None:

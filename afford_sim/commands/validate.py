@@ -48,6 +48,7 @@ check draws random numbers).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from collections.abc import Callable
@@ -56,7 +57,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from afford_sim.commands._output import add_rerun_options, check_output_file, log_run_to_rerun
+from afford_sim.commands._output import (
+    add_rerun_options,
+    add_scene_options,
+    check_output_file,
+    log_run_to_rerun,
+    scene_options,
+)
 from afford_sim.errors import AffordSimError, FileFormatError, InputFileError
 
 if TYPE_CHECKING:
@@ -272,6 +279,36 @@ def _write_json(path: Path, doc: dict[str, Any]) -> None:
         fh.write(text.encode("utf-8"))
 
 
+def _scene_options(args: argparse.Namespace, doc: dict[str, Any]) -> Any:
+    """Return the scene's options: ``--up`` if given, else the detections' recorded frame."""
+    options = scene_options(args)
+    frame = doc.get("meta", {}).get("scene", {}) if isinstance(doc.get("meta"), dict) else {}
+    T = frame.get("T_up_file") if isinstance(frame, dict) else None
+    if options.up is None and T is not None:
+        try:
+            up = np.asarray(T, dtype=np.float64)[2, :3]
+            options = dataclasses.replace(options, up=(float(up[0]), float(up[1]), float(up[2])))
+        except (ValueError, TypeError, IndexError) as err:
+            raise FileFormatError(
+                f"{args.detections}: meta.scene.T_up_file: expected a 4 x 4 rotation, found "
+                f"{T!r}; pass --up, or remove it from the file"
+            ) from err
+    return options
+
+
+def _pose_to_up(entry: Any, T_up_file: Any) -> Any:
+    """Move one detection's pose (file frame) into the scene's z-up frame; leave bad ones be."""
+    if not isinstance(entry, dict) or np.array_equal(T_up_file, np.eye(4)):
+        return entry
+    try:
+        pose = np.asarray(entry.get("pose"), dtype=np.float64)
+    except (ValueError, TypeError):
+        return entry  # reported with its index by validate_detections
+    if pose.shape != (4, 4):
+        return entry
+    return {**entry, "pose": (T_up_file @ pose).tolist()}
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
     from afford_sim.io.detections_file import read_detections
     from afford_sim.validation import ValidationConfig
@@ -287,12 +324,15 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     config = ValidationConfig()
     scene: Any = Path(args.scene)
     concave = None
-    if args.engine == "bullet" and scene.is_file():  # read once: a scan mesh may go as it is
-        from afford_sim.io import read_geometry
+    if scene.is_file():  # read once (a scan mesh may go to PyBullet as it is), turned z-up
+        from afford_sim.io.scene_frame import read_scene
         from afford_sim.validation.scene_input import concave_scan
 
-        scene = read_geometry(scene)
-        concave = concave_scan(scene)
+        frame = read_scene(scene, _scene_options(args, doc), np.random.default_rng(args.seed))
+        scene = frame.geometry
+        doc["detections"] = [_pose_to_up(e, frame.T_up_file) for e in doc["detections"]]
+        if args.engine == "bullet":
+            concave = concave_scan(scene)
     pieces = {} if concave else read_scene_pieces(scene, config, args.cache_dir)
     t_scene = time.perf_counter() - t0
     verdicts: list[dict[str, Any]] = []
@@ -331,8 +371,6 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         raise
     _write_json(output, document(True))
     if trajectories is not None:
-        import numpy as np
-
         parts = [*pieces.values(), *(m.vertices for m in (concave or {}).values())]
         scene_points = np.concatenate(parts) if parts else np.zeros((0, 3))
         log_run_to_rerun(
@@ -383,7 +421,7 @@ def register(subparsers: Any) -> None:
     )
     v.add_argument("detections", metavar="DET.json", help="detections file (afford-sim detect)")
     v.add_argument("--scene", required=True, metavar="SCENE",
-                   help="folder written by `afford-sim scene generate`, or a closed mesh file")
+                   help="folder written by `afford-sim scene generate`, a mesh or a scan file")
     v.add_argument("--engine", choices=ENGINES, default="mujoco",
                    help="physics engine (default mujoco; bullet needs afford-sim[bullet])")
     v.add_argument("-o", "--output", required=True, metavar="VERDICTS.json", help="output file")
@@ -392,6 +430,7 @@ def register(subparsers: Any) -> None:
     v.add_argument("--cache-dir", default=None, metavar="DIR",
                    help="cache of convex decompositions (default: the system temp folder)")
     v.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    add_scene_options(v)  # without --up: the frame recorded in DET.json's meta, else z-up
     add_rerun_options(v)
     v.set_defaults(func=_cmd_validate)
 

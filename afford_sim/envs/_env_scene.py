@@ -19,6 +19,7 @@ import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -311,7 +312,7 @@ def _read_geometry(path: Path) -> TriangleMesh | PointCloud:
     return read_geometry(path)
 
 
-def load_fixed_scene(scene_path: str | Path) -> FixedScene:
+def load_fixed_scene(scene_path: str | Path, options: Any = None) -> FixedScene:
     """Read a generated scene folder, a closed mesh file or a point-cloud scan.
 
     Parameters
@@ -320,6 +321,9 @@ def load_fixed_scene(scene_path: str | Path) -> FixedScene:
         A folder written by ``afford-sim scene generate`` (``scene.ply``, ``scene.xml``,
         ``annotations.json``; the pieces are its MJCF geoms), a closed mesh file (pieces by
         CoACD, cached by content hash) or a point cloud (pieces of its reconstructed surface).
+    options : afford_sim.io.scene_frame.SceneOptions, optional
+        For a file: where up is (a camera-frame capture is turned z-up; the env then works in
+        that frame), thinning voxel, coordinate bound. Every point is kept by default.
 
     Returns
     -------
@@ -357,7 +361,9 @@ def load_fixed_scene(scene_path: str | Path) -> FixedScene:
             ".stl, .npz)",
             path=str(path),
         )
-    geometry = _read_geometry(path)
+    from afford_sim.io.scene_frame import SceneOptions, read_scene
+
+    geometry = read_scene(path, options or SceneOptions(voxel_m=None)).geometry
     if isinstance(geometry, PointCloud):
 
         def cloud_pieces() -> dict[str, Points3]:

@@ -128,6 +128,10 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
     | `scene_path`    | str or None   | None                  | fixed scene: a `scene generate`    |
     |                 |               |                       | folder, a mesh or a point-cloud    |
     |                 |               |                       | scan (PLY/PCD/NPZ; see below)      |
+    | `scene_up`      | str, 3 floats | None                  | a scan's up in file coordinates,   |
+    |                 | or None       |                       | or "auto" (its supporting plane);  |
+    |                 |               |                       | the env works in the z-up frame    |
+    | `scene_voxel_m` | float or None | None                  | thin a scan to this voxel, m       |
     | `affordances`   | list of str   | the five above        | library names (Place/Hang/Fill)    |
     | `library_dir`   | str or None   | descriptors/library   | folder of the library `.npz` files |
     | `n_points`      | int           | 2048                  | N                                  |
@@ -154,7 +158,8 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
 
     ## Version History
 
-    * v0: Initial version.
+    * v0: Initial version. (Later, compatible: `scene_up` and `scene_voxel_m` for scans; their
+      defaults keep the v0 behaviour.)
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012
@@ -165,6 +170,8 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
         *,
         kind: str | None = None,
         scene_path: str | None = None,
+        scene_up: str | Sequence[float] | None = None,
+        scene_voxel_m: float | None = None,
         affordances: Sequence[str] = DEFAULT_AFFORDANCES,
         library_dir: str | None = None,
         n_points: int = 2048,
@@ -197,7 +204,15 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
         self.affordances: tuple[str, ...] = tuple(str(a) for a in affordances)
         self.descriptor = load_descriptor(self.affordances, library_dir)
         self._objects = [affordance_object(a)[1] for a in self.affordances]
-        self._fixed = load_fixed_scene(scene_path) if scene_path is not None else None
+        self._fixed = None
+        if scene_path is not None:
+            from afford_sim.io.scene_frame import SceneOptions, parse_up
+
+            up = None if scene_up is None else parse_up(
+                [scene_up] if isinstance(scene_up, str) else [str(v) for v in scene_up]
+            )  # fmt: skip
+            options = SceneOptions(up=up, voxel_m=scene_voxel_m)
+            self._fixed = load_fixed_scene(scene_path, options)
         lo, hi = self._fixed.bounds() if self._fixed is not None else generated_bounds()
         self._centre = ((lo + hi) / 2).astype(np.float32)
         self.detection_config = MultiDetectionConfig()
