@@ -179,3 +179,119 @@ def small_room() -> SmallRoom:
     test_points = {k: _nearest_sample(points, np.array(v)) for k, v in targets.items()}
     points.setflags(write=False)
     return SmallRoom(mesh, points, test_points)
+
+
+# --- a legacy descriptor written by hand from the spec (it-method.md §6) ------------------------
+
+
+@dataclass(frozen=True)
+class HandWrittenLegacy:
+    """A two-affordance legacy descriptor whose files were written from the format description.
+
+    Not from afford_sim's writer: each value below is chosen by hand for block 0 and rotated by
+    ``R_z(o * 45 deg)`` for block ``o``, as the spec describes, so a reader can be checked value
+    by value. 2 cells per block: cell 0 holds a Place-bowl and a Sit-human-sitting entry,
+    cell 1 one Place-bowl entry (3 entries per block).
+
+    Attributes
+    ----------
+    folder : Path
+        The folder with the eight files of id ``descriptor_id`` (no sidecar).
+    descriptor_id : int
+        ``N`` of ``New<N>_Approx_descriptor_8*.pcd``.
+    names : list of (str, str)
+        (affordance, object) in csv order.
+    centroids, counts, starts, points, vectors, weights, affordance_ids, orientations,
+    keypoint_ids : numpy arrays
+        What the files hold, in afford_sim's terms (0-based affordance ids).
+    """
+
+    folder: Path
+    descriptor_id: int
+    names: list[tuple[str, str]]
+    centroids: np.ndarray
+    counts: np.ndarray
+    starts: np.ndarray
+    points: np.ndarray
+    vectors: np.ndarray
+    weights: np.ndarray
+    affordance_ids: np.ndarray
+    orientations: np.ndarray
+    keypoint_ids: np.ndarray
+
+
+_HAND_BLOCK0 = [
+    # (cell, affordance id 1-based, keypoint id, point xyz, vector xyz, weight)
+    (0, 1, 7, (0.012, 0.001, 0.004), (0.0, 0.0, -0.004), 0.9),
+    (0, 2, 3, (0.008, -0.001, 0.006), (0.0, 0.003, -0.004), 0.5),
+    (1, 1, 12, (-0.02, 0.01, 0.03), (0.0, 0.0, -0.03), 0.1),
+]
+"""Block-0 entries; Place entries end on the support plane z = 0 with v_z < 0 (spec §6)."""
+
+
+def _pcd_text(rows: np.ndarray) -> str:
+    n = len(rows)
+    header = (
+        "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+        f"WIDTH {n}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA ascii\n"
+    )
+    return header + "".join(" ".join(f"{v:.10f}" for v in row) + "\n" for row in rows)
+
+
+def _write_hand_legacy(folder: Path, descriptor_id: int = 992) -> HandWrittenLegacy:
+    """Write :class:`HandWrittenLegacy`'s files into ``folder`` (created) and return it."""
+    import struct
+
+    folder.mkdir(parents=True, exist_ok=True)
+    cells = sorted({c for c, *_ in _HAND_BLOCK0})
+    p0 = np.array([e[3] for e in _HAND_BLOCK0])
+    v0 = np.array([e[4] for e in _HAND_BLOCK0])
+    cell0 = np.array([e[0] for e in _HAND_BLOCK0])
+    c0 = np.array([p0[cell0 == c].mean(axis=0) for c in cells])  # centroid = mean of entries
+    n0 = np.array([int((cell0 == c).sum()) for c in cells])
+    rows: dict[str, list[np.ndarray]] = {k: [] for k in ("c", "p", "v", "x", "d", "m")}
+    for o in range(8):
+        t = o * np.pi / 4
+        rz = np.array([[np.cos(t), -np.sin(t), 0.0], [np.sin(t), np.cos(t), 0.0], [0, 0, 1.0]])
+        rows["c"].append(c0 @ rz.T)
+        rows["p"].append(p0 @ rz.T)
+        rows["v"].append(v0)  # vectors are stored unrotated in every block
+        rows["x"].append(np.array([[e[1], o, e[2]] for e in _HAND_BLOCK0], dtype=float))
+        rows["d"].append(np.c_[np.linalg.norm(v0, axis=1), [e[5] for e in _HAND_BLOCK0], [0] * 3])
+    counts = np.tile(n0, 8)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    members = np.c_[counts, starts, np.zeros(len(counts))]
+    base = folder / f"New{descriptor_id}_Approx_descriptor_8"
+    tables = {"": "c", "_points": "p", "_vectors": "v", "_extra": "x", "_vdata": "d"}
+    for suffix, key in tables.items():
+        Path(f"{base}{suffix}.pcd").write_text(_pcd_text(np.concatenate(rows[key])))
+    Path(f"{base}_members.pcd").write_text(_pcd_text(members))
+    per_o = [sum(1 for e in _HAND_BLOCK0 if e[1] == a) for a in (1, 2)]  # entries per affordance
+    matrix = np.array([per_o] * 8, dtype="<f4")  # row-major 8 x n_aff
+    (folder / f"point_count{descriptor_id}.dat").write_bytes(
+        struct.pack("<II", 8, 2) + matrix.tobytes(order="C")
+    )
+    (folder / f"tmp{descriptor_id}.csv").write_text(
+        "Directory,Affordance,Object\nPlacing,Place,bowl\nSitting,Sit,human-sitting\n"
+    )
+    extra = np.concatenate(rows["x"]).astype(np.int64)
+    return HandWrittenLegacy(
+        folder=folder,
+        descriptor_id=descriptor_id,
+        names=[("Place", "bowl"), ("Sit", "human-sitting")],
+        centroids=np.concatenate(rows["c"]),
+        counts=counts,
+        starts=starts,
+        points=np.concatenate(rows["p"]),
+        vectors=np.concatenate(rows["v"]),
+        weights=np.concatenate(rows["d"])[:, 1],
+        affordance_ids=extra[:, 0] - 1,
+        orientations=extra[:, 1],
+        keypoint_ids=extra[:, 2],
+    )
+
+
+@pytest.fixture
+def hand_legacy(tmp_path: Path) -> HandWrittenLegacy:
+    """The descriptor of :class:`HandWrittenLegacy`, id 992, in ``tmp_path / "legacy"``."""
+    return _write_hand_legacy(tmp_path / "legacy")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -21,6 +22,9 @@ from afford_sim.geometry.sampling import sample_surface
 from afford_sim.io.agglomerated_file import read_agglomerated
 from afford_sim.io.legacy import legacy_paths
 from afford_sim.io.tensor_file import write_tensor
+
+if TYPE_CHECKING:
+    from conftest import HandWrittenLegacy
 
 TABLE = box_mesh([-0.3, -0.3, -0.04], [0.3, 0.3, 0.0])
 ARRAYS = ("centroids", "counts", "starts", "points", "vectors", "weights", "affordance_ids",
@@ -159,6 +163,43 @@ def test_import_without_sidecar_takes_the_crop_radius(
     back = read_agglomerated(out)
     assert back.crop_radius_m == pytest.approx(0.4)
     np.testing.assert_array_equal(back.T_anchor_object[0], np.eye(4))
+
+
+def test_import_legacy_reads_a_hand_written_descriptor(
+    tmp_path: Path, hand_legacy: HandWrittenLegacy, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The files were written by hand from the format description (tests/conftest.py), not by
+    # export-legacy: what import-legacy stores must be exactly what they say.
+    h = hand_legacy
+    out = tmp_path / "imported.npz"
+    assert main(["import-legacy", str(h.folder), "--id", "992", "-o", str(out)]) == 0
+    assert "no sidecar: identity poses" in capsys.readouterr().out
+    desc = read_agglomerated(out)
+    assert desc.names == [("Place", "bowl"), ("Sit", "human-sitting")]
+    for name in ("counts", "starts", "affordance_ids", "orientations", "keypoint_ids"):
+        np.testing.assert_array_equal(getattr(desc, name), getattr(h, name), err_msg=name)
+    for name in ("centroids", "points", "vectors", "weights"):
+        np.testing.assert_allclose(getattr(desc, name), getattr(h, name), rtol=1e-6, atol=1e-10,
+                                   err_msg=name)  # fmt: skip
+
+
+def test_export_legacy_writes_the_hand_written_files_back(
+    tmp_path: Path, hand_legacy: HandWrittenLegacy
+) -> None:
+    # import-legacy then export-legacy of the hand-written descriptor: the exported tables
+    # hold the hand-written numbers, and point_count and the csv are byte for byte the same.
+    h = hand_legacy
+    npz, again = tmp_path / "imported.npz", tmp_path / "again"
+    assert main(["import-legacy", str(h.folder), "--id", "992", "-o", str(npz)]) == 0
+    assert main(["export-legacy", str(npz), "--id", "992", "-o", str(again)]) == 0
+    for name in ("point_count992.dat", "tmp992.csv"):
+        assert (again / name).read_bytes() == (h.folder / name).read_bytes(), name
+    base = "New992_Approx_descriptor_8"
+    for suffix, want in (("", h.centroids), ("_points", h.points), ("_vectors", h.vectors)):
+        lines = (again / f"{base}{suffix}.pcd").read_text(encoding="ascii").splitlines()
+        body = lines[lines.index("DATA ascii") + 1 :]
+        rows = np.array([[float(w) for w in line.split()] for line in body])
+        np.testing.assert_allclose(rows, want, rtol=1e-6, atol=1e-10, err_msg=suffix)
 
 
 # --- user errors: exit 2 and one line on stderr ---------------------------------------------
