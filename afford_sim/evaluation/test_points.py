@@ -9,7 +9,7 @@ without repetition, from the scan cloud in groups (the *tags*):
   (tables, counters, shelves, seats, basins; the floor is already common among uniform points);
 - ``hook``: points within ``hook_radius_m`` of an annotated hook point;
 - ``tap``: points within ``tap_radius_m`` of a tap outlet (the anchor of the Fill examples);
-- ``seat``: points within ``seat_radius_m`` of a seat's centre.
+- ``seat``: points on a seat's surface within ``seat_radius_m`` of its centre.
 
 Targeted points hold positives and the hard negatives next to them (a shelf's edge, the far side
 of a hook, a tap's body); the labels decide which is which, never the tag.
@@ -39,19 +39,20 @@ class TargetRadii:
     Attributes
     ----------
     height_tol_m : float
-        Height tolerance of a ``support`` point, metres.
+        Height tolerance of a ``support`` or ``seat`` point, metres.
     hook_radius_m : float
         Ball around a hook point, metres.
     tap_radius_m : float
         Ball around a tap outlet, metres.
     seat_radius_m : float
-        Ball around a seat centre, metres.
+        Horizontal radius around a seat centre (points within ``height_tol_m`` of the seat's
+        height), metres.
     """
 
     height_tol_m: float = 0.01
     hook_radius_m: float = 0.05
     tap_radius_m: float = 0.06
-    seat_radius_m: float = 0.15
+    seat_radius_m: float = 0.12
 
 
 def _target_masks(
@@ -66,10 +67,12 @@ def _target_masks(
     for tag, points, radius in (
         ("hook", [h.point for h in annotations.hooks], radii.hook_radius_m),
         ("tap", [t.point for t in annotations.taps], radii.tap_radius_m),
-        ("seat", [s.point for s in annotations.seats], radii.seat_radius_m),
     ):
         for p in points:
             masks[tag] |= np.linalg.norm(cloud - p, axis=1) <= radius
+    for seat in annotations.seats:
+        near = np.linalg.norm(cloud[:, :2] - seat.point[:2], axis=1) <= radii.seat_radius_m
+        masks["seat"] |= near & (np.abs(cloud[:, 2] - seat.height_m) <= radii.height_tol_m)
     return masks
 
 

@@ -101,7 +101,7 @@ def tiny(ev):
     names = [f.name for f in footprints]
     descs = {"agglomeration_1cm": agglomerate(tensors, AgglomerationConfig(cell_m=0.01))}
     example = sample_surface(table, 500, rng).points
-    models = ev.Models(names, tensors, footprints, descs, [example, example])
+    models = ev.DetectorSet(names, tensors, footprints, descs, [example, example])
     truth = TruthScene(
         SceneAnnotations(
             supports=(
@@ -120,7 +120,7 @@ def tiny(ev):
             n: affordance_labels(truth, tp, fp) for n, fp in zip(names, footprints, strict=True)
         }
         scenes.append(
-            ev.EvalScene(
+            ev.EvaluationScene(
                 f"table-{split}",
                 "kitchen",
                 split,

@@ -1,0 +1,258 @@
+"""The detector variants of an evaluation, scored on one scene, and their top detections checked.
+
+:class:`DetectorSet` holds what every variant needs (single iTs, agglomerated descriptors, ICP
+examples, the objects' footprints); :func:`score_variants` scores the test points of an
+:class:`EvaluationScene` with each variant (:mod:`afford_sim.evaluation.scoring`), and
+:func:`top_k_verdicts` drops each variant's best ``k`` detections per affordance in MuJoCo
+(:func:`afford_sim.validation.validate_poses_in`, support inferred). Variant names: ``"single"``,
+``"icp"``, ``"random"``, ``"normal_up"`` and the keys of ``DetectorSet.descs``.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from afford_sim._typing import Array, Points3
+from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
+from afford_sim.descriptors.icp_baseline import IcpConfig
+from afford_sim.descriptors.tensor import InteractionTensor
+from afford_sim.errors import ConfigError, SimulationError
+from afford_sim.evaluation.footprint import ObjectFootprint
+from afford_sim.evaluation.scoring import (
+    icp_pose,
+    score_agglomerated,
+    score_icp,
+    score_normal_up,
+    score_random,
+    score_single,
+)
+from afford_sim.geometry.bucket_grid import build_bucket_grid
+from afford_sim.geometry.neighbours import SceneIndex
+from afford_sim.scenes.depth import voxel_downsample
+
+__all__ = ["PHYSICS_KINDS", "DetectorSet", "EvaluationScene", "score_variants", "top_k_verdicts"]
+
+log = logging.getLogger(__name__)
+
+PHYSICS_KINDS = ("Place", "Hang", "Fill")
+"""Affordance kinds with a physical criterion (:mod:`afford_sim.validation.settle`)."""
+BASELINES = ("single", "icp", "random", "normal_up")
+"""Variant names that are not agglomerated descriptors."""
+
+
+@dataclass
+class DetectorSet:
+    """The evaluated affordances and what each variant scores them with.
+
+    Attributes
+    ----------
+    names : list of str
+        ``"<Affordance>-<object>"`` of each evaluated affordance.
+    tensors : list of InteractionTensor
+        Single-affordance descriptor of each (also the poses of every variant but ICP).
+    footprints : list of ObjectFootprint
+        The query objects relative to their anchors (for the labels).
+    descs : dict of str to AgglomeratedDescriptor
+        Agglomerated variants by name.
+    examples : list of (m, 3) float64
+        ICP examples (training scene crops, anchor frame, metres).
+    icp : IcpConfig
+        ICP parameters.
+    icp_voxel_m : float or None
+        ICP aligns onto the scene cloud thinned to one point per voxel of this edge (metres;
+        ``None``: the whole cloud). Its crops are up to 1.6 m across (Sit), and a KD-tree per
+        test point of a full-density crop dominates the run otherwise.
+    """
+
+    names: list[str]
+    tensors: list[InteractionTensor]
+    footprints: list[ObjectFootprint]
+    descs: dict[str, AgglomeratedDescriptor]
+    examples: list[Points3]
+    icp: IcpConfig = field(default_factory=IcpConfig)
+    icp_voxel_m: float | None = 0.01
+
+    def icp_index(self, cloud: Points3) -> SceneIndex:
+        """Return the index ICP aligns onto: ``cloud`` thinned by ``icp_voxel_m``."""
+        if self.icp_voxel_m is None:
+            return SceneIndex(cloud)
+        return SceneIndex(cloud[voxel_downsample(cloud, self.icp_voxel_m)])
+
+
+@dataclass
+class EvaluationScene:
+    """One evaluation scene.
+
+    Attributes
+    ----------
+    name, kind, split : str
+        Scene name; room kind (``"kitchen"``...) or ``"sensor"``; ``"dev"`` or ``"held_out"``.
+    cloud : (n, 3) float64
+        Scene cloud, world frame (z up), metres.
+    test_points : (m, 3) float64
+        Test points (on their local planes), world frame, metres.
+    normals : (m, 3) float64
+        Unit normals at the test points.
+    tags : list of str
+        How each test point was drawn.
+    labels : dict of str to (m,) bool
+        Ground truth per affordance; affordances without truth in this scene are absent.
+    pieces : dict of str to (k, 3) float64
+        Static convex collision pieces, world frame, metres.
+    """
+
+    name: str
+    kind: str
+    split: str
+    cloud: Points3
+    test_points: Points3
+    normals: Points3
+    tags: list[str]
+    labels: dict[str, NDArray[np.bool_]]
+    pieces: dict[str, Points3]
+
+
+def score_variants(
+    scene: EvaluationScene,
+    detectors: DetectorSet,
+    variants: Sequence[str],
+    rng: np.random.Generator,
+) -> tuple[dict[str, Array], dict[str, float]]:
+    """Score the scene's test points with every variant.
+
+    Single iTs and ICP score only the affordances the scene has labels for (0 elsewhere).
+
+    Parameters
+    ----------
+    scene : EvaluationScene
+    detectors : DetectorSet
+    variants : sequence of str
+        Variant names (module docstring).
+    rng : numpy.random.Generator
+        Source of the random baseline and of ICP's example subsampling.
+
+    Returns
+    -------
+    scores : dict of str to (m, n_affordances, n_o) float64
+    seconds : dict of str to float
+        Scoring time of each variant.
+
+    Raises
+    ------
+    ConfigError
+        On an unknown variant name.
+    """
+    unknown = [v for v in variants if v not in BASELINES and v not in detectors.descs]
+    if unknown:
+        raise ConfigError(
+            f"variants: unknown {unknown}; expected {', '.join(BASELINES)} or one of the "
+            f"agglomerated descriptors {sorted(detectors.descs)}"
+        )
+    index = SceneIndex(scene.cloud)
+    grid = None
+    m, n_aff = len(scene.test_points), len(detectors.names)
+    active = [j for j, n in enumerate(detectors.names) if n in scene.labels]
+    scores: dict[str, Array] = {}
+    seconds: dict[str, float] = {}
+    for v in variants:
+        t0 = time.perf_counter()
+        if v in detectors.descs:
+            grid = build_bucket_grid(scene.cloud, bucket_m=0.03) if grid is None else grid
+            s = score_agglomerated(index, scene.test_points, detectors.descs[v], detectors.names,
+                                   grid=grid)  # fmt: skip
+        elif v in ("single", "icp"):
+            s = np.zeros((m, n_aff, 8))
+            tensors = [detectors.tensors[j] for j in active]
+            if v == "single":
+                s[:, active] = score_single(index, scene.test_points, tensors)
+            else:
+                examples = [detectors.examples[j] for j in active]
+                s[:, active] = score_icp(detectors.icp_index(scene.cloud), scene.test_points,
+                                         examples, tensors, detectors.icp, rng)  # fmt: skip
+        elif v == "random":
+            s = score_random(m, n_aff, rng)
+        else:
+            s = score_normal_up(scene.normals, n_aff)
+        scores[v] = s
+        seconds[v] = time.perf_counter() - t0
+    return scores, seconds
+
+
+def top_k_verdicts(
+    scene: EvaluationScene,
+    scores: dict[str, Array],
+    detectors: DetectorSet,
+    k: int,
+    *,
+    threads: int = 2,
+) -> dict[str, dict[str, list[str]]]:
+    """Physics verdicts of each variant's ``k`` best detections per Place/Hang/Fill affordance.
+
+    A detection is a test point at its best orientation; its pose is the single descriptor's
+    ``T_world_object`` there (orientation 0 for the orientation-free baselines) or, for
+    ``"icp"``, the ICP alignment. Equal poses are validated once.
+
+    Parameters
+    ----------
+    scene : EvaluationScene
+        Its ``pieces`` are the static collision geometry.
+    scores : dict of str to (m, n_affordances, n_o) float64
+        From :func:`score_variants`.
+    detectors : DetectorSet
+    k : int
+        Detections per (variant, affordance); 0 validates nothing.
+    threads : int
+        Threads of the batch validator.
+
+    Returns
+    -------
+    verdicts : dict of str to dict of str to list of str
+        ``verdicts[variant][affordance]``: the verdicts (``"stable"``, ...) in rank order;
+        affordances whose physics model cannot be built are left out (logged).
+    """
+    from afford_sim.scenes import build_object
+    from afford_sim.validation import ValidationConfig, build_physics_scene, validate_poses_in
+
+    out: dict[str, dict[str, list[str]]] = {v: {} for v in scores}
+    if k <= 0:
+        return out
+    vconfig = ValidationConfig()
+    index = detectors.icp_index(scene.cloud) if "icp" in scores else None
+    for j, name in enumerate(detectors.names):
+        if name.split("-", 1)[0] not in PHYSICS_KINDS or name not in scene.labels:
+            continue
+        tensor = detectors.tensors[j]
+        jobs: dict[tuple[str, int, int], Array] = {}
+        picks: dict[str, list[tuple[str, int, int]]] = {}
+        for v, s in scores.items():
+            best, orient = s[:, j].max(axis=1), s[:, j].argmax(axis=1)
+            keys = []
+            for i in np.argsort(-best, kind="stable")[:k].tolist():
+                key = ("icp" if v == "icp" else "it", i, int(orient[i]))
+                if key not in jobs:
+                    p = scene.test_points[i]
+                    if v == "icp":
+                        assert index is not None
+                        jobs[key] = icp_pose(index, p, key[2], detectors.examples[j], tensor,
+                                             detectors.icp)  # fmt: skip
+                    else:
+                        jobs[key] = tensor.object_pose(p, key[2])
+                keys.append(key)
+            picks[v] = keys
+        try:
+            physics = build_physics_scene(scene.pieces, build_object(tensor.object_name), vconfig)
+            results = validate_poses_in(physics, list(jobs.values()), name, vconfig,
+                                        threads=threads)  # fmt: skip
+        except SimulationError as err:
+            log.warning("%s %s: physics model failed (%s); no verdicts", scene.name, name, err)
+            continue
+        verdict = {key: r.verdict for key, r in zip(jobs, results, strict=True)}
+        for v, keys in picks.items():
+            out[v][name] = [verdict[key] for key in keys]
+    return out
