@@ -7,7 +7,6 @@ with one line on stderr and exit code 2, never a traceback.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 import time
@@ -52,16 +51,13 @@ def _read_pose(path: str) -> np.ndarray:
     """Read a 4x4 ``T_scene_object`` from JSON (bare matrix or under a key)."""
     from afford_sim._checks import check_pose
     from afford_sim.io._files import require_file
+    from afford_sim.io._json import read_json
 
     p = require_file(path)
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise InputFileError(
-            f"{p}: not valid JSON ({err}); write the pose as "
-            '{"T_scene_object": [[r00, r01, r02, tx], ..., [0, 0, 0, 1]]}',
-            path=str(p),
-        ) from err
+    doc = read_json(
+        p, what="a pose",
+        remedy='write the pose as {"T_scene_object": [[r00, r01, r02, tx], ..., [0, 0, 0, 1]]}',
+    )  # fmt: skip
     if isinstance(doc, dict):
         for key in ("T_scene_object", "pose"):
             if key in doc:

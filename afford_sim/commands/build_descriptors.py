@@ -132,9 +132,8 @@ def _is_current(path: Path, entry: CatalogueEntry, seed: int) -> bool:
         return False
     try:
         meta = read_tensor(path).meta
-    # read_tensor lets a few corrupt bodies through as ValueError/TypeError (see the xfails in
-    # tests/io/test_tensor_file.py); any unreadable file is simply rebuilt.
-    except (AffordSimError, ValueError, TypeError) as err:
+    # read_tensor raises only AffordSimError on a corrupt file; any unreadable file is rebuilt
+    except AffordSimError as err:
         log.warning("%s: unreadable, rebuilding (%s)", path, err)
         return False
     return is_current(meta, entry, seed)

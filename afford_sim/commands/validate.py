@@ -73,6 +73,9 @@ if TYPE_CHECKING:
 
 __all__ = ["ENGINES", "read_scene_pieces", "register", "summarise", "validate_detections"]
 
+MAX_DENSITY_KG_M3 = 25_000.0
+"""Largest density a detection may give its object, kg/m^3 (osmium is 22,600)."""
+
 ENGINES = ("mujoco", "bullet")
 """Physics engines offered by ``--engine``."""
 
@@ -146,8 +149,15 @@ def _entry_fields(entry: object, base: Path) -> tuple[str, str, object, Path | N
         if not isinstance(label, str):
             raise FileFormatError(f"object: expected a library object name, found {label!r}")
     density = entry.get("density_kg_m3")
-    if density is not None and (isinstance(density, bool) or not isinstance(density, int | float)):
-        raise FileFormatError(f"density_kg_m3: expected a number, found {density!r}")
+    if density is not None and (
+        isinstance(density, bool)
+        or not isinstance(density, int | float)
+        or not 0.0 < float(density) <= MAX_DENSITY_KG_M3
+    ):
+        raise FileFormatError(
+            f"density_kg_m3: expected a number in (0, {MAX_DENSITY_KG_M3:g}] kg/m^3, found "
+            f"{density!r}; give the object's density (water is 1000) or leave it out"
+        )
     pose = entry["pose"]
     try:
         pose = np.array(pose, dtype=np.float64)

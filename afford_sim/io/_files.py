@@ -22,6 +22,7 @@ from typing import TypeAlias
 import numpy as np
 from numpy.typing import NDArray
 
+from afford_sim._checks import MAX_COORDINATE_M as _MAX_COORDINATE_M
 from afford_sim._typing import Points3
 from afford_sim.errors import FileFormatError, InputFileError
 
@@ -51,7 +52,7 @@ body. A larger declaration is refused with :class:`~afford_sim.errors.FileFormat
 decimate a genuinely larger file (e.g. PCL's ``pcl_voxel_grid``) before reading it.
 """
 
-MAX_COORDINATE_M = 1e6
+MAX_COORDINATE_M = _MAX_COORDINATE_M
 """Largest accepted ``|x|``, ``|y|`` or ``|z|`` of a loaded file, metres (1000 km).
 
 Scenes are rooms and objects; larger values are corrupt files or wrong units (they overflow the

@@ -24,6 +24,7 @@ from typing import IO, Any
 import numpy as np
 
 from afford_sim.errors import FileFormatError
+from afford_sim.io._files import MEMORY_BUDGET_BYTES
 
 __all__ = [
     "NPZ_MEMORY_BUDGET_BYTES",
@@ -37,7 +38,7 @@ __all__ = [
     "read_npy_header",
 ]
 
-NPZ_MEMORY_BUDGET_BYTES = 2 * 1024**3
+NPZ_MEMORY_BUDGET_BYTES = MEMORY_BUDGET_BYTES
 """Most bytes of array data one ``.npz`` (all members) or ``.npy`` file may declare (2 GiB).
 
 Checked before anything is decompressed or allocated. A point cloud of 89 million float64
