@@ -191,7 +191,8 @@ def run_demo(
     update, close = progress(len(demo_scene.test_points), "detect")
     try:
         config = MultiDetectionConfig(method="compiled")  # numba; within 4e-4 of the reference
-        result = detect_affordances(index, demo_scene.test_points, desc, config, progress=update)
+        result = detect_affordances(index, demo_scene.test_points, desc, config, progress=update,
+                                    test_normals=demo_scene.test_normals)  # fmt: skip
     finally:
         close()
     timings["detect"] = result.stats["score_time_s"]
@@ -344,6 +345,7 @@ def _summary(
         "n_stable": sum(v["verdict"] == "stable" for v in verdicts),
         "physics_engine": "pybullet" if demo_scene.concave else "mujoco",
         "test_points_per_s": result.stats["test_points_per_s"],
+        "normal_check": bool(result.stats.get("normal_check", 0.0)),
         "timings_s": timings,
         "affordances": dict(sorted(per.items(), key=lambda kv: -kv[1]["best_score"])),
     }
