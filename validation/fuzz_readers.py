@@ -86,6 +86,8 @@ def _replay(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if name not in fuzzing.TARGETS:
         parser.error(f"--replay: unknown target {name!r}")
     out = Path(args.out) if args.out else None
+    if out is not None and (out.is_file() or (out.is_dir() and any(out.iterdir()))):
+        parser.error(f"--out: {out} exists and is not an empty folder; choose a new folder")
     case, outcome = fuzzing.replay(args.replay, out)
     folder = out or "(a temporary folder)"
     print(f"case {case.reproducer}: seed {case.seed_name!r}, mutations {case.mutations}")

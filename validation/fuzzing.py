@@ -69,6 +69,8 @@ MEMORY_CAP_BYTES = 5 << 29
 """Address space a case may map above the worker's current size (2.5 GiB)."""
 MEMORY_FAIL_BYTES = 2 << 30
 """Peak RSS growth above which a case is a memory failure (2 GiB)."""
+BOOT_TIMEOUT_S = 180.0
+"""A worker that has not reported ready after this long is replaced, seconds."""
 RETIRE_RSS_BYTES = 3 << 29
 """A worker whose peak RSS exceeds its current RSS by this much (1.5 GiB) is replaced."""
 
@@ -194,6 +196,7 @@ class _Worker:
     task: tuple[str, int] | None = None
     t_sent: float = 0.0
     t_start: float | None = None
+    t_boot: float = field(default_factory=time.monotonic)
 
 
 def _start_worker(ctx: Any, corpus_path: str, seed: int) -> _Worker:
@@ -258,9 +261,13 @@ def run_campaign(
 
         def lost(w: _Worker, outcome: str, key: str, message: str, elapsed: float) -> None:
             name, index = w.task  # type: ignore[misc]
-            records.append({"target": name, "index": index, "seed_name": "", "mutations": [],
-                            "outcome": outcome, "key": key, "message": message,
-                            "elapsed_s": elapsed, "peak_growth_mb": 0.0})  # fmt: skip
+            case = make_case(TARGETS[name], corpus, seed, index)  # cheap: for the report
+            records.append({"target": name, "index": index, "seed_name": case.seed_name,
+                            "mutations": case.mutations, "outcome": outcome, "key": key,
+                            "message": message, "elapsed_s": elapsed,
+                            "peak_growth_mb": 0.0})  # fmt: skip
+            if progress is not None:
+                progress(len(records), total)
 
         try:
             while len(records) < total:
@@ -296,14 +303,14 @@ def run_campaign(
                         w.task, replace = None, True
                     elif not replace and not w.proc.is_alive():
                         replace = True
+                    elif not w.ready and now - w.t_boot > BOOT_TIMEOUT_S:
+                        replace = True  # a worker that never reports ready
                     if replace:
                         _stop(w)
                         if w.task is not None:
                             code = w.proc.exitcode
                             lost(w, "crash", f"worker died (exit {code}) in {w.task[0]}",
                                  f"exit code {code}", now - (w.t_start or w.t_sent))  # fmt: skip
-                            if progress is not None:
-                                progress(len(records), total)
                         elif not w.ready:
                             boot_failures += 1
                             if boot_failures > 3:
