@@ -166,7 +166,8 @@ def _worker_main(conn: Connection, corpus_path: str, seed: int) -> None:
     quiet()
     with open(corpus_path, "rb") as fh:
         corpus: Corpus = pickle.load(fh)
-    workdir = Path(tempfile.mkdtemp(prefix="afford-fuzz-worker-"))
+    # inside the campaign folder, so a killed worker leaves nothing behind once it ends
+    workdir = Path(tempfile.mkdtemp(prefix="worker-", dir=os.path.dirname(corpus_path)))
     warmed: set[str] = set()
     conn.send(("ready", os.getpid()))
     try:
