@@ -20,6 +20,13 @@ from afford_sim._typing import Array, Points3
 from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
 from afford_sim.descriptors.detection import NORMAL_MIN_COS
 from afford_sim.descriptors.free_space import blocked_reach_m
+from afford_sim.descriptors.free_space_compiled import (
+    BlockedTables,
+    blocked_tables,
+    count_blocked_compiled,
+    numba_available,
+)
+from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.rotations import yaw_matrices
 
@@ -36,14 +43,21 @@ def blocked_placements(
     accepted: Triples,
     rot: Array,
     min_points: int,
+    *,
+    grid: BucketGrid | None = None,
+    tables: BlockedTables | None = None,
+    compiled: bool | None = None,
 ) -> NDArray[np.bool_]:
     """Run the free-space check on (test point, affordance, orientation) triples.
 
-    Counts, as :func:`afford_sim.descriptors.free_space.count_blocking_points`, the scene points
-    inside each placed object's blocked voxels, with the work shared per test point: one crop
-    of the largest reach among its detections, sorted by distance (any point inside a blocked
-    voxel is within that affordance's reach, so each detection looks only at the points within
-    its own reach), rotated and voxelised once per orientation, and only the points inside each
+    With numba (``compiled``, by default when it is installed) the triples are counted in one
+    pass over the scene's bucket grid (:mod:`afford_sim.descriptors.free_space_compiled`), each
+    scan stopping at ``min_points``. Otherwise, with numpy, it counts, as
+    :func:`afford_sim.descriptors.free_space.count_blocking_points`, the scene points inside
+    each placed object's blocked voxels, with the work shared per test point: one crop of the
+    largest reach among its detections, sorted by distance (any point inside a blocked voxel is
+    within that affordance's reach, so each detection looks only at the points within its own
+    reach), rotated and voxelised once per orientation, and only the points inside each
     affordance's box of blocked voxels are looked up, in a dense occupancy array of that box.
 
     Parameters
@@ -60,6 +74,12 @@ def blocked_placements(
         World rotation of each orientation's anchor frame.
     min_points : int
         Blocking points that reject a placement.
+    grid : BucketGrid, optional
+        Compiled path: the bucket grid of ``scene.points`` (built when not given).
+    tables : BlockedTables, optional
+        Compiled path: :func:`blocked_tables` of the descriptor (built when not given).
+    compiled : bool, optional
+        Use the compiled pass; ``None``: when numba is installed.
 
     Returns
     -------
@@ -67,8 +87,19 @@ def blocked_placements(
         Whether each triple has at least ``min_points`` blocking points.
     """
     ii, aa, oo = accepted
+    if compiled is None:
+        compiled = numba_available()
+    if compiled:
+        grid = build_bucket_grid(scene.points) if grid is None else grid
+        tables = blocked_tables(desc.blocked_voxels, desc.voxel_m) if tables is None else tables
+        order = np.lexsort((oo, aa, ii))  # placements of one test point together
+        counts = np.zeros(len(ii), dtype=np.int64)
+        counts[order] = count_blocked_compiled(
+            grid, pts, tables, (ii[order], aa[order], oo[order]), rot, min_points
+        )
+        return counts >= min_points
     rejected = np.zeros(len(ii), dtype=bool)
-    tables: dict[int, tuple[NDArray[np.bool_], NDArray[np.int64], NDArray[np.int64], float]] = {}
+    boxes: dict[int, tuple[NDArray[np.bool_], NDArray[np.int64], NDArray[np.int64], float]] = {}
     for a in np.unique(aa).tolist():
         cells = desc.blocked_voxels[a]
         if len(cells):
@@ -76,12 +107,12 @@ def blocked_placements(
             lo, hi = cells.min(axis=0), cells.max(axis=0)
             occupied = np.zeros(tuple((hi - lo + 1).tolist()), dtype=bool)
             occupied[tuple((cells - lo).T)] = True
-            tables[a] = (occupied, lo, hi, reach)
+            boxes[a] = (occupied, lo, hi, reach)
     for i in np.unique(ii).tolist():
-        rows = [k for k in np.flatnonzero(ii == i).tolist() if int(aa[k]) in tables]
+        rows = [k for k in np.flatnonzero(ii == i).tolist() if int(aa[k]) in boxes]
         if not rows:
             continue
-        reach = max(tables[int(aa[k])][3] for k in rows)
+        reach = max(boxes[int(aa[k])][3] for k in rows)
         rel = scene.points[scene.crop_indices(pts[i], reach)] - pts[i]
         dist = np.linalg.norm(rel, axis=1)
         by_dist = np.argsort(dist, kind="stable")
@@ -91,7 +122,7 @@ def blocked_placements(
         ends = {}
         for k in rows:
             a, key = int(aa[k]), (int(oo[k]), float(desc.voxel_m[int(aa[k])]))
-            ends[k] = int(np.searchsorted(dist, tables[a][3], side="right"))
+            ends[k] = int(np.searchsorted(dist, boxes[a][3], side="right"))
             need[key] = max(need.get(key, 0), ends[k])
         cells_of = {
             (o, vm): np.floor((rel[:n] @ rot[o]) / vm).astype(np.int64)
@@ -99,7 +130,7 @@ def blocked_placements(
         }
         for k in rows:
             a = int(aa[k])
-            occupied, lo, hi, _ = tables[a]
+            occupied, lo, hi, _ = boxes[a]
             cells = cells_of[(int(oo[k]), float(desc.voxel_m[a]))][: ends[k]]
             inside = cells[np.all((cells >= lo) & (cells <= hi), axis=1)] - lo
             hits = int(occupied[inside[:, 0], inside[:, 1], inside[:, 2]].sum())
@@ -117,6 +148,8 @@ def accept_placements(
     free_space_min_points: int | None,
     normals: Points3 | None = None,
     normal_min_cos: float = NORMAL_MIN_COS,
+    grid: BucketGrid | None = None,
+    compiled: bool | None = None,
 ) -> tuple[Triples, dict[str, int]]:
     """Choose the accepted (test point, affordance, orientation) triples; count rejections.
 
@@ -148,6 +181,12 @@ def accept_placements(
     normal_min_cos : float
         Smallest cosine between a test point's normal and the affordance's anchor normal turned
         to the orientation.
+    grid : BucketGrid, optional
+        The bucket grid of ``scene.points`` for the compiled free-space check (built once here
+        when not given and needed).
+    compiled : bool, optional
+        Compiled free-space check (:func:`blocked_placements`); ``None``: when numba is
+        installed.
 
     Returns
     -------
@@ -163,6 +202,8 @@ def accept_placements(
     if normals is not None:  # (n_aff, n_o, 3) each anchor normal at each orientation
         anchor = np.einsum("oij,aj->aoi", rot, desc.anchor_normals)
     kept: list[tuple[NDArray[np.int64], ...]] = []
+    compiled = numba_available() if compiled is None else compiled
+    tables = None
     for rank in range(desc.n_orientations):
         oo = order[ii, aa, rank]
         above = scores[ii, aa, oo] >= threshold
@@ -178,9 +219,14 @@ def accept_placements(
             counts["rejected_normal"] += int((~ok).sum())
         if free_space_min_points is not None and ok.any():
             sel = np.flatnonzero(ok)
+            if compiled and grid is None:
+                grid = build_bucket_grid(scene.points)  # once per scene, shared by the rounds
+            if compiled and tables is None:
+                tables = blocked_tables(desc.blocked_voxels, desc.voxel_m)
             blocked = blocked_placements(
-                scene, pts, desc, (ii[sel], aa[sel], oo[sel]), rot, free_space_min_points
-            )
+                scene, pts, desc, (ii[sel], aa[sel], oo[sel]), rot, free_space_min_points,
+                grid=grid, tables=tables, compiled=compiled,
+            )  # fmt: skip
             counts["rejected_free_space"] += int(blocked.sum())
             ok[sel[blocked]] = False
         kept.append((ii[ok], aa[ok], oo[ok]))

@@ -309,6 +309,8 @@ def detect_affordances(
     config = MultiDetectionConfig() if config is None else config
     pts = check_points(test_points, "test_points")
     t0 = time.perf_counter()
+    if grid is None and config.method == "compiled":
+        grid = build_bucket_grid(scene.points, bucket_m=config.bucket_m)  # shared with free space
     scores = score_multi(scene, pts, desc, config, progress=progress, grid=grid)
     elapsed = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -318,7 +320,7 @@ def detect_affordances(
     (ii, aa, oo), rejected = accept_placements(
         scene, pts, desc, scores, config.threshold,
         free_space_min_points=config.free_space_min_points if config.free_space else None,
-        normals=normals, normal_min_cos=config.normal_min_cos,
+        normals=normals, normal_min_cos=config.normal_min_cos, grid=grid,
     )  # fmt: skip
     free_space_s = time.perf_counter() - t1
     detections = []
