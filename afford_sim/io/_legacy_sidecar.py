@@ -14,8 +14,10 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
-from dataclasses import dataclass
+import logging
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +32,8 @@ from afford_sim.io._descriptor_checks import MAX_VOXEL_INDEX
 from afford_sim.io._json import read_json
 
 __all__ = ["SIDECAR_FORMAT_VERSION", "Sidecar", "format_sidecar", "read_sidecar"]
+
+log = logging.getLogger(__name__)
 
 SIDECAR_FORMAT_VERSION = 1
 """Version of the sidecar layout."""
@@ -51,6 +55,8 @@ class Sidecar:
         Their edges, metres.
     meta : dict
         The descriptor's metadata.
+    sha256 : dict of str to str
+        Hex SHA-256 of each table file of the export (empty for sidecars written before).
     """
 
     T_anchor_object: Poses
@@ -58,6 +64,7 @@ class Sidecar:
     blocked_voxels: list[NDArray[np.int64]]
     voxel_m: Array
     meta: dict[str, Any]
+    sha256: dict[str, str] = field(default_factory=dict)
 
 
 def _json_default(value: object) -> Any:
@@ -69,9 +76,16 @@ def _json_default(value: object) -> Any:
     raise TypeError(f"metadata value {value!r} of type {type(value).__name__} is not JSON")
 
 
-def format_sidecar(desc: AgglomeratedDescriptor, descriptor_id: int) -> bytes:
-    """Return the sidecar JSON of ``desc`` (UTF-8)."""
+def format_sidecar(
+    desc: AgglomeratedDescriptor, descriptor_id: int, tables: dict[str, bytes] | None = None
+) -> bytes:
+    """Return the sidecar JSON of ``desc`` (UTF-8), with the SHA-256 of each file of ``tables``.
+
+    The hashes (file name -> hex digest) let :func:`check_sidecar_hashes` refuse a folder whose
+    files come from two different exports (an export killed while it renamed its files).
+    """
     doc = {
+        "sha256": {name: hashlib.sha256(data).hexdigest() for name, data in (tables or {}).items()},
         "format": "afford-sim legacy sidecar",
         "format_version": SIDECAR_FORMAT_VERSION,
         "id": int(descriptor_id),
@@ -173,4 +187,32 @@ def read_sidecar(path: Path, names: list[tuple[str, str]]) -> Sidecar:
             f"voxels, found {voxel_m.tolist()[:8]}"
         )
     meta = doc.get("meta", {})
-    return Sidecar(poses, diag, blocked, voxel_m, meta if isinstance(meta, dict) else {})
+    hashes = doc.get("sha256", {})
+    if not isinstance(hashes, dict) or not all(
+        isinstance(k, str) and isinstance(v, str) for k, v in hashes.items()
+    ):
+        raise bad("sha256 must map file names to hex digests")
+    return Sidecar(poses, diag, blocked, voxel_m, meta if isinstance(meta, dict) else {}, hashes)
+
+
+def check_sidecar_hashes(path: Path, hashes: dict[str, str]) -> list[str]:
+    """Return the files of ``path``'s folder that differ from the hashes its sidecar recorded.
+
+    An export writes every file before it renames any, sidecar last
+    (:func:`afford_sim.io.atomic.atomic_write_all`), so only a kill during the renames leaves a
+    mix of two exports; a changed file can also be a legitimate re-encoding (binary tables), so
+    this logs a warning naming the files rather than refusing them.
+    """
+    changed = [
+        name
+        for name, digest in hashes.items()
+        if (path.parent / Path(name).name).is_file()
+        and hashlib.sha256((path.parent / Path(name).name).read_bytes()).hexdigest() != digest
+    ]
+    if changed:
+        log.warning(
+            "%s: %s differ from the export that wrote this sidecar (a folder mixing two exports, "
+            "or tables re-encoded since); if the descriptor misbehaves, export it again",
+            path, ", ".join(changed),
+        )  # fmt: skip
+    return changed

@@ -12,14 +12,14 @@ import contextlib
 import logging
 import os
 import secrets
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import BinaryIO
 
 from afford_sim.errors import InputFileError
 from afford_sim.io._files import PathLike
 
-__all__ = ["atomic_open", "atomic_write"]
+__all__ = ["atomic_open", "atomic_write", "atomic_write_all"]
 
 log = logging.getLogger(__name__)
 
@@ -119,3 +119,47 @@ def atomic_write(path: PathLike, write_fn: Callable[[BinaryIO], None]) -> None:
     """
     with atomic_open(path) as handle:
         write_fn(handle)
+
+
+def atomic_write_all(contents: Mapping[Path, bytes]) -> None:
+    """Write a set of files that belong together: all contents first, then every rename.
+
+    Each file is written to a temporary file beside it, flushed and synced; only when all of
+    them are on disk are they moved into place, in the order given (put the file that vouches
+    for the others last, e.g. a manifest with their hashes). A failure before the renames
+    leaves every old file as it was; only a kill during the renames themselves (microseconds)
+    can leave a mix, which a manifest written last lets a reader detect.
+
+    Parameters
+    ----------
+    contents : mapping of pathlib.Path to bytes
+        Destination file and its bytes. Their folders must exist.
+
+    Raises
+    ------
+    InputFileError
+        If a destination folder does not exist or is not writable.
+    """
+    temps: list[tuple[Path, Path]] = []
+    try:
+        for target, data in contents.items():
+            target = Path(target)
+            if not target.parent.is_dir():
+                raise InputFileError(
+                    f"{target}: cannot write, the folder {target.parent.absolute()} does not "
+                    "exist; create it first (Path.mkdir(parents=True))",
+                    path=str(target),
+                )
+            fd, tmp = _create_temp(target)
+            temps.append((tmp, target))
+            with os.fdopen(fd, "wb") as handle:
+                handle.write(data)
+                handle.flush()
+                os.fsync(handle.fileno())
+        for tmp, target in temps:
+            os.replace(tmp, target)
+    except BaseException:
+        for tmp, _ in temps:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+        raise

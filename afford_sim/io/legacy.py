@@ -52,7 +52,7 @@ from afford_sim.io._legacy_rules import (
     rule_error,
     whole_column,
 )
-from afford_sim.io._legacy_sidecar import format_sidecar, read_sidecar
+from afford_sim.io._legacy_sidecar import check_sidecar_hashes, format_sidecar, read_sidecar
 from afford_sim.io._legacy_text import (
     format_affordance_csv,
     format_point_count,
@@ -61,7 +61,7 @@ from afford_sim.io._legacy_text import (
     read_point_count,
     read_table,
 )
-from afford_sim.io.atomic import atomic_open
+from afford_sim.io.atomic import atomic_write_all
 
 __all__ = [
     "AUTHORS_CROP_RADIUS_M",
@@ -180,11 +180,12 @@ def write_legacy(
         ),
         paths.point_count: format_point_count(desc.entry_counts()),
         paths.csv: format_affordance_csv(list(desc.names)),
-        paths.sidecar: format_sidecar(desc, descriptor_id),
     }
-    for path, data in contents.items():
-        with atomic_open(path) as fh:
-            fh.write(data)
+    # the sidecar, with the tables' hashes, goes last: a reader can tell a mixed set
+    contents[paths.sidecar] = format_sidecar(
+        desc, descriptor_id, {p.name: data for p, data in contents.items()}
+    )
+    atomic_write_all(contents)
     log.info("wrote legacy descriptor %d in %s", descriptor_id, folder_path)
     return list(contents)
 
@@ -272,13 +273,16 @@ def read_legacy(
 
     if paths.sidecar.is_file():
         side = read_sidecar(paths.sidecar, names)
+        changed = check_sidecar_hashes(paths.sidecar, side.sha256)
         if crop_radius_m is not None:
             log.warning(
                 "%s: using its query diagonals; the crop radius %g m given is ignored",
                 paths.sidecar,
                 crop_radius_m,
             )
-        poses, diag, meta = side.T_anchor_object, side.query_diagonal_m, side.meta
+        poses, diag, meta = side.T_anchor_object, side.query_diagonal_m, dict(side.meta)
+        if changed:
+            meta["files_changed_since_export"] = changed
         blocked, voxel_m = side.blocked_voxels, side.voxel_m
     else:
         radius = AUTHORS_CROP_RADIUS_M if crop_radius_m is None else float(crop_radius_m)

@@ -441,21 +441,23 @@ def test_killed_before_the_rename_keeps_the_old_file(tmp_path: Path, names: list
     assert temp.stat().st_size > 200_000 * 12  # complete: at least the float32 coordinates
 
 
-def test_legacy_export_killed_in_a_later_file_keeps_every_file_whole(tmp_path: Path) -> None:
-    """Each of the nine files is atomic: after a kill in the fifth, each is wholly old or wholly
-    new. The set as a whole is not one atomic unit: the folder then mixes two descriptors (which
-    ``read_legacy``'s consistency rules refuse here, the row counts differing)."""
+def test_legacy_export_killed_in_a_later_file_keeps_the_old_set(tmp_path: Path) -> None:
+    """The nine files are one set: the export writes every one to its temporary before it
+    renames any (``atomic_write_all``), so a kill while writing the fifth leaves all nine old
+    files as they were and the old descriptor readable; only temporaries are left."""
+    from afford_sim.io.legacy import read_legacy
+
     jobs = _prepare(tmp_path, ["legacy"])
     folder = tmp_path / "legacy"
     before = _snapshot(folder)
+    old = read_legacy(folder, 7)
     states = _kill_children(tmp_path, jobs, setup=_SETUP, block_at=5)
     assert states["legacy"] == "blocked", states["legacy"]
     after = _snapshot(folder)
-    assert {n for n in after if not _TEMP.match(n)} == set(before)
-    changed = [n for n in before if after[n] != before[n]]
-    assert len(changed) == 4, changed  # the four files written before the fifth
+    assert {n: after[n] for n in before} == before  # every old file, byte for byte
     temps = [n for n in after if _TEMP.match(n)]
-    assert len(temps) == 1 and after[temps[0]]  # the fifth, partial, only in its temporary
+    assert len(temps) == 5 and all(after[t] for t in temps)  # four complete, the fifth partial
+    assert read_legacy(folder, 7).names == old.names
 
 
 def test_rerun_recording_killed_before_its_rename_keeps_the_old_file(tmp_path: Path) -> None:

@@ -484,3 +484,24 @@ def test_export_refuses_entries_out_of_their_block(
 def test_negative_id_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="non-negative"):
         legacy_paths(tmp_path, -1)
+
+
+def test_a_folder_mixing_two_exports_is_flagged(
+    tmp_path: Path, desc: AgglomeratedDescriptor, tensors: list[InteractionTensor],
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """New tables beside the old names and sidecar (an export killed during its renames) read
+    consistently by every format rule; the sidecar's hashes are what tells."""
+    old, new = tmp_path / "old", tmp_path / "new"
+    old.mkdir()
+    new.mkdir()
+    write_legacy(old, ID, desc)
+    write_legacy(new, ID, agglomerate(tensors, AgglomerationConfig(cell_m=0.02)))
+    assert "files_changed_since_export" not in read_legacy(old, ID).meta
+    for name in ("centroids", "members", "extra", "points", "vectors", "vdata", "point_count"):
+        src = getattr(legacy_paths(new, ID), name)
+        (old / src.name).write_bytes(src.read_bytes())
+    with caplog.at_level(logging.WARNING):
+        mixed = read_legacy(old, ID)
+    assert len(mixed.meta["files_changed_since_export"]) == 7
+    assert "differ from the export that wrote this sidecar" in caplog.text
