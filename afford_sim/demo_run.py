@@ -159,6 +159,7 @@ def run_demo(
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig, detect_affordances
     from afford_sim.geometry.neighbours import SceneIndex
     from afford_sim.io.detections_file import write_detections
+    from afford_sim.io.verdicts_file import write_verdicts
     from afford_sim.validation import ValidationConfig
 
     if n_points < 1 or max_checks < 0 or per_affordance < 1:
@@ -203,8 +204,9 @@ def run_demo(
     say(f"[4/5] physics: dropping the best {len(chosen)} detections in MuJoCo")
     t0 = time.perf_counter()
     concave = demo_scene.concave
+    scan = demo_scene.cloud if demo_scene.scan else None  # checked on local height-field patches
     pieces: dict[str, Any] = {}
-    if chosen and not concave:
+    if chosen and not concave and scan is None:
         try:
             pieces = demo_scene.pieces()
         except DependencyNotInstalled as err:  # e.g. a cloud without open3d: detect, say why
@@ -216,7 +218,8 @@ def run_demo(
         verdicts = validate_detections(
             [detections[i].to_dict() for i in chosen], pieces, ValidationConfig(),
             engine="bullet" if concave else "mujoco", cache_dir=_collision_cache(),
-            on_verdict=lambda v: update(1), concave_pieces=concave,
+            on_verdict=lambda v: update(1), concave_pieces=concave, scan_points=scan,
+            sources_world=_tap_outlets(scene),
         )  # fmt: skip
     finally:
         close()
@@ -239,7 +242,7 @@ def run_demo(
                          [frame.detection_to_file(d) for d in detections], meta)  # fmt: skip
     else:
         write_detections(out / "detections.json", detections, meta)
-    _write_json(out / "verdicts.json", {"verdicts": verdicts, "summary": summarise(verdicts),
+    write_verdicts(out / "verdicts.json", {"verdicts": verdicts, "summary": summarise(verdicts),
                                         "meta": meta})  # fmt: skip
     _write_picture(out / "demo.png", demo_scene.cloud, detections, chosen, verdicts, rng)
     _write_recording(out / "demo.rrd", demo_scene, detections, chosen, verdicts)
@@ -248,6 +251,16 @@ def run_demo(
     summary = _summary(out, seed, demo_scene, desc, result, chosen, verdicts, timings)
     _write_json(out / "summary.json", summary)
     return summary
+
+
+def _tap_outlets(scene: str | Path | None) -> Any:
+    """Fill sources: the default kitchen's tap outlets (a scan or mesh file has none known)."""
+    if scene is not None:
+        return None
+    from afford_sim.demo_scene import default_kitchen_dir
+    from afford_sim.validation.scene_input import tap_outlets
+
+    return tap_outlets(default_kitchen_dir())
 
 
 def _collision_cache() -> Path:

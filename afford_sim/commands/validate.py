@@ -12,13 +12,16 @@ with the tolerances of :class:`~afford_sim.validation.ValidationConfig`.
   1 micrometre). Reading the MJCF rather than regenerating the room from ``annotations.json``'s
   kind and seed keeps the verdicts tied to the files on disk: a later generator version that
   lays out the same seed differently cannot change them. ``annotations.json`` must be there too
-  (it marks the folder as a generated scene); or
+  (it marks the folder as a generated scene); its tap outlets are the Fill sources; or
 - a mesh file (``.ply``, ``.obj``, ``.stl``, ...): a closed scene mesh, split into static convex
   pieces ``"scene/<k>"`` with CoACD (cached by content hash in ``--cache-dir``; a room can take
   a minute). A convex mesh stays one piece; or
-- a point-cloud file (``.ply``/``.pcd`` without faces, ``.npz`` points): reconstructed into a
-  surface with open3d (``pip install "afford-sim[recon]"``) and then split with CoACD, both
-  cached by content hash (:mod:`afford_sim.validation.reconstruction`).
+- a scan: a point-cloud file (``.ply``/``.pcd`` without faces, ``.npz`` points) or an open scan
+  mesh (kitchen5; 2M seeded surface samples): each pose is checked on a height-field patch of
+  the scan fitted around it (:mod:`afford_sim.validation.scan_check`, in either engine).
+
+**Fill** needs a source of liquid: the scene's tap outlets, or a detection's own ``"source": [x,
+y, z]``; without one a Fill's verdict is ``"not_checkable"``.
 
 Reading the scene lives in :mod:`afford_sim.validation.scene_input` (for envs and the demo too);
 this command passes it the :mod:`afford_sim.io` reader.
@@ -41,15 +44,14 @@ affordance, an object mesh with no volume) raises the matching
 before it are first written to ``VERDICTS.json`` atomically with ``"complete": false``, so no
 simulation is lost; the CLI then prints one line and exits with code 2.
 
-The physics is deterministic; ``--seed`` is recorded in the output for the record (nothing in the
-check draws random numbers).
+The physics is deterministic; ``--seed`` is recorded in the output and seeds the surface samples
+of an open scan mesh (nothing else in the check draws random numbers).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -82,8 +84,8 @@ ENGINES = ("mujoco", "bullet")
 SCHEMA = "afford_sim.verdicts/1"
 """Schema tag of the verdicts file."""
 
-Checker = Callable[["Pose", str, Any], "PoseValidation"]
-"""``checker(T_world_object, affordance, trajectory_or_None)``."""
+Checker = Callable[["Pose", str, Any, Any], "PoseValidation"]
+"""``checker(T_world_object, affordance, trajectory_or_None, sources_or_None)``."""
 """Validates one pose (world frame) for one affordance in a compiled model."""
 
 
@@ -185,17 +187,26 @@ def _make_checker(
     density: float | None,
     cache_dir: str | Path | None,
     concave_pieces: dict[str, TriangleMesh] | None = None,
+    scan: Points3 | None = None,
 ) -> Checker:
+    if scan is not None:  # a scan: each pose on its own height-field patch
+        from afford_sim.validation.scan_check import ScanChecker
+
+        checker = ScanChecker(scan, mesh, config, engine=engine, density_kg_m3=density,
+                              cache_dir=cache_dir)  # fmt: skip
+        return lambda T, aff, tr, src: checker.check(T, aff, sources_world=src, trajectory=tr)
     if engine == "bullet":
         from afford_sim.validation.bullet import build_bullet_scene, validate_pose_bullet_in
 
         scene = build_bullet_scene(pieces, mesh, config, density_kg_m3=density,
                                    cache_dir=cache_dir, concave_pieces=concave_pieces)  # fmt: skip
-        return lambda T, aff, tr: validate_pose_bullet_in(scene, T, aff, config, trajectory=tr)
+        return lambda T, aff, tr, src: validate_pose_bullet_in(scene, T, aff, config,
+                                                               sources_world=src, trajectory=tr)
     from afford_sim.validation import build_physics_scene, validate_pose_in
 
     physics = build_physics_scene(pieces, mesh, config, density_kg_m3=density, cache_dir=cache_dir)
-    return lambda T, aff, tr: validate_pose_in(physics, T, aff, config, trajectory=tr)
+    return lambda T, aff, tr, src: validate_pose_in(physics, T, aff, config, sources_world=src,
+                                                    trajectory=tr)
 
 
 def summarise(verdicts: list[dict[str, Any]]) -> dict[str, Any]:
@@ -236,12 +247,18 @@ def validate_detections(
     on_verdict: Callable[[dict[str, Any]], None] | None = None,
     trajectories: dict[int, Any] | None = None,
     concave_pieces: dict[str, TriangleMesh] | None = None,
+    scan_points: Points3 | None = None,
+    sources_world: Points3 | None = None,
 ) -> list[dict[str, Any]]:
     """Validate detections in order; ``on_verdict`` sees each verdict entry as it is computed.
 
     With ``trajectories`` (a dict), the object's pose over simulation time of detection ``i`` is
     recorded into ``trajectories[i]`` (an :class:`~afford_sim.validation.Trajectory`).
     ``concave_pieces`` (PyBullet only) are static triangle meshes collided as they are.
+    ``scan_points`` (a scan's points, world frame) replace the pieces: each pose is checked on a
+    height-field patch of them (:class:`~afford_sim.validation.scan_check.ScanChecker`).
+    ``sources_world`` are the scene's tap outlets (Fill); a detection's own ``"source": [x, y,
+    z]`` takes their place.
 
     Raises
     ------
@@ -265,13 +282,15 @@ def validate_detections(
                 mesh, catalogue_density = _object_mesh(label, mesh_path)
                 rho = density if density is not None else catalogue_density
                 checkers[key] = _make_checker(engine, pieces, mesh, config, rho, cache_dir,
-                                              concave_pieces)  # fmt: skip
+                                              concave_pieces, scan_points)  # fmt: skip
             trajectory = None
             if trajectories is not None:
                 from afford_sim.validation import Trajectory
 
                 trajectory = trajectories[i] = Trajectory()
-            result = checkers[key](T, affordance, trajectory)
+            source = entry.get("source") if isinstance(entry, dict) else None
+            result = checkers[key](T, affordance, trajectory,
+                                   sources_world if source is None else source)  # fmt: skip
         except AffordSimError as err:
             raise _retyped(err, f"detection {i} ({label}): {err}") from err
         verdict = {"index": i, "affordance": affordance, "object": label, **result.to_dict()}
@@ -279,14 +298,6 @@ def validate_detections(
         if on_verdict is not None:
             on_verdict(verdict)
     return verdicts
-
-
-def _write_json(path: Path, doc: dict[str, Any]) -> None:
-    from afford_sim.io.atomic import atomic_open
-
-    text = json.dumps(doc, indent=1, allow_nan=False) + "\n"
-    with atomic_open(path) as fh:
-        fh.write(text.encode("utf-8"))
 
 
 def _scene_options(args: argparse.Namespace, doc: dict[str, Any]) -> Any:
@@ -321,7 +332,9 @@ def _pose_to_up(entry: Any, T_up_file: Any) -> Any:
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from afford_sim.io.detections_file import read_detections
+    from afford_sim.io.verdicts_file import write_verdicts
     from afford_sim.validation import ValidationConfig
+    from afford_sim.validation.scene_input import tap_outlets
 
     t0 = time.perf_counter()
     output = check_output_file(args.output, ".json", args.force)
@@ -333,17 +346,17 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     doc = read_detections(det_path)
     config = ValidationConfig()
     scene: Any = Path(args.scene)
-    concave = None
-    if scene.is_file():  # read once (a scan mesh may go to PyBullet as it is), turned z-up
+    scan = None
+    sources = tap_outlets(scene) if scene.is_dir() else None
+    if scene.is_file():  # read once (a scan is checked on patches of its points), turned z-up
         from afford_sim.io.scene_frame import read_scene
-        from afford_sim.validation.scene_input import concave_scan
+        from afford_sim.validation.scene_input import scan_points
 
         frame = read_scene(scene, _scene_options(args, doc), np.random.default_rng(args.seed))
         scene = frame.geometry
         doc["detections"] = [_pose_to_up(e, frame.T_up_file) for e in doc["detections"]]
-        if args.engine == "bullet":
-            concave = concave_scan(scene)
-    pieces = {} if concave else read_scene_pieces(scene, config, args.cache_dir)
+        scan = scan_points(scene, np.random.default_rng(args.seed))
+    pieces = {} if scan is not None else read_scene_pieces(scene, config, args.cache_dir)
     t_scene = time.perf_counter() - t0
     verdicts: list[dict[str, Any]] = []
 
@@ -370,18 +383,19 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         validate_detections(
             doc["detections"], pieces, config, engine=args.engine, base=det_path.parent,
             cache_dir=args.cache_dir, on_verdict=verdicts.append, trajectories=trajectories,
-            concave_pieces=concave,
+            scan_points=scan, sources_world=sources,
         )  # fmt: skip
     except AffordSimError as err:
-        _write_json(output, document(False, str(err)))
+        write_verdicts(output, document(False, str(err)))
         note = f"{err}; the {len(verdicts)} verdicts before it are in {output} (complete: false)"
         raise _retyped(err, note) from err
     except KeyboardInterrupt:
-        _write_json(output, document(False, "interrupted"))
+        write_verdicts(output, document(False, "interrupted"))
         raise
-    _write_json(output, document(True))
+    write_verdicts(output, document(True))
     if trajectories is not None:
-        parts = [*pieces.values(), *(m.vertices for m in (concave or {}).values())]
+        thinned = [] if scan is None else [scan[:: max(1, len(scan) // 500_000)]]
+        parts = [*pieces.values(), *thinned]
         scene_points = np.concatenate(parts) if parts else np.zeros((0, 3))
         log_run_to_rerun(
             args, "afford-sim-validate", scene_points=scene_points,
@@ -393,10 +407,17 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     per = (time.perf_counter() - t0 - t_scene) / max(1, len(verdicts))
     print(
         f"wrote {output}: {len(verdicts)} detections ({shown or 'none'}) with {args.engine}, "
-        f"{'the scan mesh as a concave mesh' if concave else f'{len(pieces)} scene pieces'}; "
+        f"{_collision(scan, pieces)}; "
         f"{time.perf_counter() - t0:.1f} s ({per:.2f} s each)"
     )
     return 0
+
+
+def _collision(scan: Any, pieces: dict[str, Any]) -> str:
+    """How the scene was collided, for the summary line."""
+    if scan is not None:
+        return f"the scan as local height-field patches ({len(scan):,} points)"
+    return f"{len(pieces)} scene pieces"
 
 
 def _as_detections(entries: list[Any]) -> list[dict[str, Any]]:

@@ -287,9 +287,10 @@ def _detections(p: Path) -> None:
 
 def _verdicts(p: Path) -> None:
     from afford_sim.commands import validate
+    from afford_sim.io.verdicts_file import write_verdicts
 
     verdicts = [{"index": 0, "affordance": "Place", "object": "brick", "verdict": "stable"}]
-    validate._write_json(p, {"schema": validate.SCHEMA, "complete": True, "verdicts": verdicts})
+    write_verdicts(p, {"schema": validate.SCHEMA, "complete": True, "verdicts": verdicts})
 
 
 def _png(p: Path) -> None:
@@ -359,8 +360,9 @@ def job_detections(PATH):
     "verdicts": Writer("verdicts.json", _verdicts, """
 def job_verdicts(PATH):
     from afford_sim.commands import validate
+    from afford_sim.io.verdicts_file import write_verdicts
     verdicts = [{"index": i, "verdict": "stable"} for i in range(50_000)]
-    validate._write_json(PATH, {"schema": validate.SCHEMA, "verdicts": verdicts})
+    write_verdicts(PATH, {"schema": validate.SCHEMA, "verdicts": verdicts})
 """),
     "png": Writer("image.png", _png, """
 def job_png(PATH):
