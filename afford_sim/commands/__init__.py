@@ -6,5 +6,6 @@ Each module defines ``register(subparsers)`` that adds its parser and sets ``fun
 
 COMMAND_MODULES: tuple[str, ...] = (
     "demo", "catalogue", "build_descriptors", "agglomerate", "legacy", "scene", "validate",
+    "saliency",
 )
 """Modules (under ``afford_sim.commands``) whose ``register`` the CLI calls, in help order."""

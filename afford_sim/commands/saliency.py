@@ -1,0 +1,305 @@
+"""``afford-sim saliency``: the deep-saliency pipeline (it-method.md §5), three subcommands.
+
+- ``dataset``: score test points of scanned scenes with the library (the ground truth of §5.1:
+  single iTs, or an agglomerated 0.5 cm descriptor for speed), label them and cut the
+  multi-label crops (:mod:`afford_sim.saliency.dataset`); writes ``DATA.npz``.
+- ``train``: train m-PointNet++ on CPU (:mod:`afford_sim.saliency.training`) with a tqdm bar, a
+  checkpoint after every epoch (``--resume`` continues an interrupted run), per-affordance
+  precision/recall on the held-out split; writes ``MODEL.pt``.
+- ``descriptor``: critical points, votes on the training split, the saliency descriptor
+  (:mod:`afford_sim.saliency.descriptor`); writes an agglomerated ``.npz`` that ``afford-sim
+  detect`` reads (use ``--threshold 0.5``, this kind's threshold).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from afford_sim.commands._output import check_output_file, positive_float, positive_int
+from afford_sim.errors import ConfigError, InputFileError
+
+__all__ = ["register"]
+
+log = logging.getLogger(__name__)
+
+LABELLERS = ("agglomerated", "single")
+"""Ground truth of the data set: an agglomerated 0.5 cm descriptor (fast) or every single iT."""
+NETWORKS = ("small", "paper")
+"""Architectures: the reduced CPU network (shipped) or the one of §5.2."""
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``saliency`` command group to the CLI's subparsers."""
+    sp = subparsers.add_parser(
+        "saliency", help="deep 3D saliency: data set, m-PointNet++ training, descriptor",
+        description="The saliency method of the paper (it-method.md §5): build a multi-label "
+        "data set from single-affordance predictions, train m-PointNet++ on CPU, and "
+        "back-project its critical points into the iTs to get a saliency descriptor.",
+    )  # fmt: skip
+    sub = sp.add_subparsers(dest="saliency_command", required=True, metavar="STEP")
+    d = sub.add_parser("dataset", help="build the multi-label data set from scanned scenes")
+    d.add_argument("--scenes", nargs="+", required=True, metavar="SCENE",
+                   help="scene clouds (.ply/.pcd, e.g. from `afford-sim scene scan`), or folders "
+                   "holding scan.ply")
+    d.add_argument("--library", default="descriptors/library", metavar="DIR",
+                   help="single iT library (default descriptors/library)")
+    d.add_argument("--labeller", choices=LABELLERS, default="agglomerated",
+                   help="ground truth: agglomerated 0.5 cm descriptor (default, ~10x faster) "
+                   "or every single iT (the authors')")
+    d.add_argument("--test-points", type=positive_int, default=200, metavar="N",
+                   help="test points per scene (default 200)")
+    d.add_argument("--points", type=positive_int, default=2048, help="points per crop (2048)")
+    d.add_argument("--per-affordance", type=positive_int, default=512, metavar="K",
+                   help="examples per affordance and scene (512)")
+    d.add_argument("--seed", type=int, default=0, help="seed of test points and crops (0)")
+    d.add_argument("-o", "--output", required=True, metavar="DATA.npz")
+    d.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    d.set_defaults(func=_cmd_dataset)
+
+    t = sub.add_parser("train", help="train m-PointNet++ on a data set (CPU)")
+    t.add_argument("data", metavar="DATA.npz")
+    t.add_argument("-o", "--output", required=True, metavar="MODEL.pt")
+    t.add_argument("--network", choices=NETWORKS, default="small",
+                   help="small (default, CPU-sized) or paper (§5.2: 512/128 centres, 1024 pts)")
+    t.add_argument("--epochs", type=positive_int, default=10)
+    t.add_argument("--batch-size", type=positive_int, default=16)
+    t.add_argument("--lr", type=positive_float, default=1e-3, help="Adam step (1e-3)")
+    t.add_argument("--weight-decay", type=float, default=0.01, help="L2 lambda (0.01)")
+    t.add_argument("--test-fraction", type=positive_float, default=0.2,
+                   help="held-out fraction (0.2)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--threads", type=positive_int, default=1,
+                   help="torch CPU threads (default 1: on a shared machine more is slower)")
+    t.add_argument("--checkpoint", metavar="CKPT.pt",
+                   help="checkpoint written after every epoch (default MODEL.pt with .ckpt.pt)")
+    t.add_argument("--resume", action="store_true",
+                   help="continue from the checkpoint of an interrupted run")
+    t.add_argument("--allow-missing", action="store_true",
+                   help="train although some affordances have no training example")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    t.set_defaults(func=_cmd_train)
+
+    s = sub.add_parser("descriptor", help="back-project critical points: saliency descriptor")
+    s.add_argument("--model", required=True, metavar="MODEL.pt")
+    s.add_argument("--data", metavar="DATA.npz",
+                   help="data set whose training split votes (default: the model's)")
+    s.add_argument("--library", default="descriptors/library", metavar="DIR")
+    s.add_argument("--cell", type=positive_float, default=0.01, metavar="M",
+                   help="grid spacing, m (0.01)")
+    s.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads (1)")
+    s.add_argument("-o", "--output", required=True, metavar="SALIENCY.npz")
+    s.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    s.set_defaults(func=_cmd_descriptor)
+
+
+def _library(folder: str) -> tuple[list[Path], list[Any]]:
+    from afford_sim.io.agglomerated_file import SINGLE_KIND, descriptor_kind
+    from afford_sim.io.tensor_file import read_tensor
+
+    d = Path(folder)
+    if not d.is_dir():
+        raise InputFileError(f"{d}: library folder not found; build it with "
+                             "`afford-sim build-descriptors`", path=str(d))  # fmt: skip
+    files = [p for p in sorted(d.glob("*.npz")) if descriptor_kind(p) == SINGLE_KIND]
+    if not files:
+        raise InputFileError(f"{d}: no single iT descriptors (*.npz) there", path=str(d))
+    return files, [read_tensor(p) for p in files]
+
+
+def _scene_points(path: str) -> np.ndarray:
+    from afford_sim.geometry.mesh import TriangleMesh
+    from afford_sim.io import read_geometry
+
+    p = Path(path)
+    if p.is_dir():
+        p = p / "scan.ply"
+    geometry = read_geometry(p)
+    if isinstance(geometry, TriangleMesh):
+        raise InputFileError(f"{p}: is a mesh; the data set is cut from scans: run "
+                             "`afford-sim scene scan` first", path=str(p))  # fmt: skip
+    return np.asarray(geometry.points, dtype=np.float64)
+
+
+def _cmd_dataset(args: argparse.Namespace) -> int:
+    from afford_sim._version import __version__
+    from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
+    from afford_sim.descriptors.detection import DetectionConfig, score_test_points
+    from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_multi
+    from afford_sim.geometry.neighbours import SceneIndex
+    from afford_sim.io import file_sha256
+    from afford_sim.io.saliency_files import write_dataset
+    from afford_sim.saliency.dataset import (
+        DatasetConfig,
+        build_examples,
+        concatenate_datasets,
+        label_predictions,
+    )
+
+    output = check_output_file(args.output, ".npz", args.force)
+    files, tensors = _library(args.library)
+    names = [(t.affordance, t.object_name) for t in tensors]
+    radius = max(t.crop_radius_m for t in tensors)
+    config = DatasetConfig(n_points=args.points, crop_radius_m=radius,
+                           max_per_affordance=args.per_affordance)  # fmt: skip
+    multi = agglomerate(tensors, AgglomerationConfig(cell_m=0.005))
+    parts, scenes = [], []
+    t0 = time.perf_counter()
+    for k, scene_path in enumerate(args.scenes):
+        rng = np.random.default_rng([args.seed, k])
+        cloud = _scene_points(scene_path)
+        index = SceneIndex(cloud)
+        tp = cloud[rng.choice(len(cloud), size=min(args.test_points, len(cloud)), replace=False)]
+        t1 = time.perf_counter()
+        if args.labeller == "single":
+            cfg = DetectionConfig(sampler="weighted")
+            scores = np.stack([score_test_points(index, tp, t, cfg) for t in tensors], axis=1)
+        else:
+            scores = score_multi(index, tp, multi, MultiDetectionConfig(method="compiled"))
+        labels = label_predictions(scores, tp, float(cloud[:, 2].min()), config)
+        part = build_examples(cloud, tp, labels, names, config, rng, scene_id=k)
+        print(f"{scene_path}: {len(part)} examples from {len(tp)} test points "
+              f"(scored in {time.perf_counter() - t1:.1f} s)", file=sys.stderr)
+        parts.append(part)
+        p = Path(scene_path)
+        p = p / "scan.ply" if p.is_dir() else p
+        scenes.append({"path": str(p), "sha256": file_sha256(p)})
+    meta = {"afford_sim_version": __version__, "scenes": scenes, "seed": args.seed,
+            "labeller": args.labeller, "test_points_per_scene": args.test_points,
+            "library": [f.name for f in files], "config": vars(config) | {},
+            "units": "m"}  # fmt: skip
+    data = concatenate_datasets(parts, meta)
+    write_dataset(output, data)
+    per = data.examples_per_label()
+    print(f"wrote {output}: {len(data)} examples x {data.points.shape[1]} points, "
+          f"{int((per[:-1] > 0).sum())}/{len(names)} affordances with examples, "
+          f"{int(per[-1])} background ({time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+def _network_config(name: str, n_outputs: int) -> Any:
+    from dataclasses import replace
+
+    from afford_sim.saliency.network import PAPER_NETWORK, SMALL_NETWORK
+
+    return replace(SMALL_NETWORK if name == "small" else PAPER_NETWORK, n_outputs=n_outputs)
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from afford_sim.io.saliency_files import read_dataset, read_model_file, write_model_file
+    from afford_sim.saliency._torch import require_torch
+    from afford_sim.saliency.dataset import split_mask
+    from afford_sim.saliency.training import TrainConfig, check_covers, train_network
+
+    torch = require_torch()
+    torch.set_num_threads(args.threads)
+    output = check_output_file(args.output, ".pt", args.force)
+    ckpt = Path(args.checkpoint) if args.checkpoint else output.with_suffix(".ckpt.pt")
+    data = read_dataset(args.data)
+    config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, learning_rate=args.lr,
+                         weight_decay=args.weight_decay, test_fraction=args.test_fraction,
+                         seed=args.seed)  # fmt: skip
+    test = split_mask(len(data), config.test_fraction, np.random.default_rng(config.seed))
+    missing = check_covers(data, ~test, "training")
+    if missing and not args.allow_missing:
+        raise ConfigError(
+            f"{args.data}: {len(missing)} affordances have no training example "
+            f"({', '.join(missing[:8])}{', ...' if len(missing) > 8 else ''}); add scenes or "
+            "test points to `afford-sim saliency dataset`, or pass --allow-missing"
+        )
+    net_cfg = _network_config(args.network, data.labels.shape[1])
+    resume = None
+    if args.resume:
+        if not ckpt.is_file():
+            raise InputFileError(f"{ckpt}: no checkpoint to resume from; run without --resume",
+                                 path=str(ckpt))  # fmt: skip
+        _, resume = read_model_file(ckpt)
+        if resume.get("train") != vars(config) or resume.get("network") != net_cfg.to_dict():
+            raise ConfigError(f"{ckpt}: was written with other training options or another "
+                              "network; resume with the same options, or drop --resume")
+        print(f"resuming after epoch {int(resume['epoch']) + 1} of {config.epochs}",
+              file=sys.stderr)
+    n_train = int((~test).sum())
+    bar: Any = None
+    if not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_train * config.epochs, initial=n_train * (
+            0 if resume is None else int(resume["epoch"]) + 1), desc="train", unit="ex",
+            file=sys.stderr, dynamic_ncols=True)  # fmt: skip
+    t0 = time.perf_counter()
+    try:
+        _, payload = train_network(
+            data, net_cfg, config, resume=resume,
+            checkpoint=lambda p: write_model_file(ckpt, p),
+            progress=None if bar is None else bar.update,
+        )  # fmt: skip
+    finally:
+        if bar is not None:
+            bar.close()
+    elapsed = time.perf_counter() - t0
+    payload["data"] = {"path": str(args.data), "n_examples": len(data)}
+    payload["train_time_s"] = elapsed
+    payload["torch_threads"] = args.threads
+    write_model_file(output, payload)
+    ho = payload["held_out"]
+    lines = [f"{n}: precision {_fmt(p)} recall {_fmt(r)} (support {s})"
+             for n, p, r, s in zip(ho["labels"], ho["precision"], ho["recall"], ho["support"],
+                                   strict=True) if s]  # fmt: skip
+    print("\n".join(lines))
+    print(f"wrote {output}: {config.epochs} epochs in {elapsed:.1f} s; held-out "
+          f"({ho['n_examples']} examples) micro precision {_fmt(ho['micro_precision'])}, "
+          f"recall {_fmt(ho['micro_recall'])}")
+    print(json.dumps({"train_time_s": elapsed, "micro_precision": ho["micro_precision"],
+                      "micro_recall": ho["micro_recall"], "n_held_out": ho["n_examples"]}))
+    return 0
+
+
+def _fmt(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
+
+
+def _cmd_descriptor(args: argparse.Namespace) -> int:
+    from afford_sim.io import file_sha256
+    from afford_sim.io.agglomerated_file import write_agglomerated
+    from afford_sim.io.saliency_files import read_dataset, read_model_file
+    from afford_sim.saliency._torch import require_torch
+    from afford_sim.saliency.descriptor import saliency_descriptor
+
+    require_torch().set_num_threads(args.threads)
+    output = check_output_file(args.output, ".npz", args.force)
+    network, payload = read_model_file(args.model)
+    data_path = args.data or payload.get("data", {}).get("path")
+    if not data_path:
+        raise ConfigError(f"{args.model}: records no data set; pass --data DATA.npz")
+    data = read_dataset(data_path)
+    _, tensors = _library(args.library)
+    names = [list(n) for n in data.names]
+    if payload.get("names") != names:
+        raise ConfigError(f"{args.model}: was trained on other affordances than {data_path}; "
+                          "use the data set it was trained on")
+    test = np.zeros(len(data), dtype=bool)
+    split = [i for i in payload.get("split_test", []) if 0 <= i < len(data)]
+    test[split] = True
+    t0 = time.perf_counter()
+    desc = saliency_descriptor(
+        network, data, tensors, cell_m=args.cell, vote_rows=np.flatnonzero(~test),
+        meta={"model": {"path": str(args.model), "sha256": file_sha256(args.model)},
+              "data": {"path": str(data_path), "sha256": file_sha256(data_path)},
+              "vote_split": "train"},
+    )  # fmt: skip
+    write_agglomerated(output, desc)
+    kept = desc.meta["kept_nodes_per_affordance"]
+    print(f"wrote {output}: {desc.n_cells:,} cells per orientation, "
+          f"{int(desc.meta['n_entries']) // desc.n_orientations:,} entries per orientation, "
+          f"{sum(1 for k in kept if k)}/{len(kept)} affordances kept cells "
+          f"({time.perf_counter() - t0:.1f} s); detect with --threshold 0.5")
+    return 0
