@@ -11,6 +11,7 @@ example (the crops are random subsets, so this is a random subsample, as the aut
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -163,14 +164,15 @@ def train_network(
             loss = saliency_loss(network, logits, labels[rows], config.weight_decay)
             loss.backward()
             optim.step()
-            total += float(loss) * len(rows)
+            total += float(loss.detach()) * len(rows)
             n_seen += len(rows)
             if progress is not None:
                 progress(len(rows))
         history.append({"epoch": epoch, "loss": total / max(n_seen, 1)})
         if checkpoint is not None:
+            state = copy.deepcopy(optim.state_dict())
             checkpoint(_payload(network, network_config, data, config, history, test,
-                                optimizer=optim.state_dict(), epoch=epoch))  # fmt: skip
+                                optimizer=state, epoch=epoch))  # fmt: skip
     network.eval()
     payload = _payload(network, network_config, data, config, history, test)
     payload["held_out"] = held_out_metrics(network, data, np.flatnonzero(test))
@@ -182,7 +184,8 @@ def _payload(network: Any, net_cfg: NetworkConfig, data: SaliencyDataset, config
              ) -> dict[str, Any]:  # fmt: skip
     return {
         "network": net_cfg.to_dict(), "names": [list(n) for n in data.names],
-        "state_dict": network.state_dict(), "train": asdict(config), "history": list(history),
+        "state_dict": {k: v.detach().clone() for k, v in network.state_dict().items()},
+        "train": asdict(config), "history": list(history),
         "split_test": [int(i) for i in np.flatnonzero(test)], **extra,
     }  # fmt: skip
 

@@ -71,7 +71,7 @@ def test_descriptor_layout_weights_and_rotation() -> None:
             GRID.node_ids(np.array([[0.3, 0, 0]]))]  # fmt: skip
     d = build_saliency_descriptor([a, b], kept, GRID)
     assert d.meta["kind"] == "saliency" and d.meta["detection_threshold"] == SALIENCY_THRESHOLD
-    assert d.n_cells == 2 and d.counts[:2].tolist() == [1, 2] or d.counts[:2].tolist() == [2, 1]
+    assert d.n_cells == 2 and d.counts[:2].tolist() == [1, 2]  # ascending node id
     assert len(d.counts) == 16 and len(d.weights) == 8 * 3
     # weights over the full field of each affordance: a's |v| = 0.05, 0.10, 0.15
     w0 = dict(zip(zip(d.affordance_ids[:3].tolist(), d.keypoint_ids[:3].tolist(), strict=True),
