@@ -11,13 +11,13 @@
   rendered: the scene mesh is then area-sampled instead, and the demo says so.
 - **A mesh file** (``--scene kitchen5.ply``): test points are its vertices (as the authors), the
   nearest-neighbour cloud is dense area samples, normals are vertex normals; physics uses the
-  CoACD decomposition of a closed mesh; an open scan mesh like kitchen5 is collided as it is in
-  PyBullet (a static concave mesh; the ``bullet`` extra), or else, in MuJoCo, through the surface
-  reconstructed from its vertices with a shell behind it (coarse; cached).
+  CoACD decomposition of a closed mesh; an open scan mesh like kitchen5 is a scan: each placement
+  is checked in MuJoCo on a height-field patch of the dense samples fitted around it
+  (:mod:`afford_sim.validation.scan_check`).
 - **A point cloud**: test points are cloud points moved onto their local planes; normals come
   from the file or are fitted and turned toward the cloud's centre (a heuristic for room scans, see
-  :mod:`afford_sim.geometry.normals`); physics reconstructs a surface first (open3d, the
-  ``recon`` extra) and decomposes it.
+  :mod:`afford_sim.geometry.normals`); physics checks each placement on a height-field patch of
+  the cloud fitted around it.
 """
 
 from __future__ import annotations
@@ -63,6 +63,10 @@ class DemoScene:
         ``pieces``.
     frame : OrientedScene, optional
         A file scene's way back to the file's frame (everything above is in its z-up frame).
+    scan : bool
+        A scan (a point cloud or an open scan mesh): each placement is checked on a
+        height-field patch of ``cloud`` fitted around it
+        (:mod:`afford_sim.validation.scan_check`) instead of ``pieces``.
     """
 
     label: str
@@ -73,6 +77,7 @@ class DemoScene:
     notes: list[str]
     concave: dict[str, TriangleMesh] | None = None
     frame: OrientedScene | None = None
+    scan: bool = False
 
 
 def default_kitchen_dir() -> Path:
@@ -217,24 +222,14 @@ def load_scene_file(
             # pose "penetrating"), so reconstruct a shelled surface from its vertices instead
             return pieces_from_geometry(PointCloud(geometry.vertices))
 
-        from afford_sim.validation.scene_input import concave_scan
+        from afford_sim.geometry.mesh import is_closed
 
-        concave = concave_scan(geometry)
-        if concave is not None:
-            try:
-                import pybullet  # noqa: F401
-
-                notes.append(
-                    "an open scan mesh: physics in PyBullet, which collides the mesh as it is "
-                    "(MuJoCo's convex pieces of a whole room are centimetres coarse)"
-                )
-            except ImportError:
-                concave = None
-                notes.append(
-                    "an open scan mesh checked in MuJoCo through a coarse surface "
-                    "reconstruction; `pip install -e '.[bullet]'` to collide the mesh itself "
-                    "in PyBullet"
-                )
+        scan = not is_closed(geometry.faces)
+        if scan:
+            notes.append(
+                "an open scan mesh: each placement is checked on a height-field patch of the "
+                "scan fitted around it (convex pieces of a whole room are centimetres coarse)"
+            )
 
         dense = sample_surface(geometry, dense_points, rng).points
         pick = rng.choice(len(geometry.vertices), size=min(n_test_points, len(geometry.vertices)),
@@ -242,7 +237,7 @@ def load_scene_file(
         normals = vertex_normals(geometry.vertices, geometry.faces)[pick]
         label = f"{p.name} (mesh, {len(geometry.vertices):,} vertices)"
         return DemoScene(label, dense, geometry.vertices[pick], normals, mesh_pieces, notes,
-                         concave, frame)  # fmt: skip
+                         None, frame, scan)  # fmt: skip
     from afford_sim.geometry.normals import fit_local_planes
 
     cloud = geometry.points
@@ -259,4 +254,4 @@ def load_scene_file(
         return pieces_from_geometry(geometry)  # surface reconstruction (open3d), then CoACD
 
     label = f"{p.name} (point cloud, {len(cloud):,} points)"
-    return DemoScene(label, cloud, on_plane, normals, cloud_pieces, notes, frame=frame)
+    return DemoScene(label, cloud, on_plane, normals, cloud_pieces, notes, frame=frame, scan=True)

@@ -82,10 +82,37 @@ def test_stable_and_penetrating_verdicts_with_summary(
     assert verdicts[2]["max_penetration_m"] == pytest.approx(0.05, abs=0.01)
     summary = result["summary"]
     assert summary["n"] == 3
-    assert summary["by_verdict"] == {"stable": 2, "unstable": 0, "penetrating": 1, "invalid": 0}
+    assert summary["by_verdict"] == {"stable": 2, "unstable": 0, "penetrating": 1, "invalid": 0,
+                                     "not_checkable": 0}  # fmt: skip
     assert summary["by_affordance"]["Place"] == {"stable": 1, "unstable": 0, "penetrating": 1,
-                                                 "invalid": 0}  # fmt: skip
+                                                 "invalid": 0, "not_checkable": 0}  # fmt: skip
     assert summary["by_affordance"]["Place-crackers-box"]["stable"] == 1
+
+
+def test_fill_is_judged_under_the_kitchen_tap(
+    kitchen: tuple[Path, dict[str, Any]], tmp_path: Path
+) -> None:
+    from afford_sim.geometry.primitives import revolve_profile
+
+    scene, doc = kitchen
+    cup = revolve_profile(np.array([[0.0, 0.0], [0.04, 0.0], [0.04, 0.095], [0.0, 0.095]]))
+    write_mesh(tmp_path / "cup.ply", cup)
+    tap = doc["tap_outlets"][0]
+    basin = next(s for s in doc["support_surfaces"] if s["name"] == tap["basin"])
+    x, y, _ = tap["point"]
+    on_table = _on_support(doc, "table")
+    above_it = [row[3] for row in on_table[:3]]
+    above_it[2] += 0.4
+    detections = [
+        {"affordance": "Fill", "object_mesh": "cup.ply", "pose": _pose(x, y, basin["height_m"])},
+        {"affordance": "Fill", "object_mesh": "cup.ply", "pose": on_table},
+        {"affordance": "Fill", "object_mesh": "cup.ply", "pose": on_table, "source": above_it},
+    ]
+    code, out = _run(tmp_path, scene, detections)
+    assert code == 0
+    verdicts = json.loads(out.read_text(encoding="utf-8"))["verdicts"]
+    assert [v["verdict"] for v in verdicts] == ["stable", "unstable", "stable"], verdicts
+    assert "nothing pours in" in verdicts[1]["reason"]
 
 
 def test_object_mesh_file_and_a_mesh_scene(tmp_path: Path) -> None:
@@ -208,22 +235,23 @@ def _floor_cloud(tmp_path: Path) -> Path:
     return tmp_path / "floor_scan.ply"
 
 
-def test_point_cloud_scene_without_open3d_exits_2_naming_the_extra(
+def test_point_cloud_scene_needs_no_reconstruction(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     import sys
 
     scene = _floor_cloud(tmp_path)
-    monkeypatch.setitem(sys.modules, "open3d", None)
+    monkeypatch.setitem(sys.modules, "open3d", None)  # each pose on a patch of the cloud
     det = [{"affordance": "Place", "object": "brick", "pose": _pose(0.0, 0.0, LIFT_M)}]
-    code, _ = _run(tmp_path, scene, det, "--cache-dir", str(tmp_path / "cache"))
-    assert code == 2
-    assert 'pip install "afford-sim[recon]"' in capsys.readouterr().err
+    code, out = _run(tmp_path, scene, det, "--cache-dir", str(tmp_path / "cache"))
+    assert code == 0
+    assert "height-field patches" in capsys.readouterr().out
+    verdicts = json.loads(out.read_text(encoding="utf-8"))["verdicts"]
+    assert [v["verdict"] for v in verdicts] == ["stable"], verdicts
 
 
 @pytest.mark.slow
-def test_point_cloud_scene_is_reconstructed(tmp_path: Path) -> None:
-    pytest.importorskip("open3d")
+def test_point_cloud_scene_is_checked_on_patches(tmp_path: Path) -> None:
     scene = _floor_cloud(tmp_path)
     det = [{"affordance": "Place", "object": "brick", "pose": _pose(0.0, 0.0, LIFT_M)},
            {"affordance": "Place", "object": "brick", "pose": _pose(0.1, 0.1, 0.2)}]  # fmt: skip
@@ -258,7 +286,7 @@ def test_no_rrd_without_the_option(kitchen: tuple[Path, dict[str, Any]], tmp_pat
     assert code == 0 and not list(tmp_path.glob("*.rrd"))
 
 
-def test_bullet_collides_an_open_scan_mesh_as_it_is(
+def test_an_open_scan_mesh_is_checked_on_patches_in_bullet(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     pytest.importorskip("pybullet")
@@ -279,12 +307,15 @@ def test_bullet_collides_an_open_scan_mesh_as_it_is(
         {"affordance": "Place", "object_mesh": "cube.ply", "pose": _pose(0.3, 0.2, LIFT_M)},
         {"affordance": "Place", "object_mesh": "cube.ply", "pose": _pose(0.3, 0.2, 0.05)},
         {"affordance": "Place", "object_mesh": "cube.ply", "pose": _pose(0.3, 0.2, -0.02)},
+        {"affordance": "Place", "object_mesh": "cube.ply", "pose": _pose(0.3, 0.2, -0.05)},
     ]
     code, out = _run(tmp_path, tmp_path / "scan.ply", detections, "--engine", "bullet")
     assert code == 0
-    assert "concave mesh" in capsys.readouterr().out
+    assert "height-field patches" in capsys.readouterr().out
     verdicts = json.loads(out.read_text(encoding="utf-8"))["verdicts"]
-    assert [v["verdict"] for v in verdicts] == ["stable", "unstable", "penetrating"], verdicts
+    assert [v["verdict"] for v in verdicts] == ["stable", "unstable", "stable", "penetrating"]
+    assert verdicts[2]["release_lift_m"] == pytest.approx(0.02, abs=2e-3)  # lifted out, held
+    assert verdicts[0]["release_lift_m"] == 0.0
 
 
 def test_a_camera_frame_scene_is_checked_in_the_frame_its_detections_were_made_in(

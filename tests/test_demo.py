@@ -112,7 +112,7 @@ def test_without_opengl_the_kitchen_mesh_is_sampled(monkeypatch: pytest.MonkeyPa
 
 
 @pytest.mark.slow
-def test_a_cloud_scene_without_the_recon_extra_still_detects(
+def test_a_cloud_scene_is_checked_without_the_recon_extra(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from afford_sim import demo_run
@@ -130,8 +130,8 @@ def test_a_cloud_scene_without_the_recon_extra_still_detects(
     def no_open3d(*args: object, **kwargs: object) -> None:
         raise DependencyNotInstalled('point clouds need open3d: pip install "afford-sim[recon]"')
 
-    monkeypatch.setattr(scene_input, "pieces_from_geometry", no_open3d)
+    monkeypatch.setattr(scene_input, "pieces_from_geometry", no_open3d)  # never needed: patches
     summary = demo_run.run_demo(tmp_path / "out", scene=tmp_path / "table.ply", n_points=6)
-    assert summary["n_checked"] == 0 and any("no physics check" in n for n in summary["notes"])
+    assert not any("no physics check" in n for n in summary["notes"])
     for name in DEMO_FILES:
         assert (tmp_path / "out" / name).is_file(), name

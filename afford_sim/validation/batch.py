@@ -18,7 +18,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from afford_sim._typing import Pose
+from afford_sim._typing import Points3, Pose
 from afford_sim.errors import ConfigError, ShapeError
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.mujoco_scene import PhysicsScene
@@ -35,6 +35,7 @@ def validate_poses_in(
     config: ValidationConfig | None = None,
     *,
     supports: Sequence[str | None] | None = None,
+    sources_world: Points3 | None = None,
     threads: int = 1,
 ) -> list[PoseValidation]:
     """Validate many poses of the model's object, optionally on several threads.
@@ -51,6 +52,9 @@ def validate_poses_in(
         Tolerances and physics settings (applied to the shared model once, before stepping).
     supports : sequence of (str or None), optional
         One support per pose (``None``: inferred); all inferred by default.
+    sources_world : (k, 3) float64, optional
+        Tap outlets for every Fill pose (world frame, metres); without any a Fill is
+        ``"not_checkable"``.
     threads : int
         Threads to use; 0 means one per CPU core. One thread runs the plain serial loop.
 
@@ -82,7 +86,7 @@ def validate_poses_in(
     n_threads = min(max(1, threads or (os.cpu_count() or 1)), max(1, k))
     apply_options(physics.model, config)
     if n_threads == 1:
-        return [validate_pose_in(physics, T, a, config, support=s)
+        return [validate_pose_in(physics, T, a, config, support=s, sources_world=sources_world)
                 for T, a, s in zip(poses, kinds, wanted, strict=True)]  # fmt: skip
 
     views: queue.SimpleQueue[PhysicsScene] = queue.SimpleQueue()
@@ -93,7 +97,8 @@ def validate_poses_in(
     def check(i: int) -> PoseValidation:
         view = views.get()
         try:
-            return validate_pose_in(view, poses[i], kinds[i], config, support=wanted[i])
+            return validate_pose_in(view, poses[i], kinds[i], config, support=wanted[i],
+                                    sources_world=sources_world)  # fmt: skip
         finally:
             views.put(view)
 

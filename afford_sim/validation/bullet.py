@@ -1,10 +1,13 @@
 """The pose check of :mod:`afford_sim.validation.settle` in PyBullet, to cross-check MuJoCo.
 
-The same steps and the same :class:`~afford_sim.validation.config.ValidationConfig` thresholds:
-penetration at the predicted pose (closest points deeper than ``max_penetration_m``), a drop from
-``clearance_m``, a settle phase ending once the speeds stay under ``settle_qvel_tol_*`` for
-``settle_window_s``, the settled-pose limits, the hold-drift limits, and the affordance criteria
-(touching the support; Fill: opening axis up; Hang: not on the floor, nothing pushing up from
+The same protocol (:mod:`afford_sim.validation.protocol`) and the same
+:class:`~afford_sim.validation.config.ValidationConfig` thresholds: penetration at the predicted
+pose (closest points deeper than ``max_penetration_m``; a pose in a scanned surface lifted out
+by at most ``max_release_lift_m``), a release ``clearance_m`` above it, a settle phase ending once
+the speeds stay under ``settle_qvel_tol_*`` for ``settle_window_s``, the settled-pose limits, the
+hold-drift limits, the stability conditions (final speed, the support's upward normal force, the
+centre of mass over the contact footprint) and the affordance criteria (touching the support;
+Fill: opening axis up and under a source; Hang: not on the floor, nothing pushing up from
 below). Friction: the lateral, spinning and rolling coefficients of ``config.friction`` on every
 body.
 
@@ -27,13 +30,12 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from afford_sim._checks import check_pose
-from afford_sim._typing import Points3, Pose
+from afford_sim._typing import Points3, Pose, Vector3
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.bullet_scene import (
     CONTACT_MARGIN_M,
@@ -42,9 +44,11 @@ from afford_sim.validation.bullet_scene import (
     require_pybullet,
 )
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.protocol import drop_and_hold, penetration_verdict, resolve_support
+from afford_sim.validation.criteria import ContactForce
+from afford_sim.validation.protocol import check_pose as run_protocol
+from afford_sim.validation.protocol import resolve_support
 from afford_sim.validation.result import PoseValidation
-from afford_sim.validation.settle import affordance_kind
+from afford_sim.validation.settle import affordance_kind, check_sources
 from afford_sim.validation.trajectory import Trajectory
 
 __all__ = ["BulletScene", "build_bullet_scene", "require_pybullet", "validate_pose_bullet",
@@ -61,6 +65,7 @@ def validate_pose_bullet(
     config: ValidationConfig | None = None,
     *,
     support: str | None = None,
+    sources_world: Points3 | None = None,
     density_kg_m3: float | None = None,
     cache_dir: str | Path | None = None,
 ) -> PoseValidation:
@@ -70,7 +75,8 @@ def validate_pose_bullet(
     kind = affordance_kind(affordance)
     with build_bullet_scene(scene, object_mesh, config, density_kg_m3=density_kg_m3,
                             cache_dir=cache_dir) as world:  # fmt: skip
-        return validate_pose_bullet_in(world, T, kind, config, support=support)
+        return validate_pose_bullet_in(world, T, kind, config, support=support,
+                                       sources_world=sources_world)  # fmt: skip
 
 
 def validate_pose_bullet_in(
@@ -80,31 +86,23 @@ def validate_pose_bullet_in(
     config: ValidationConfig | None = None,
     *,
     support: str | None = None,
+    sources_world: Points3 | None = None,
     trajectory: Trajectory | None = None,
 ) -> PoseValidation:
     """:func:`~afford_sim.validation.settle.validate_pose_in` in PyBullet (reuses the world).
 
-    Support inference and trajectory recording work as there, through the same protocol.
+    Support inference, Fill sources and trajectory recording work as there, through the same
+    protocol.
     """
     config = config or ValidationConfig()
     T = check_pose(T_world_object, "T_world_object")
     kind = affordance_kind(affordance)
+    sources = check_sources(sources_world)
     scene.p.setPhysicsEngineParameter(fixedTimeStep=config.timestep_s,
                                       physicsClientId=scene.client)  # fmt: skip
-    if trajectory is not None:
-        trajectory.clear()
     found, inferred = resolve_support(scene.hulls, scene.points_object, T, kind, support, config)
-    scene.set_pose(T)
-    points = scene.closest(0.0)
-    depth = max([0.0, *(-d for _, d, _, _ in points)])
-    engine = _BulletEngine(scene)
-    if verdict := penetration_verdict(depth, engine.touching(), config):
-        return replace(verdict, support=found, support_inferred=inferred)
-    T_lift = T.copy()
-    T_lift[2, 3] += config.clearance_m
-    scene.set_pose(T_lift)
-    return drop_and_hold(engine, T, kind, found, depth, config, inferred=inferred,
-                         trajectory=trajectory)  # fmt: skip
+    return run_protocol(_BulletEngine(scene), T, kind, found, config, inferred=inferred,
+                        sources_world=sources, trajectory=trajectory)  # fmt: skip
 
 
 class _BulletEngine:
@@ -112,12 +110,33 @@ class _BulletEngine:
 
     def __init__(self, scene: BulletScene) -> None:
         self.scene = scene
+        self.mass_kg = scene.mass_kg
+        self.points_object = scene.points_object
+
+    def set_pose(self, T_world_object: Pose) -> None:
+        self.scene.set_pose(T_world_object)
 
     def step(self, n: int) -> None:
         self.scene.step(n)
 
     def object_pose(self) -> Pose:
         return self.scene.object_pose()
+
+    def centre_of_mass(self) -> Vector3:
+        T = self.scene.object_pose()
+        return T[:3, :3] @ self.scene.com_object + T[:3, 3]
+
+    def penetration(self) -> tuple[float, float]:
+        solid = surface = 0.0
+        for name, distance, _, _ in self.scene.closest(0.0):
+            if name in self.scene.surface_names:
+                surface = max(surface, -distance)
+            else:
+                solid = max(solid, -distance)
+        return solid, surface
+
+    def contact_forces(self) -> list[ContactForce]:
+        return [ContactForce(name, pos, force) for name, pos, force in self.scene.contacts()]
 
     def velocities(self) -> tuple[float, float]:
         return self.scene.velocities()

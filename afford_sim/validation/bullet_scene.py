@@ -80,6 +80,9 @@ class BulletScene:
         the principal axes; :meth:`set_pose` and :meth:`object_pose` convert).
     points_object : (n, 3) float64
         Vertices of the object's collision pieces, object frame, metres.
+    surface_names : frozenset of str
+        Scene pieces that are scanned surfaces (the concave meshes): a pose starting in them
+        is lifted out instead of being ``"penetrating"``.
     """
 
     def __init__(
@@ -92,6 +95,7 @@ class BulletScene:
         T_object_inertial: Pose,
         points_object: Points3,
         pieces_world: Mapping[str, Points3] | None = None,
+        surface_names: frozenset[str] = frozenset(),
     ) -> None:
         self.p = p
         self.client = client
@@ -102,7 +106,13 @@ class BulletScene:
         self._T_inertial_object = np.linalg.inv(T_object_inertial)
         self.points_object = points_object
         self.pieces_world: Mapping[str, Points3] = dict(pieces_world or {})
+        self.surface_names = surface_names
         self._hulls: SceneHulls | None = None
+
+    @property
+    def com_object(self) -> np.ndarray:
+        """Centre of mass of the object, object frame, metres."""
+        return np.asarray(self._T_object_inertial[:3, 3], dtype=np.float64)
 
     @property
     def hulls(self) -> SceneHulls:
@@ -161,6 +171,22 @@ class BulletScene:
         for _ in range(n):
             self.p.stepSimulation(physicsClientId=self.client)
 
+    def contacts(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """Return the contacts of the last step: (scene name, point, normal force on the object).
+
+        The point is on the scene piece (world frame, metres); the force is the normal force
+        the piece exerts on the object (world frame, newtons).
+        """
+        out = []
+        for c in self.p.getContactPoints(bodyA=self.body, physicsClientId=self.client):
+            name = self.scene_bodies.get(int(c[2]))
+            if name is None:
+                continue
+            # c[7]: normal on B (scene) pointing towards A (object); c[9]: normal force
+            out.append((name, np.array(c[6], dtype=np.float64),
+                        float(c[9]) * np.array(c[7], dtype=np.float64)))  # fmt: skip
+        return out
+
     def closest(self, distance_m: float) -> list[tuple[str, float, float, float]]:
         """Return the scene points within ``distance_m`` of the object.
 
@@ -200,7 +226,8 @@ def build_bullet_scene(
     cache_dir : str or Path, optional
         Cache of convex decompositions.
     concave_pieces : mapping of str to TriangleMesh, optional
-        Static concave meshes (world frame), collided as triangle meshes.
+        Static concave meshes (world frame), collided as triangle meshes: scanned surfaces
+        (a pose starting in them is lifted out, not ``"penetrating"``).
 
     Returns
     -------
@@ -298,6 +325,6 @@ def build_bullet_scene(
     points = np.concatenate(object_pieces)
     hull_pieces = {**pieces, **{n: m.vertices for n, m in (concave_pieces or {}).items()}}
     return BulletScene(p, client, body, scene_bodies, mass, T_object_inertial, points,
-                       hull_pieces)  # fmt: skip
+                       hull_pieces, frozenset(concave_pieces or {}))  # fmt: skip
 
 

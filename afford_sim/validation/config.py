@@ -34,10 +34,16 @@ class ValidationConfig:
     density_kg_m3 : float
         Object density used when the caller gives none, kg/m^3 (500: light wood).
     clearance_m : float
-        Height the object is lifted along world +z before the drop, metres.
+        Height above the (freed) predicted pose at which the object is released, metres.
     max_penetration_m : float
-        A predicted pose whose deepest contact is deeper than this is ``"penetrating"`` and is not
-        simulated, metres.
+        A predicted pose deeper than this inside a closed solid (a convex scene piece) is
+        ``"penetrating"`` and is not simulated; a pose deeper than this in a scanned surface is
+        lifted out (``max_release_lift_m``). Metres.
+    max_release_lift_m : float
+        Largest lift along world +z that may free a predicted pose from a scanned surface
+        (height-field patches, open scan meshes) before the release; a pose still inside after
+        it is ``"penetrating"``. Metres (3 cm: a scan's noise and a detector's error, not a
+        pose inside a thing).
     settle_time_s : float
         Longest settle phase, seconds; the phase ends early once the object is at rest.
     settle_min_time_s : float
@@ -61,9 +67,22 @@ class ValidationConfig:
         Largest drift of the object during the hold phase, metres.
     max_hold_rotation_rad : float
         Largest rotation during the hold phase, radians (2 degrees).
+    max_final_speed_m_s : float
+        Largest linear speed of the object at the end of the hold, m/s (3 mm/s).
+    support_force_ratio_range : tuple of 2 float
+        Range of the upward component of the support's summed normal forces at the end of the
+        hold, as a multiple of the object's weight (dimensionless): the support must carry the
+        object.
+    com_footprint_margin_m : float
+        Largest distance of the centre of mass, seen from above, outside the convex hull of the
+        support's contact points at the end of the hold, metres.
     max_fill_tilt_rad : float
         For Fill, the largest angle between the object's +z (its opening axis) and world +z,
         radians (30 degrees).
+    fill_rim_band_m : float
+        For Fill, the object's vertices within this distance below its top (object frame) are
+        its rim; the opening is the rim's xy box (centre) and half its smaller side (radius),
+        metres.
     rest_contact_band_m : float
         For Hang, a contact within this height of the object's lowest point, pushing it up, means
         the object stands on something instead of hanging, metres.
@@ -99,6 +118,7 @@ class ValidationConfig:
     density_kg_m3: float = 500.0
     clearance_m: float = 0.005
     max_penetration_m: float = 0.001
+    max_release_lift_m: float = 0.03
     settle_time_s: float = 2.0
     settle_min_time_s: float = 0.1
     settle_window_s: float = 0.05
@@ -110,7 +130,11 @@ class ValidationConfig:
     hold_time_s: float = 2.0
     max_hold_translation_m: float = 0.001
     max_hold_rotation_rad: float = math.radians(2.0)
+    max_final_speed_m_s: float = 0.003
+    support_force_ratio_range: tuple[float, float] = (0.8, 1.25)
+    com_footprint_margin_m: float = 0.005
     max_fill_tilt_rad: float = math.radians(30.0)
+    fill_rim_band_m: float = 0.005
     rest_contact_band_m: float = 0.003
     rest_normal_min_z: float = 0.7
     support_band_m: float = 0.003
@@ -141,6 +165,12 @@ class ValidationConfig:
             raise ConfigError(
                 f"ValidationConfig.settle_min_time_s ({self.settle_min_time_s} s) exceeds "
                 f"settle_time_s ({self.settle_time_s} s); lower the first or raise the second"
+            )
+        force_range = self.support_force_ratio_range
+        if len(force_range) != 2 or force_range[0] > force_range[1]:
+            raise ConfigError(
+                f"ValidationConfig.support_force_ratio_range: expected (low, high) with low <= "
+                f"high, found {self.support_force_ratio_range!r}; (0.8, 1.25) is the default"
             )
         if self.density_kg_m3 <= 0:
             raise ConfigError(

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -306,6 +306,9 @@ class PhysicsScene:
     pieces_world : mapping of str to (n, 3) float64
         The static scene pieces the model was built from (world frame, metres); support
         inference reads their hulls (:attr:`hulls`).
+    surface_geoms : frozenset of int
+        Ids of the scene geoms that are scanned surfaces rather than closed solids (a pose
+        starting in them is lifted out, see :mod:`afford_sim.validation.protocol`).
     """
 
     model: Any
@@ -315,7 +318,16 @@ class PhysicsScene:
     mass_kg: float
     points_object: Points3
     pieces_world: Mapping[str, Points3] = field(default_factory=dict)
+    surface_geoms: frozenset[int] = frozenset()
     _hulls: SceneHulls | None = field(default=None, init=False, repr=False)
+
+    @property
+    def com_object(self) -> Array:
+        """Centre of mass of the object, object frame (the free body's frame), metres."""
+        import mujoco
+
+        body = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "object")
+        return np.asarray(self.model.body_ipos[body], dtype=np.float64)
 
     @property
     def hulls(self) -> SceneHulls:
@@ -334,7 +346,7 @@ class PhysicsScene:
 
         view = PhysicsScene(self.model, mujoco.MjData(self.model), self.scene_geom_names,
                             self.n_scene_geoms, self.mass_kg, self.points_object,
-                            self.pieces_world)  # fmt: skip
+                            self.pieces_world, self.surface_geoms)  # fmt: skip
         view._hulls = self.hulls
         return view
 
@@ -363,6 +375,7 @@ def build_physics_scene(
     *,
     density_kg_m3: float | None = None,
     cache_dir: str | Path | None = None,
+    surface_pieces: Collection[str] = (),
 ) -> PhysicsScene:
     """Compile the validation model of a scene and a query object.
 
@@ -378,6 +391,9 @@ def build_physics_scene(
         Object density; ``config.density_kg_m3`` by default.
     cache_dir : str or Path, optional
         Cache of convex decompositions (see :func:`object_convex_pieces`).
+    surface_pieces : collection of str
+        Names of pieces that approximate a scanned surface (no trustworthy inside): a pose
+        starting in them is lifted out instead of being ``"penetrating"``.
 
     Returns
     -------
@@ -417,4 +433,6 @@ def build_physics_scene(
         ) from err
     data = mujoco.MjData(model)
     points = np.concatenate(object_pieces)
-    return PhysicsScene(model, data, tuple(pieces), len(pieces), mass, points, pieces)
+    names = tuple(pieces)
+    surface = frozenset(k for k, name in enumerate(names) if name in set(surface_pieces))
+    return PhysicsScene(model, data, names, len(pieces), mass, points, pieces, surface)

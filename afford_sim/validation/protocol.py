@@ -1,10 +1,26 @@
-"""The drop-settle-hold protocol and the affordance criteria, shared by every physics engine.
+"""The release-settle-hold protocol and its verdict rules, shared by every physics engine.
 
 An engine (MuJoCo in :mod:`afford_sim.validation.settle`, PyBullet in
-:mod:`afford_sim.validation.bullet`) only steps, reports the object's pose, speeds and contacts,
-and says whether its state diverged. The judgement, with every threshold of
-:class:`~afford_sim.validation.config.ValidationConfig`, is written once here so that the two
-engines apply exactly the same criteria.
+:mod:`afford_sim.validation.bullet`) only poses and steps the object and reports its pose,
+speeds, penetration and contacts. The judgement, with every threshold of
+:class:`~afford_sim.validation.config.ValidationConfig`, is written once here (and in
+:mod:`afford_sim.validation.criteria`) so that both engines apply the same rules:
+
+1. **Release, as a robot would.** At the predicted pose, a contact deeper than
+   ``max_penetration_m`` with a *closed solid* (a convex scene piece: a table, a wall) makes the
+   pose ``"penetrating"``. A scan *surface* (a height-field patch of a point cloud, an open scan
+   mesh) has no trustworthy inside: a pose that starts in it is lifted along +z until it is
+   free, by at most ``max_release_lift_m`` (``"penetrating"`` when that does not free it, or
+   when the lift runs it into a closed solid). The lift is reported as ``release_lift_m``. The
+   object is then released at rest ``clearance_m`` above the freed pose.
+2. **Settle** until at rest (:func:`settle`). The settled pose is judged against the predicted
+   one in the support plane (x, y) and in rotation; vertically, a pose may end anywhere between
+   the predicted height and the lifted one (the lift is no error), and the offset outside that
+   range counts (a pose predicted 5 cm in the air is 5 cm off).
+3. **Hold** ``hold_time_s``; the drift must stay under ``max_hold_*``.
+4. **Judge** (:mod:`afford_sim.validation.criteria`): touching the support as the affordance
+   requires; at rest, carried and balanced on the support; Fill also under a known source. A
+   Fill with no source known is ``"not_checkable"`` (never stable; nothing is simulated).
 """
 
 from __future__ import annotations
@@ -14,28 +30,51 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from afford_sim._typing import Points3, Pose
+from afford_sim._typing import Points3, Pose, Vector3
 from afford_sim.validation.config import ValidationConfig
+from afford_sim.validation.criteria import (
+    ContactForce,
+    affordance_failure,
+    fill_opening,
+    fill_source_failure,
+    measure_stability,
+    stability_failure,
+)
 from afford_sim.validation.result import PoseValidation
-from afford_sim.validation.support import SceneHulls, in_part, infer_support, part_of
+from afford_sim.validation.support import SceneHulls, infer_support
 from afford_sim.validation.trajectory import RecordingEngine, Trajectory
 
 __all__ = [
     "AffordanceKind",
     "Engine",
-    "affordance_failure",
-    "drop_and_hold",
+    "check_pose",
     "motion",
-    "penetration_verdict",
+    "release_lift",
     "resolve_support",
     "settle",
+    "settled_error",
 ]
 
 AffordanceKind = Literal["place", "hang", "fill"]
 
+_MIN_LIFT_STEP_M = 5e-4
+"""Smallest step of the release lift, metres: bounds the loop when ``max_penetration_m`` is 0
+(numerical, not a validation tolerance)."""
+
 
 class Engine(Protocol):
     """What the protocol needs from a physics engine holding one free object."""
+
+    @property
+    def mass_kg(self) -> float:
+        """Object mass, kilograms."""
+
+    @property
+    def points_object(self) -> Points3:
+        """(n, 3) float64 collision vertices of the object, object frame, metres."""
+
+    def set_pose(self, T_world_object: Pose) -> None:
+        """Put the object at ``T_world_object`` at rest (time and warnings cleared)."""
 
     def step(self, n: int) -> None:
         """Advance the simulation by ``n`` timesteps."""
@@ -43,14 +82,23 @@ class Engine(Protocol):
     def object_pose(self) -> Pose:
         """Return ``T_world_object`` of the free object now."""
 
+    def centre_of_mass(self) -> Vector3:
+        """Return the object's centre of mass now, world frame, metres."""
+
     def velocities(self) -> tuple[float, float]:
         """Return the object's linear (m/s) and angular (rad/s) speeds."""
 
     def divergence(self, config: ValidationConfig) -> str:
         """Return why the state is invalid ('' when it is fine)."""
 
+    def penetration(self) -> tuple[float, float]:
+        """Return the deepest penetration (m, >= 0) into closed solids and into scan surfaces."""
+
     def touching(self) -> tuple[str, ...]:
         """Return the sorted names of the scene geoms the object touches."""
+
+    def contact_forces(self) -> list[ContactForce]:
+        """Return every object-scene contact with the normal force on the object (world, N)."""
 
     def standing_on(self, T_world_object: Pose, config: ValidationConfig) -> str:
         """Return the name of a scene geom that carries the object from below ('' if none)."""
@@ -61,23 +109,27 @@ def motion(T_a: Pose, T_b: Pose) -> tuple[float, float]:
     if not np.all(np.isfinite(T_b)):
         return float("nan"), float("nan")
     dt = float(np.linalg.norm(T_b[:3, 3] - T_a[:3, 3]))
+    return dt, _rotation(T_a, T_b)
+
+
+def _rotation(T_a: Pose, T_b: Pose) -> float:
     r = T_a[:3, :3].T @ T_b[:3, :3]
     sin = 0.5 * float(np.linalg.norm([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]))
-    return dt, float(np.arctan2(sin, 0.5 * (np.trace(r) - 1.0)))  # exact near 0, unlike arccos
+    return float(np.arctan2(sin, 0.5 * (np.trace(r) - 1.0)))  # exact near 0, unlike arccos
 
 
-def penetration_verdict(
-    depth_m: float, contacts: tuple[str, ...], config: ValidationConfig
-) -> PoseValidation | None:
-    """Return the ``"penetrating"`` verdict when the start is too deep, else ``None``."""
-    if depth_m <= config.max_penetration_m:
-        return None
-    return PoseValidation(
-        "penetrating",
-        f"the predicted pose interpenetrates the scene by {depth_m * 1e3:.2f} mm "
-        f"(limit {config.max_penetration_m * 1e3:.2f} mm)",
-        translation_m=depth_m, contacts=contacts, max_penetration_m=depth_m,
-    )  # fmt: skip
+def settled_error(T_predicted: Pose, T_settled: Pose, lift_m: float) -> tuple[float, float]:
+    """Return how far a settled pose is from the predicted one (m, rad; NaN if not finite).
+
+    The translation is the distance in the support plane (x, y) combined with the vertical
+    offset outside ``[0, lift_m]`` above the predicted height: ending up to the release lift
+    higher than predicted is no error, ending lower is.
+    """
+    if not np.all(np.isfinite(T_settled)):
+        return float("nan"), float("nan")
+    d = T_settled[:3, 3] - T_predicted[:3, 3]
+    dz = float(d[2]) - float(np.clip(d[2], 0.0, lift_m))
+    return float(np.hypot(np.hypot(d[0], d[1]), dz)), _rotation(T_predicted, T_settled)
 
 
 def settle(engine: Engine, config: ValidationConfig) -> tuple[bool, float, str]:
@@ -122,119 +174,165 @@ def resolve_support(
     return infer_support(hulls, points_object, T_world_object, kind, config), True
 
 
-def _carries(geom: str, support: str, inferred: bool) -> bool:
-    """Whether a touching scene geom belongs to the support (any geom when ``support`` is '')."""
-    if not support:
-        return True
-    return part_of(geom) == support if inferred else in_part(geom, support)
-
-
-def affordance_failure(
-    engine: Engine,
-    kind: AffordanceKind,
-    T_world_object: Pose,
-    support: str | None,
-    config: ValidationConfig,
-    *,
-    inferred: bool = False,
-) -> str:
-    """Return why the affordance's own criterion fails ('' when it holds).
-
-    ``support`` is a part or geom name given by the caller (a geom carries it when it is that
-    name or lies under it, ``"<support>/..."``; ``table_1`` does not match ``table_10/0``), or a
-    part name when ``inferred`` (the geom's part must equal it); ``None`` or ``""``: any scene
-    geom. Place and Fill must not
-    touch the floor unless the support is the floor; Hang must not touch it at all.
-    """
-    support = support or ""
-    contacts = engine.touching()
-    carriers = [c for c in contacts if _carries(c, support, inferred)]
-    what = f"its support {support!r}" if support else "any scene geom"
-    if not carriers:
-        return f"{kind}: not touching {what} after the hold (touching {list(contacts)})"
-    floor = [c for c in contacts if in_part(c, config.floor_prefix)]
-    if kind == "hang" and floor:
-        return f"hang: lying on the floor ({floor[0]}), not hanging"
-    if floor and support and not in_part(support, config.floor_prefix):
-        return f"{kind}: resting on the floor ({floor[0]}), not only on its support {support!r}"
-    if kind == "fill":
-        tilt = float(np.arccos(np.clip(T_world_object[2, 2], -1.0, 1.0)))
-        if tilt > config.max_fill_tilt_rad:
-            return (f"fill: the opening axis is {np.degrees(tilt):.1f} deg from up "
-                    f"(limit {np.degrees(config.max_fill_tilt_rad):.0f} deg)")  # fmt: skip
-    if kind == "hang":
-        standing = engine.standing_on(T_world_object, config)
-        if standing:
-            return f"hang: standing on {standing!r} below it, not hanging"
-    return ""
-
-
-def drop_and_hold(
-    engine: Engine,
-    T_world_object: Pose,
-    kind: AffordanceKind,
-    support: str | None,
-    depth_m: float,
-    config: ValidationConfig,
-    *,
-    inferred: bool = False,
-    trajectory: Trajectory | None = None,
-) -> PoseValidation:
-    """Settle and hold an object already lifted above its predicted pose, and judge it.
+def release_lift(
+    engine: Engine, T_world_object: Pose, config: ValidationConfig
+) -> tuple[float, float, PoseValidation | None]:
+    """Free the predicted pose by lifting it out of scan surfaces (step 1 of the protocol).
 
     Parameters
     ----------
     engine : Engine
-        The simulation, with the object released at rest ``clearance_m`` above the pose.
+        The simulation, with the object already at ``T_world_object`` (:meth:`Engine.set_pose`).
     T_world_object : (4, 4) float64
-        The predicted pose (not the lifted one).
+        The predicted pose.
+    config : ValidationConfig
+        Supplies ``max_penetration_m`` and ``max_release_lift_m``.
+
+    Returns
+    -------
+    lift_m : float
+        Lift along +z that frees the pose, metres (0 when it starts free).
+    depth_m : float
+        Deepest penetration at the predicted pose, metres.
+    verdict : PoseValidation or None
+        The ``"penetrating"`` verdict, or ``None`` when the pose is free after ``lift_m``; the
+        engine is left at the last pose tried.
+    """
+    tol = config.max_penetration_m
+    solid, surface = engine.penetration()
+    depth = max(solid, surface)
+    lift = 0.0
+
+    def penetrating(why: str) -> PoseValidation:
+        return PoseValidation("penetrating", why, translation_m=depth, contacts=engine.touching(),
+                              max_penetration_m=depth, release_lift_m=lift)  # fmt: skip
+
+    if solid > tol:
+        return lift, depth, penetrating(
+            f"the predicted pose is {solid * 1e3:.2f} mm inside a closed solid of the scene "
+            f"(limit {tol * 1e3:.2f} mm)"
+        )
+    while surface > tol:
+        if lift >= config.max_release_lift_m:
+            return lift, depth, penetrating(
+                f"the predicted pose is {depth * 1e3:.2f} mm inside the scanned surface and a "
+                f"{config.max_release_lift_m * 1e3:.0f} mm lift does not free it "
+                f"({surface * 1e3:.2f} mm still inside)"
+            )
+        lift = min(lift + max(surface, _MIN_LIFT_STEP_M), config.max_release_lift_m)
+        T_lift = T_world_object.copy()
+        T_lift[2, 3] += lift
+        engine.set_pose(T_lift)
+        solid, surface = engine.penetration()
+        if solid > tol:
+            return lift, depth, penetrating(
+                f"lifting the pose {lift * 1e3:.1f} mm out of the scanned surface runs it "
+                f"{solid * 1e3:.2f} mm into a closed solid above"
+            )
+    return lift, depth, None
+
+
+def check_pose(
+    engine: Engine,
+    T_world_object: Pose,
+    kind: AffordanceKind,
+    support: str,
+    config: ValidationConfig,
+    *,
+    inferred: bool = False,
+    sources_world: Points3 | None = None,
+    trajectory: Trajectory | None = None,
+) -> PoseValidation:
+    """Release, settle, hold and judge one predicted pose (the whole protocol).
+
+    Parameters
+    ----------
+    engine : Engine
+        The simulation holding the object (its state is overwritten).
+    T_world_object : (4, 4) float64
+        The predicted pose.
     kind : {"place", "hang", "fill"}
         Affordance criterion.
-    support : str or None
+    support : str
         Part or geom name that must carry the object (matched by path segment, see
         :func:`~afford_sim.validation.support.in_part`), or with ``inferred`` a part name
-        (:func:`resolve_support`); ``None`` or ``""``: any scene geom.
-    depth_m : float
-        Penetration measured at the predicted pose, metres (reported).
+        (:func:`resolve_support`); ``""``: any scene geom.
     config : ValidationConfig
         Thresholds.
     inferred : bool
         Whether ``support`` was inferred (reported, and matched by part).
+    sources_world : (k, 3) float64, optional
+        Where a Fill's liquid comes from (tap outlets), world frame, metres; without one a
+        Fill is ``"not_checkable"``. Ignored for Place and Hang.
     trajectory : Trajectory, optional
-        Filled with the object's pose every ``trajectory.every_s`` from the release (the lifted
-        start) to the final pose; the verdict does not depend on it.
+        Filled with the object's pose every ``trajectory.every_s`` from the release to the
+        final pose; left empty when nothing is simulated. The verdict does not depend on it.
 
     Returns
     -------
     verdict : PoseValidation
-        ``"stable"``, ``"unstable"`` or ``"invalid"``, with ``support`` and
-        ``support_inferred`` filled in.
+        With ``support``, ``support_inferred`` and ``release_lift_m`` filled in.
     """
+    if trajectory is not None:
+        trajectory.clear()
+    result = _check_pose(engine, T_world_object, kind, support, config, inferred,
+                         sources_world, trajectory)  # fmt: skip
+    return replace(result, support=support, support_inferred=inferred)
+
+
+def _check_pose(
+    engine: Engine,
+    T: Pose,
+    kind: AffordanceKind,
+    support: str,
+    config: ValidationConfig,
+    inferred: bool,
+    sources: Points3 | None,
+    trajectory: Trajectory | None,
+) -> PoseValidation:
+    if kind == "fill" and (sources is None or len(sources) == 0):
+        return PoseValidation(
+            "not_checkable",
+            "fill: not checkable: no source (tap outlet) is known; give the scene's annotations "
+            'or a "source": [x, y, z] in the detection',
+        )
+    engine.set_pose(T)
+    if bad := engine.divergence(config):
+        return PoseValidation("invalid", bad, float("nan"), float("nan"))
+    lift, depth, verdict = release_lift(engine, T, config)
+    if verdict is not None:
+        return verdict
+    T_release = T.copy()
+    T_release[2, 3] += lift + config.clearance_m
+    engine.set_pose(T_release)
     recorder = RecordingEngine(engine, trajectory, config) if trajectory is not None else None
-    result = _drop_and_hold(recorder or engine, T_world_object, kind, support or "", depth_m,
-                            config, inferred)  # fmt: skip
+    result = _settle_and_judge(recorder or engine, T, kind, support, depth, lift, config,
+                               inferred, sources)  # fmt: skip
     if recorder is not None:
         recorder.finish()
-    return replace(result, support=support or "", support_inferred=inferred)
+    return result
 
 
-def _drop_and_hold(
+def _settle_and_judge(
     engine: Engine,
     T_world_object: Pose,
     kind: AffordanceKind,
     support: str,
     depth_m: float,
+    lift_m: float,
     config: ValidationConfig,
     inferred: bool,
+    sources: Points3 | None,
 ) -> PoseValidation:
+    nan = float("nan")
     settled, t_settle, bad = settle(engine, config)
     if bad:
-        return PoseValidation("invalid", bad, float("nan"), float("nan"), t_settle,
-                              max_penetration_m=depth_m)  # fmt: skip
+        return PoseValidation("invalid", bad, nan, nan, t_settle, max_penetration_m=depth_m,
+                              release_lift_m=lift_m)  # fmt: skip
     T_settled = engine.object_pose()
-    dt, dr = motion(T_world_object, T_settled)
+    dt, dr = settled_error(T_world_object, T_settled, lift_m)
     moved = PoseValidation("unstable", "", dt, dr, t_settle, contacts=engine.touching(),
-                           max_penetration_m=depth_m)  # fmt: skip
+                           max_penetration_m=depth_m, release_lift_m=lift_m)  # fmt: skip
     if not settled:
         return replace(moved, reason=f"did not come to rest within {config.settle_time_s} s")
     if dt > config.max_settle_translation_m or dr > config.max_settle_rotation_rad:
@@ -246,12 +344,21 @@ def _drop_and_hold(
         )
     engine.step(config.steps(config.hold_time_s))
     if bad := engine.divergence(config):
-        return PoseValidation("invalid", bad, float("nan"), float("nan"), t_settle,
-                              max_penetration_m=depth_m)  # fmt: skip
+        return PoseValidation("invalid", bad, nan, nan, t_settle, max_penetration_m=depth_m,
+                              release_lift_m=lift_m)  # fmt: skip
     T_held = engine.object_pose()
     ht, hr = motion(T_settled, T_held)
-    dt, dr = motion(T_world_object, T_held)
-    held = PoseValidation("unstable", "", dt, dr, t_settle, ht, hr, engine.touching(), depth_m)
+    dt, dr = settled_error(T_world_object, T_held, lift_m)
+    contacts = engine.touching()
+    stability = measure_stability(engine.contact_forces(), engine.centre_of_mass(),
+                                  engine.mass_kg, engine.velocities()[0], support,
+                                  inferred)  # fmt: skip
+    held = PoseValidation(
+        "unstable", "", dt, dr, t_settle, ht, hr, contacts, depth_m, release_lift_m=lift_m,
+        final_speed_m_s=stability.final_speed_m_s,
+        support_force_ratio=stability.support_force_ratio,
+        footprint_distance_m=stability.footprint_distance_m,
+    )  # fmt: skip
     if ht > config.max_hold_translation_m or hr > config.max_hold_rotation_rad:
         return replace(
             held,
@@ -259,6 +366,17 @@ def _drop_and_hold(
             f"{config.hold_time_s} s hold (limits {config.max_hold_translation_m * 1e3:.2f} mm, "
             f"{np.degrees(config.max_hold_rotation_rad):.1f} deg)",
         )
-    if failure := affordance_failure(engine, kind, T_held, support, config, inferred=inferred):
+    standing = engine.standing_on(T_held, config) if kind == "hang" else ""
+    failure = affordance_failure(kind, contacts, T_held, support, config, inferred=inferred,
+                                 standing_on=standing)  # fmt: skip
+    if failure:
         return replace(held, reason=failure)
+    if failure := stability_failure(stability, config):
+        return replace(held, reason=f"{kind}: {failure}")
+    if kind == "fill" and sources is not None:
+        opening = fill_opening(engine.points_object, config)
+        if failure := fill_source_failure(opening, T_held, sources):
+            return replace(held, reason=failure)
+        return replace(held, verdict="stable",
+                       reason="fill: upright, at rest and under a source")  # fmt: skip
     return replace(held, verdict="stable", reason=f"{kind}: at rest and held as predicted")

@@ -8,12 +8,15 @@ from typing import Literal
 
 __all__ = ["VERDICTS", "PoseValidation", "Verdict"]
 
-Verdict = Literal["stable", "unstable", "penetrating", "invalid"]
+Verdict = Literal["stable", "unstable", "penetrating", "invalid", "not_checkable"]
 """``stable``: the pose holds; ``unstable``: it moved, fell or lost its support;
-``penetrating``: the predicted pose interpenetrates the scene (not simulated); ``invalid``: the
-simulation diverged or MuJoCo raised a warning, so nothing can be said about the pose."""
+``penetrating``: the predicted pose is inside a closed solid of the scene, or inside a scanned
+surface deeper than the release lift can free (not simulated); ``invalid``: the simulation
+diverged or MuJoCo raised a warning, so nothing can be said about the pose; ``not_checkable``:
+the affordance cannot be judged with what is known (a Fill without a source of liquid; not
+simulated). Only ``stable`` is a success."""
 
-VERDICTS: tuple[str, ...] = ("stable", "unstable", "penetrating", "invalid")
+VERDICTS: tuple[str, ...] = ("stable", "unstable", "penetrating", "invalid", "not_checkable")
 """Every verdict, in order of the :data:`Verdict` literal."""
 
 
@@ -23,13 +26,16 @@ class PoseValidation:
 
     Attributes
     ----------
-    verdict : {"stable", "unstable", "penetrating", "invalid"}
+    verdict : {"stable", "unstable", "penetrating", "invalid", "not_checkable"}
         The outcome (see :data:`Verdict`).
     reason : str
         One line saying why, naming the criterion that failed.
     translation_m : float
-        Distance of the final pose from the predicted pose, metres (the penetration depth for
-        ``"penetrating"``; NaN for ``"invalid"`` when the state is not finite).
+        Distance of the final pose from the predicted pose in the support plane (x, y),
+        combined with any vertical offset outside ``[0, release_lift_m]`` above the predicted
+        height (see :func:`~afford_sim.validation.protocol.settled_error`), metres (the
+        penetration depth for ``"penetrating"``; NaN for ``"invalid"`` when the state is not
+        finite).
     rotation_rad : float
         Rotation angle of the final pose relative to the predicted pose, radians.
     settle_time_s : float
@@ -49,6 +55,17 @@ class PoseValidation:
     support_inferred : bool
         Whether ``support`` was inferred from the predicted pose (no support was given; see
         :func:`~afford_sim.validation.support.infer_support`).
+    release_lift_m : float
+        Lift along +z that freed the predicted pose from a scanned surface before the release,
+        metres (0 when it started free; the lift tried when ``"penetrating"``).
+    final_speed_m_s : float
+        Linear speed at the end of the hold, m/s (NaN when there was no hold).
+    support_force_ratio : float
+        Upward component of the support's normal forces over the object's weight at the end of
+        the hold (NaN when there was no hold).
+    footprint_distance_m : float
+        Distance of the centre of mass outside the convex hull of the support's contacts, seen
+        from above, at the end of the hold, metres (0 inside; NaN when there was no hold).
     """
 
     verdict: Verdict
@@ -62,6 +79,10 @@ class PoseValidation:
     max_penetration_m: float = 0.0
     support: str = ""
     support_inferred: bool = False
+    release_lift_m: float = 0.0
+    final_speed_m_s: float = float("nan")
+    support_force_ratio: float = float("nan")
+    footprint_distance_m: float = float("nan")
 
     def __post_init__(self) -> None:
         if self.verdict not in VERDICTS:
@@ -85,8 +106,10 @@ class PoseValidation:
         summary : dict
             ``stable``, ``verdict``, ``reason``, ``translation_m``, ``rotation_deg``,
             ``settle_time_s``, ``hold_translation_m``, ``hold_rotation_deg``, ``contacts``,
-            ``max_penetration_m``, ``support`` (``None`` when any geom would do) and
-            ``support_inferred``; non-finite numbers become ``None``.
+            ``max_penetration_m``, ``support`` (``None`` when any geom would do),
+            ``support_inferred``, ``release_lift_m``, ``final_speed_m_s``,
+            ``support_force_ratio`` and ``footprint_distance_m``; non-finite numbers become
+            ``None``.
         """
 
         def num(x: float) -> float | None:
@@ -105,4 +128,8 @@ class PoseValidation:
             "max_penetration_m": num(self.max_penetration_m),
             "support": self.support or None,
             "support_inferred": self.support_inferred,
+            "release_lift_m": num(self.release_lift_m),
+            "final_speed_m_s": num(self.final_speed_m_s),
+            "support_force_ratio": num(self.support_force_ratio),
+            "footprint_distance_m": num(self.footprint_distance_m),
         }

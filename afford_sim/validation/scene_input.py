@@ -13,6 +13,11 @@ the named static convex pieces :func:`~afford_sim.validation.build_physics_scene
 - a file of either: read with the ``read_geometry`` callable the caller passes. The validation
   layer may not import :mod:`afford_sim.io` (an edge of the layering, house-style rule 2), so
   an edge (the CLI, the demo) passes :func:`afford_sim.io.read_geometry`.
+
+Scans (a point cloud, an open scan mesh) are better checked without pieces at all:
+:func:`scan_points` returns the points that :class:`~afford_sim.validation.scan_check.ScanChecker`
+fits a height-field patch from around each pose (the path ``afford-sim validate`` and the demo
+take for scans). :func:`tap_outlets` reads a generated scene's Fill sources.
 """
 
 from __future__ import annotations
@@ -34,7 +39,13 @@ __all__ = [
     "pieces_from_geometry",
     "pieces_from_mjcf",
     "read_scene_pieces",
+    "scan_points",
+    "tap_outlets",
 ]
+
+SCAN_MESH_DENSITY_M2 = 40_000.0
+"""Surface samples per square metre of an open scan mesh from which its patches are fitted
+(16 per 2 cm cell; kitchen5 gets about 2M)."""
 
 GeometryReader = Callable[[Path], "TriangleMesh | PointCloud"]
 """Reads a mesh or point-cloud file (:func:`afford_sim.io.read_geometry`)."""
@@ -217,3 +228,81 @@ def concave_scan(geometry: TriangleMesh | PointCloud) -> dict[str, TriangleMesh]
     if not isinstance(geometry, TriangleMesh) or is_closed(geometry.faces):
         return None
     return {"scene": geometry}
+
+
+def scan_points(
+    geometry: TriangleMesh | PointCloud,
+    rng: np.random.Generator | None = None,
+    density_m2: float = SCAN_MESH_DENSITY_M2,
+) -> Points3 | None:
+    """Return the points to fit local height-field patches from, when the geometry is a scan.
+
+    Parameters
+    ----------
+    geometry : TriangleMesh or PointCloud
+        A scene, world frame (z up), metres.
+    rng : numpy.random.Generator, optional
+        Source of an open mesh's surface samples (``default_rng(0)`` when ``None``: the same
+        samples every run).
+    density_m2 : float
+        Surface samples of an open mesh per square metre of its area.
+
+    Returns
+    -------
+    points : (n, 3) float64 or None
+        A cloud's finite points; area-weighted samples of an open (scan) mesh;
+        ``None`` for a closed mesh, which is collided as its convex pieces instead.
+    """
+    from afford_sim.geometry.mesh import is_closed
+
+    if isinstance(geometry, PointCloud):
+        points = np.asarray(geometry.points, dtype=np.float64)
+        return points[np.all(np.isfinite(points), axis=1)]
+    if is_closed(geometry.faces):
+        return None
+    from afford_sim.geometry.sampling import sample_surface
+
+    rng = np.random.default_rng(0) if rng is None else rng
+    v = geometry.vertices[geometry.faces]
+    area = 0.5 * float(np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1).sum())
+    return sample_surface(geometry, max(1000, round(area * density_m2)), rng).points
+
+
+def tap_outlets(folder: str | Path) -> Points3:
+    """Read the tap outlets of a generated scene folder (Fill sources).
+
+    Parameters
+    ----------
+    folder : str or Path
+        A folder written by ``afford-sim scene generate`` (its ``annotations.json``).
+
+    Returns
+    -------
+    outlets : (k, 3) float64
+        Outlet points, world frame, metres; ``(0, 3)`` when the scene has none or the file is
+        missing.
+
+    Raises
+    ------
+    FileFormatError
+        A corrupt ``annotations.json``.
+    """
+    import json
+
+    path = Path(folder) / "annotations.json"
+    if not path.is_file():
+        return np.zeros((0, 3))
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        points = [t["point"] for t in doc.get("tap_outlets", [])]
+        outlets = np.array(points, dtype=np.float64).reshape(-1, 3)
+    except (ValueError, TypeError, KeyError, AttributeError) as err:
+        raise FileFormatError(
+            f"{path}: tap_outlets: expected a list of objects with a point [x, y, z] ({err}); "
+            "regenerate the scene with `afford-sim scene generate`",
+            path=str(path),
+        ) from err
+    if not np.all(np.isfinite(outlets)):
+        raise FileFormatError(f"{path}: a tap outlet is not finite; regenerate the scene",
+                              path=str(path))  # fmt: skip
+    return outlets

@@ -1,20 +1,28 @@
 """Validate a predicted pose by settling it in MuJoCo (dm_control's settle loop, named tolerances).
 
-The steps, each with its tolerance in :class:`~afford_sim.validation.config.ValidationConfig`:
+The protocol and its verdict rules are those of :mod:`afford_sim.validation.protocol` (shared
+with PyBullet), each tolerance in :class:`~afford_sim.validation.config.ValidationConfig`:
 
-1. **Penetration.** ``mj_forward`` at the predicted pose; a contact deeper than
-   ``max_penetration_m`` makes the verdict ``"penetrating"`` (nothing is simulated).
-2. **Drop.** The object is lifted by ``clearance_m`` along world +z and released at rest.
-3. **Settle.** Step until the object's linear and angular speeds stay under
+1. **Release.** ``mj_forward`` at the predicted pose; a contact with a closed solid deeper than
+   ``max_penetration_m`` makes the verdict ``"penetrating"`` (nothing is simulated). A pose in
+   a scanned surface (geoms built as surfaces, such as height-field patches) is lifted along
+   +z until free, by at most ``max_release_lift_m`` (reported as ``release_lift_m``). The
+   object is released at rest ``clearance_m`` above the freed pose.
+2. **Settle.** Step until the object's linear and angular speeds stay under
    ``settle_qvel_tol_*`` for ``settle_window_s`` (after ``settle_min_time_s``), at most
-   ``settle_time_s``. The settled pose must lie within ``max_settle_translation_m`` and
+   ``settle_time_s``. The settled pose must lie within ``max_settle_translation_m`` (in the
+   support plane; vertically between the predicted and the lifted height) and
    ``max_settle_rotation_rad`` of the *predicted* pose.
-4. **Hold.** Step ``hold_time_s`` more; the drift must stay under ``max_hold_*``.
-5. **Affordance.** Place: touching its support, and not the floor unless the support is the
+3. **Hold.** Step ``hold_time_s`` more; the drift must stay under ``max_hold_*``.
+4. **Judge.** Place: touching its support, and not the floor unless the support is the
    floor. Hang: touching the hook (the support), not the floor, and not standing on anything
-   below. Fill: as Place, and the opening axis (object +z) within ``max_fill_tilt_rad`` of
-   world up. Without a given support, it is inferred from the predicted pose before the drop
-   (:mod:`afford_sim.validation.support`) and reported in the verdict.
+   below. Fill: as Place, the opening axis (object +z) within ``max_fill_tilt_rad`` of world
+   up, and a source (a tap outlet) above the opening (``sources_world``; none known:
+   ``"not_checkable"``). All: slower than ``max_final_speed_m_s``, carried by the support
+   (upward normal force about the weight) and the centre of mass over the support's contact
+   footprint (:mod:`afford_sim.validation.criteria`). Without a given support, it is inferred
+   from the predicted pose before the release (:mod:`afford_sim.validation.support`) and
+   reported in the verdict.
 
 An unstable pose is a value (``PoseValidation``); so is a diverged simulation (NaN state, a speed
 over ``max_speed_m_s`` or any MuJoCo warning counter above 0): its verdict is ``"invalid"`` and
@@ -26,24 +34,20 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping
-from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from afford_sim._checks import check_pose
-from afford_sim._typing import Points3, Pose
+from afford_sim._checks import check_points, check_pose
+from afford_sim._typing import Points3, Pose, Vector3
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
+from afford_sim.validation.criteria import ContactForce
 from afford_sim.validation.mujoco_scene import PhysicsScene, build_physics_scene, scene_pieces
-from afford_sim.validation.protocol import (
-    AffordanceKind,
-    drop_and_hold,
-    penetration_verdict,
-    resolve_support,
-)
+from afford_sim.validation.protocol import AffordanceKind, resolve_support
+from afford_sim.validation.protocol import check_pose as run_protocol
 from afford_sim.validation.result import PoseValidation
 from afford_sim.validation.trajectory import Trajectory
 
@@ -54,6 +58,7 @@ __all__ = [
     "AFFORDANCE_KINDS",
     "affordance_kind",
     "apply_options",
+    "check_sources",
     "validate_pose",
     "validate_pose_in",
 ]
@@ -93,6 +98,7 @@ def validate_pose(
     config: ValidationConfig | None = None,
     *,
     support: str | None = None,
+    sources_world: Points3 | None = None,
     density_kg_m3: float | None = None,
     cache_dir: str | Path | None = None,
 ) -> PoseValidation:
@@ -119,6 +125,10 @@ def validate_pose(
         straight below the object's lowest points, for Hang the nearest part that is not the
         floor) and reported in the verdict's ``support``; the object must touch that part
         after the hold, and Place and Fill must not touch the floor unless it is the support.
+    sources_world : (k, 3) float64, optional
+        Where a Fill's liquid comes from (tap outlets), world frame, metres: the settled
+        container's opening must lie under one of them. Without any, a Fill is
+        ``"not_checkable"``. Ignored for Place and Hang.
     density_kg_m3 : float, optional
         Object density; ``config.density_kg_m3`` by default.
     cache_dir : str or Path, optional
@@ -147,7 +157,8 @@ def validate_pose(
     physics = build_physics_scene(
         pieces, object_mesh, config, density_kg_m3=density_kg_m3, cache_dir=cache_dir
     )
-    return validate_pose_in(physics, T, kind, config, support=support)
+    return validate_pose_in(physics, T, kind, config, support=support,
+                            sources_world=sources_world)  # fmt: skip
 
 
 def validate_pose_in(
@@ -157,6 +168,7 @@ def validate_pose_in(
     config: ValidationConfig | None = None,
     *,
     support: str | None = None,
+    sources_world: Points3 | None = None,
     trajectory: Trajectory | None = None,
 ) -> PoseValidation:
     """Validate a pose in an already compiled model (reuse one model for many poses).
@@ -172,31 +184,29 @@ def validate_pose_in(
         hold to the final pose; left empty when nothing is simulated. ``None`` (default)
         records nothing and costs nothing.
     """
-    import mujoco
-
     config = config or ValidationConfig()
     T = check_pose(T_world_object, "T_world_object")
     kind = affordance_kind(affordance)
-    model, data = physics.model, physics.data
-    apply_options(model, config)
-
-    if trajectory is not None:
-        trajectory.clear()
+    sources = check_sources(sources_world)
+    apply_options(physics.model, config)
     found, inferred = resolve_support(physics.hulls, physics.points_object, T, kind, support,
                                       config)  # fmt: skip
-    physics.set_pose(T)
-    mujoco.mj_forward(model, data)
-    engine = _MujocoEngine(physics)
-    depth = _deepest_contact(physics)
-    if bad := engine.divergence(config):
-        return PoseValidation("invalid", bad, float("nan"), float("nan"), support=found,
-                              support_inferred=inferred)  # fmt: skip
-    if verdict := penetration_verdict(depth, engine.touching(), config):
-        return replace(verdict, support=found, support_inferred=inferred)
-    data.qpos[2] += config.clearance_m
-    mujoco.mj_forward(model, data)
-    return drop_and_hold(engine, T, kind, found, depth, config, inferred=inferred,
-                         trajectory=trajectory)  # fmt: skip
+    return run_protocol(_MujocoEngine(physics), T, kind, found, config, inferred=inferred,
+                        sources_world=sources, trajectory=trajectory)  # fmt: skip
+
+
+def check_sources(sources_world: object) -> Points3 | None:
+    """Check Fill sources: ``None`` stays ``None``; else a (k, 3) array of finite points.
+
+    Raises
+    ------
+    ShapeError
+        If the sources are not (k, 3) finite numbers (a single ``[x, y, z]`` is one source).
+    """
+    if sources_world is None:
+        return None
+    arr = np.asarray(sources_world, dtype=np.float64)
+    return check_points(arr.reshape(1, 3) if arr.shape == (3,) else arr, "sources_world")
 
 
 def apply_options(model: object, config: ValidationConfig) -> None:
@@ -223,6 +233,14 @@ class _MujocoEngine:
 
     def __init__(self, physics: PhysicsScene) -> None:
         self.physics = physics
+        self.mass_kg = physics.mass_kg
+        self.points_object = physics.points_object
+
+    def set_pose(self, T_world_object: Pose) -> None:
+        import mujoco
+
+        self.physics.set_pose(T_world_object)
+        mujoco.mj_forward(self.physics.model, self.physics.data)
 
     def step(self, n: int) -> None:
         import mujoco
@@ -231,6 +249,36 @@ class _MujocoEngine:
 
     def object_pose(self) -> Pose:
         return self.physics.object_pose()
+
+    def centre_of_mass(self) -> Vector3:
+        T = self.physics.object_pose()
+        return T[:3, :3] @ self.physics.com_object + T[:3, 3]
+
+    def penetration(self) -> tuple[float, float]:
+        physics = self.physics
+        solid = surface = 0.0
+        for i, g in _object_contacts(physics):
+            depth = -float(physics.data.contact.dist[i])
+            if g in physics.surface_geoms:
+                surface = max(surface, depth)
+            else:
+                solid = max(solid, depth)
+        return solid, surface
+
+    def contact_forces(self) -> list[ContactForce]:
+        import mujoco
+
+        physics = self.physics
+        model, data, n = physics.model, physics.data, physics.n_scene_geoms
+        f6 = np.zeros(6)
+        out = []
+        for i, g in _object_contacts(physics):
+            mujoco.mj_contactForce(model, data, i, f6)
+            normal = np.array(data.contact.frame[i][:3])  # from geom1 to geom2
+            sign = 1.0 if int(data.contact.geom2[i]) >= n else -1.0  # the object is geom2
+            out.append(ContactForce(physics.scene_geom_names[g], np.array(data.contact.pos[i]),
+                                    sign * float(f6[0]) * normal))  # fmt: skip
+        return out
 
     def velocities(self) -> tuple[float, float]:
         v = self.physics.data.qvel
@@ -273,11 +321,6 @@ def _object_contacts(physics: PhysicsScene) -> list[tuple[int, int]]:
         if (g1 < n) != (g2 < n):
             out.append((i, g1 if g1 < n else g2))
     return out
-
-
-def _deepest_contact(physics: PhysicsScene) -> float:
-    dists = [float(physics.data.contact.dist[i]) for i, _ in _object_contacts(physics)]
-    return max(0.0, -min(dists)) if dists else 0.0
 
 
 def _touching(physics: PhysicsScene) -> tuple[str, ...]:

@@ -16,11 +16,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from afford_sim._typing import Array, Pose, Poses
+from afford_sim._typing import Array, Points3, Pose, Poses, Vector3
 from afford_sim.errors import ConfigError
 from afford_sim.validation.config import ValidationConfig
 
 if TYPE_CHECKING:
+    from afford_sim.validation.criteria import ContactForce
     from afford_sim.validation.protocol import Engine
 
 __all__ = ["Trajectory"]
@@ -119,9 +120,35 @@ class RecordingEngine:
         if self._count > 0 and self._count % self._every != 0:
             self._record()
 
+    @property
+    def mass_kg(self) -> float:
+        """The wrapped engine's object mass, kilograms."""
+        return self._engine.mass_kg
+
+    @property
+    def points_object(self) -> Points3:
+        """The wrapped engine's object collision vertices, object frame, metres."""
+        return self._engine.points_object
+
+    def set_pose(self, T_world_object: Pose) -> None:
+        """Pose the wrapped engine's object (not recorded: the protocol poses before release)."""
+        self._engine.set_pose(T_world_object)
+
     def object_pose(self) -> Pose:
         """Return the wrapped engine's object pose."""
         return self._engine.object_pose()
+
+    def centre_of_mass(self) -> Vector3:
+        """Return the wrapped engine's centre of mass."""
+        return self._engine.centre_of_mass()
+
+    def penetration(self) -> tuple[float, float]:
+        """Return the wrapped engine's penetration depths."""
+        return self._engine.penetration()
+
+    def contact_forces(self) -> list[ContactForce]:
+        """Return the wrapped engine's contacts and forces."""
+        return self._engine.contact_forces()
 
     def velocities(self) -> tuple[float, float]:
         """Return the wrapped engine's speeds."""

@@ -47,9 +47,12 @@ def test_threads_give_the_serial_verdicts_in_order(physics: PhysicsScene) -> Non
 
 def test_mixed_affordances_and_all_cores(physics: PhysicsScene) -> None:
     poses = _poses()[:2]
-    out = validate_poses_in(physics, poses, ["Fill", "Place"], threads=0)
+    tap = np.array([[0.0, 0.0, TABLE_TOP + 0.4]])  # above the box's top face
+    out = validate_poses_in(physics, poses, ["Fill", "Place"], sources_world=tap, threads=0)
     assert [v.verdict for v in out] == ["stable", "unstable"]
     assert out[0].support == "table_0" and out[0].support_inferred
+    no_tap = validate_poses_in(physics, poses, ["Fill", "Place"], threads=2)
+    assert [v.verdict for v in no_tap] == ["not_checkable", "unstable"]
 
 
 def test_views_share_the_model_not_the_data(physics: PhysicsScene) -> None:

@@ -93,10 +93,12 @@ def test_bullet_slope_slides_only_past_the_friction_angle(
     assert bullet.stable is stable, bullet.reason
 
 
-def test_fill_needs_the_opening_up_in_bullet(bullet_table: BulletScene) -> None:
-    assert validate_pose_bullet_in(bullet_table, on_table(), "Fill").stable
+def test_fill_needs_a_source_and_the_opening_up_in_bullet(bullet_table: BulletScene) -> None:
+    assert validate_pose_bullet_in(bullet_table, on_table(), "Fill").verdict == "not_checkable"
+    tap = np.array([[0.0, 0.0, TABLE_TOP + 0.4]])
+    assert validate_pose_bullet_in(bullet_table, on_table(), "Fill", sources_world=tap).stable
     T_side = make_pose(rpy_matrix(math.pi / 2, 0.0, 0.0), np.array([0.0, 0.05, TABLE_TOP + 0.05]))
-    side = validate_pose_bullet_in(bullet_table, T_side, "Fill")
+    side = validate_pose_bullet_in(bullet_table, T_side, "Fill", sources_world=tap)
     assert side.verdict == "unstable" and "opening axis" in side.reason
 
 

@@ -106,11 +106,16 @@ def test_touching_within_the_penetration_tolerance_is_simulated(
     assert result.verdict == "stable", result.reason
 
 
-def test_fill_needs_the_opening_up(table_physics: PhysicsScene) -> None:
-    upright = validate_pose_in(table_physics, on_table(), "Fill-box")
+def test_fill_needs_a_source_and_the_opening_up(table_physics: PhysicsScene) -> None:
+    # An upright container on a bare table is no Fill: nothing pours into it.
+    bare = validate_pose_in(table_physics, on_table(), "Fill-box")
+    assert bare.verdict == "not_checkable" and not bare.stable
+    assert "no source" in bare.reason and bare.settle_time_s == 0.0
+    tap = np.array([0.0, 0.0, TABLE_TOP + 0.4])  # 30 cm above the box's open top
+    upright = validate_pose_in(table_physics, on_table(), "Fill-box", sources_world=tap)
     assert upright.stable, upright.reason
     T_side = make_pose(rpy_matrix(math.pi / 2, 0.0, 0.0), np.array([0.0, 0.05, TABLE_TOP + 0.05]))
-    side = validate_pose_in(table_physics, T_side, "Fill")
+    side = validate_pose_in(table_physics, T_side, "Fill", sources_world=tap)
     assert side.verdict == "unstable" and "opening axis" in side.reason
     assert validate_pose_in(table_physics, T_side, "Place").stable
 

@@ -1,0 +1,313 @@
+"""What "at rest as predicted" and "doing the affordance" mean, in numbers shared by every engine.
+
+After the hold phase of :func:`~afford_sim.validation.protocol.check_pose`, an object is
+stable only when the conditions that simulation benchmarks of placement converged on all hold
+(each with a named tolerance of :class:`~afford_sim.validation.config.ValidationConfig`):
+
+- **at rest**: its linear speed at the end of the hold is under ``max_final_speed_m_s``;
+- **carried**: the normal forces its support exerts on it add up to an upward force of about
+  its weight (``support_force_ratio_range`` times ``m g``);
+- **balanced**: its centre of mass lies over the support's footprint, the convex hull of the
+  support's contact points seen from above, within ``com_footprint_margin_m`` (a hanging
+  object's footprint is the short line where it touches the hook: its centre of mass hangs
+  under it);
+
+and then the affordance's own criterion (:func:`affordance_failure`): touching its support and
+not the floor; Hang: not standing on anything below; Fill: the opening within
+``max_fill_tilt_rad`` of up, and under a known source (a tap outlet above the opening, within
+its radius; :func:`fill_opening`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from afford_sim._typing import Array, Points3, Pose, Vector3
+from afford_sim.validation.config import ValidationConfig
+from afford_sim.validation.support import in_part, part_of
+
+__all__ = [
+    "GRAVITY_M_S2",
+    "ContactForce",
+    "FillOpening",
+    "Stability",
+    "affordance_failure",
+    "carries",
+    "fill_opening",
+    "fill_source_failure",
+    "footprint_distance",
+    "measure_stability",
+    "stability_failure",
+]
+
+GRAVITY_M_S2 = 9.81
+"""Gravity of both engines' worlds (``-z``), m/s^2."""
+
+_COLLINEAR_EPS_M2 = 1e-12
+"""Twice a triangle's area under which hull points are collinear, m^2 (numerical only)."""
+
+
+@dataclass(frozen=True)
+class ContactForce:
+    """One contact of the object with a scene geom, as an engine reports it.
+
+    Attributes
+    ----------
+    geom : str
+        Scene geom name.
+    position : (3,) float64
+        Contact point, world frame, metres.
+    force : (3,) float64
+        Normal force the scene exerts on the object at that point, world frame, newtons.
+    """
+
+    geom: str
+    position: Vector3
+    force: Vector3
+
+
+@dataclass(frozen=True)
+class Stability:
+    """The measured stability conditions at the end of the hold.
+
+    Attributes
+    ----------
+    final_speed_m_s : float
+        Linear speed of the object, m/s.
+    support_force_ratio : float
+        Vertical component of the support's summed normal forces over the object's weight
+        (1: it carries the whole weight; dimensionless).
+    footprint_distance_m : float
+        Distance of the centre of mass (seen from above) outside the convex hull of the
+        support's contact points, metres (0 inside; ``inf`` without contacts).
+    """
+
+    final_speed_m_s: float
+    support_force_ratio: float
+    footprint_distance_m: float
+
+
+def carries(geom: str, support: str, inferred: bool) -> bool:
+    """Whether a touching scene geom belongs to the support (any geom when ``support`` is '')."""
+    if not support:
+        return True
+    return part_of(geom) == support if inferred else in_part(geom, support)
+
+
+def _hull_2d(points: Array) -> Array:
+    """Convex hull of (n, 2) points, counter-clockwise, no collinear points (monotone chain)."""
+    pts = np.unique(points, axis=0)
+    if len(pts) < 3:
+        return pts
+
+    def half(seq: Array) -> list[Array]:
+        out: list[Array] = []
+        for p in seq:
+            while len(out) >= 2:
+                a, b = out[-2], out[-1]
+                cross = (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
+                if cross > _COLLINEAR_EPS_M2:
+                    break
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def footprint_distance(point_xy: Array, contacts_xy: Array) -> float:
+    """Distance of a point outside the convex hull of contact points, in the xy plane.
+
+    Parameters
+    ----------
+    point_xy : (2,) float64
+        The point seen from above (the centre of mass), metres.
+    contacts_xy : (n, 2) float64
+        Contact points seen from above, metres.
+
+    Returns
+    -------
+    distance_m : float
+        0 when the point is inside the hull (or on it); otherwise the distance to it (to the
+        segment or the point when the contacts are collinear or one); ``inf`` when ``n = 0``.
+    """
+    p = np.asarray(point_xy, dtype=np.float64)
+    hull = _hull_2d(np.asarray(contacts_xy, dtype=np.float64).reshape(-1, 2))
+    if len(hull) == 0:
+        return float("inf")
+    if len(hull) == 1:
+        return float(np.linalg.norm(p - hull[0]))
+    a, b = hull, np.roll(hull, -1, axis=0)
+    edge, rel = b - a, p - a
+    if len(hull) >= 3:
+        cross = edge[:, 0] * rel[:, 1] - edge[:, 1] * rel[:, 0]
+        if np.all(cross >= 0.0):  # left of every counter-clockwise edge
+            return 0.0
+    t = np.clip(np.einsum("ij,ij->i", rel, edge) / np.einsum("ij,ij->i", edge, edge), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(rel - t[:, None] * edge, axis=1)))
+
+
+def measure_stability(
+    contacts: Sequence[ContactForce],
+    com_world: Vector3,
+    mass_kg: float,
+    final_speed_m_s: float,
+    support: str,
+    inferred: bool,
+) -> Stability:
+    """Measure the stability conditions from the support's contacts (see the module docstring).
+
+    Parameters
+    ----------
+    contacts : sequence of ContactForce
+        Every object-scene contact at the end of the hold.
+    com_world : (3,) float64
+        Centre of mass of the object, world frame, metres.
+    mass_kg : float
+        Object mass, kilograms.
+    final_speed_m_s : float
+        Linear speed of the object, m/s.
+    support : str
+        Support part or geom name (``""``: any scene geom).
+    inferred : bool
+        Whether ``support`` is an inferred part name (matched by part).
+
+    Returns
+    -------
+    stability : Stability
+    """
+    carried = [c for c in contacts if carries(c.geom, support, inferred)]
+    pushing = [c for c in carried if float(np.linalg.norm(c.force)) > 0.0]
+    force_z = float(sum(c.force[2] for c in pushing))
+    xy = np.array([c.position[:2] for c in pushing]).reshape(-1, 2)
+    return Stability(
+        final_speed_m_s=float(final_speed_m_s),
+        support_force_ratio=force_z / (mass_kg * GRAVITY_M_S2),
+        footprint_distance_m=footprint_distance(np.asarray(com_world)[:2], xy),
+    )
+
+
+def stability_failure(stability: Stability, config: ValidationConfig) -> str:
+    """Return why the object is not at rest on its support ('' when every condition holds)."""
+    if not stability.final_speed_m_s <= config.max_final_speed_m_s:
+        return (f"still moving at {stability.final_speed_m_s * 1e3:.2f} mm/s after the hold "
+                f"(limit {config.max_final_speed_m_s * 1e3:.1f} mm/s)")  # fmt: skip
+    lo, hi = config.support_force_ratio_range
+    if not lo <= stability.support_force_ratio <= hi:
+        return (f"its support pushes up with {stability.support_force_ratio:.2f} times its "
+                f"weight (expected {lo:.2f} to {hi:.2f}): it is not carried by its support")
+    if not stability.footprint_distance_m <= config.com_footprint_margin_m:
+        return (f"its centre of mass is {stability.footprint_distance_m * 1e3:.1f} mm outside "
+                f"the footprint of its support's contacts (margin "
+                f"{config.com_footprint_margin_m * 1e3:.1f} mm)")  # fmt: skip
+    return ""
+
+
+@dataclass(frozen=True)
+class FillOpening:
+    """The opening of a container, in its object frame (the opening axis is object +z).
+
+    Attributes
+    ----------
+    centre_object : (3,) float64
+        Centre of the opening: the middle of the top rim's xy box at the top height, object
+        frame, metres.
+    radius_m : float
+        Half the smaller xy extent of the rim, metres.
+    """
+
+    centre_object: Vector3
+    radius_m: float
+
+
+def fill_opening(points_object: Points3, config: ValidationConfig) -> FillOpening:
+    """Estimate a container's opening from its collision vertices.
+
+    Parameters
+    ----------
+    points_object : (n, 3) float64
+        Vertices of the object, object frame (opening along +z), metres.
+    config : ValidationConfig
+        Supplies ``fill_rim_band_m``: vertices this close below the top are the rim.
+
+    Returns
+    -------
+    opening : FillOpening
+    """
+    z = points_object[:, 2]
+    rim = points_object[z >= z.max() - config.fill_rim_band_m]
+    lo, hi = rim[:, :2].min(axis=0), rim[:, :2].max(axis=0)
+    centre = np.array([*(0.5 * (lo + hi)), float(z.max())])
+    return FillOpening(centre, 0.5 * float(np.min(hi - lo)))
+
+
+def fill_source_failure(
+    opening: FillOpening, T_world_object: Pose, sources_world: Points3
+) -> str:
+    """Return why no source fills the opening at this pose ('' when one is above it).
+
+    A source (a tap outlet) fills the container when it lies above the opening's centre and
+    within the opening's radius of it seen from above.
+
+    Parameters
+    ----------
+    opening : FillOpening
+        The container's opening.
+    T_world_object : (4, 4) float64
+        The container's pose.
+    sources_world : (k, 3) float64
+        Source points, world frame, metres (``k >= 1``).
+    """
+    centre = T_world_object[:3, :3] @ opening.centre_object + T_world_object[:3, 3]
+    horizontal = np.linalg.norm(sources_world[:, :2] - centre[:2], axis=1)
+    above = sources_world[:, 2] > centre[2]
+    if np.any(above & (horizontal <= opening.radius_m)):
+        return ""
+    k = int(np.argmin(np.where(above, horizontal, np.inf))) if np.any(above) else -1
+    if k < 0:
+        return "fill: no source (tap outlet) lies above the opening"
+    return (f"fill: the nearest source above is {horizontal[k] * 1e3:.0f} mm to the side of the "
+            f"opening's centre (radius {opening.radius_m * 1e3:.0f} mm): nothing pours in")
+
+
+def affordance_failure(
+    kind: str,
+    contacts: tuple[str, ...],
+    T_world_object: Pose,
+    support: str,
+    config: ValidationConfig,
+    *,
+    inferred: bool = False,
+    standing_on: str = "",
+) -> str:
+    """Return why the affordance's contact criterion fails ('' when it holds).
+
+    ``support`` is a part or geom name given by the caller (a geom carries it when it is that
+    name or lies under it, ``"<support>/..."``; ``table_1`` does not match ``table_10/0``), or a
+    part name when ``inferred`` (the geom's part must equal it); ``""``: any scene geom. Place
+    and Fill must not touch the floor unless the support is the floor; Hang must not touch it
+    at all, nor stand on anything (``standing_on``, the geom carrying it from below, or '').
+    Fill's opening must be within ``max_fill_tilt_rad`` of up (its source is checked apart,
+    :func:`fill_source_failure`).
+    """
+    carriers = [c for c in contacts if carries(c, support, inferred)]
+    what = f"its support {support!r}" if support else "any scene geom"
+    if not carriers:
+        return f"{kind}: not touching {what} after the hold (touching {list(contacts)})"
+    floor = [c for c in contacts if in_part(c, config.floor_prefix)]
+    if kind == "hang" and floor:
+        return f"hang: lying on the floor ({floor[0]}), not hanging"
+    if floor and support and not in_part(support, config.floor_prefix):
+        return f"{kind}: resting on the floor ({floor[0]}), not only on its support {support!r}"
+    if kind == "fill":
+        tilt = float(np.arccos(np.clip(T_world_object[2, 2], -1.0, 1.0)))
+        if tilt > config.max_fill_tilt_rad:
+            return (f"fill: the opening axis is {np.degrees(tilt):.1f} deg from up "
+                    f"(limit {np.degrees(config.max_fill_tilt_rad):.0f} deg)")  # fmt: skip
+    if kind == "hang" and standing_on:
+        return f"hang: standing on {standing_on!r} below it, not hanging"
+    return ""

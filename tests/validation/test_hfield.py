@@ -1,0 +1,109 @@
+"""Scan scenes that collide like the scan: height-field patches in MuJoCo, convex pieces in PyBullet."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+import pytest
+
+from afford_sim.errors import ConfigError
+from afford_sim.geometry.primitives import box_mesh
+from afford_sim.geometry.rotations import yaw_matrix
+from afford_sim.geometry.transforms import make_pose
+from afford_sim.validation.hfield import build_scan_physics
+from afford_sim.validation.scan_check import ScanChecker
+from afford_sim.validation.scan_patch import ScanPatchConfig, fit_height_patch
+
+mujoco = pytest.importorskip("mujoco")
+
+HAS_BULLET = importlib.util.find_spec("pybullet") is not None
+ENGINES = ["mujoco", pytest.param("bullet", marks=pytest.mark.skipif(
+    not HAS_BULLET, reason="pybullet not installed"))]  # fmt: skip
+BOX = box_mesh([-0.04, -0.04, 0.0], [0.04, 0.04, 0.1])
+BOOK = box_mesh([-0.1175, -0.0775, 0.0], [0.1175, 0.0775, 0.032])
+TOP = 0.75
+
+
+@pytest.fixture(scope="module")
+def table_scan() -> np.ndarray:
+    """A scanned table top (z = 0.75, its edge at x = 0.3) above a floor seen at z = 0."""
+    rng = np.random.default_rng(1)
+    xy = rng.uniform(-0.6, 0.6, (150_000, 2))
+    z = np.where(xy[:, 0] < 0.3, TOP, 0.0) + rng.normal(0.0, 0.001, len(xy))
+    return np.c_[xy, z]
+
+
+def test_mujoco_heights_follow_the_patch(table_scan: np.ndarray) -> None:
+    scan = build_scan_physics(BOX)
+    z = np.array([0.0, 0.0, TOP])
+    patch = fit_height_patch(table_scan, np.array([0.25, 0.02]), scan.n_samples, TOP, TOP + 0.1,
+                             scan.span_m, ScanPatchConfig())  # fmt: skip
+    scan.load_patch(patch)
+    model, data = scan.physics.model, scan.physics.data
+    mujoco.mj_resetData(model, data)
+    data.qpos[2] = 10.0  # the object out of the way
+    mujoco.mj_forward(model, data)
+    geom = np.zeros(1, dtype=np.int32)
+    rng = np.random.default_rng(0)
+    for _ in range(20):  # cell centres, away from the samples' shared edges
+        r, c = rng.integers(0, patch.n - 1, 2)
+        x, y = patch.origin_xy + patch.cell_m * (np.array([c, r]) + 0.3)
+        d = mujoco.mj_ray(model, data, np.array([x, y, 5.0]), np.array([0.0, 0.0, -1.0]), None, 1,
+                          -1, geom)  # fmt: skip
+        h = patch.heights
+        lo, hi = min(h[r, c], h[r + 1, c + 1], h[r, c + 1]), max(h[r, c], h[r + 1, c + 1], h[r, c + 1])
+        assert lo - 1e-6 <= 5.0 - d <= hi + 1e-6, (r, c)
+    assert z[2] == TOP
+
+
+def test_a_patch_of_another_size_is_refused() -> None:
+    scan = build_scan_physics(BOX)
+    patch = fit_height_patch(np.zeros((0, 3)), np.zeros(2), scan.n_samples + 5, 0.0, 0.1,
+                             scan.span_m, ScanPatchConfig())  # fmt: skip
+    with pytest.raises(ConfigError, match="load_patch"):
+        scan.load_patch(patch)
+
+
+def test_tiles_keep_every_contact_of_a_book_on_a_flat_scan() -> None:
+    # One 30 x 30 field gives a flat book more than MuJoCo's 50 contacts per geom pair: it
+    # tips. Tiles of 5 x 5 cells (50 prisms) hold it.
+    rng = np.random.default_rng(2)
+    flat = np.c_[rng.uniform(-0.35, 0.35, (30_000, 2)), np.zeros(30_000)]
+    T = make_pose(yaw_matrix(0.3), np.zeros(3))
+    with ScanChecker(flat, BOOK) as tiled:
+        assert tiled.check(T, "Place").stable
+    one_field = ScanPatchConfig(tile_cells=30)
+    with ScanChecker(flat, BOOK, patch_config=one_field) as single:
+        assert not single.check(T, "Place").stable
+
+
+CASES = {
+    "on the table": (make_pose(yaw_matrix(0.4), np.array([0.0, 0.1, TOP])), "stable"),
+    "in the air": (make_pose(None, np.array([0.0, 0.0, TOP + 0.05])), "unstable"),
+    "over the edge": (make_pose(None, np.array([0.33, 0.0, TOP])), "unstable"),
+    "sunk 5 cm": (make_pose(None, np.array([0.0, 0.0, TOP - 0.05])), "penetrating"),
+}
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_engines_agree_on_a_scanned_table(engine: str, table_scan: np.ndarray) -> None:
+    with ScanChecker(table_scan, BOX, engine=engine) as checker:
+        for name, (T, expected) in CASES.items():
+            result = checker.check(T, "Place")
+            assert result.verdict == expected, (name, result.reason)
+
+
+def test_hang_is_not_checkable_and_fill_needs_a_source(table_scan: np.ndarray) -> None:
+    with ScanChecker(table_scan, BOX) as checker:
+        T = make_pose(None, np.array([0.0, 0.0, TOP]))
+        hang = checker.check(T, "Hang")
+        assert hang.verdict == "not_checkable" and "overhangs" in hang.reason
+        assert checker.check(T, "Fill").verdict == "not_checkable"
+        tap = np.array([0.0, 0.0, TOP + 0.4])
+        assert checker.check(T, "Fill", sources_world=tap).stable
+
+
+def test_unknown_engine_raises_config_error(table_scan: np.ndarray) -> None:
+    with pytest.raises(ConfigError, match="engine"):
+        ScanChecker(table_scan, BOX, engine="havok")

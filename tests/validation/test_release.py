@@ -1,0 +1,158 @@
+"""The release protocol a robot would use, and the stability conditions, in MuJoCo and PyBullet.
+
+A pose that starts inside a scanned surface is lifted out (and the lift recorded); a pose
+inside a closed solid stays "penetrating"; the settled pose is judged in the support plane and
+in rotation; an object is stable only when slow, carried and balanced on its support.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from afford_sim.errors import ConfigError
+from afford_sim.geometry.primitives import box_mesh
+from afford_sim.geometry.transforms import make_pose
+from afford_sim.scenes.assembly import box_vertices
+from afford_sim.validation import ValidationConfig, validate_pose
+from afford_sim.validation.criteria import (
+    Stability,
+    footprint_distance,
+    stability_failure,
+)
+from afford_sim.validation.protocol import settled_error
+from afford_sim.validation.scan_check import ScanChecker
+
+pytest.importorskip("mujoco")
+
+ENGINES = ["mujoco", pytest.param("bullet", marks=pytest.mark.skipif(
+    __import__("importlib").util.find_spec("pybullet") is None, reason="pybullet not installed"))]
+TABLE_TOP = 0.75
+TABLE = {"floor/0": box_vertices([-2.0, -2.0, -0.1], [2.0, 2.0, 0.0]),
+         "table_0/0": box_vertices([-0.5, -0.5, 0.7], [0.5, 0.5, TABLE_TOP])}  # fmt: skip
+BOX = box_mesh([-0.04, -0.04, 0.0], [0.04, 0.04, 0.1])
+
+
+def _noisy_floor(noise_m: float, seed: int = 0) -> np.ndarray:
+    """A scanned floor at z = 0: 60k points over 60 x 60 cm with Gaussian depth noise."""
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-0.3, 0.3, (60_000, 2))
+    return np.c_[xy, rng.normal(0.0, noise_m, len(xy))]
+
+
+@pytest.fixture(scope="module")
+def bumpy() -> np.ndarray:
+    return _noisy_floor(0.004)
+
+
+def _validate(engine: str, pieces: dict, T: np.ndarray, **kw: object):  # type: ignore[no-untyped-def]
+    if engine == "bullet":
+        from afford_sim.validation.bullet import validate_pose_bullet
+
+        return validate_pose_bullet(pieces, BOX, T, "Place", **kw)  # type: ignore[arg-type]
+    return validate_pose(pieces, BOX, T, "Place", **kw)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_box_on_a_bumpy_scan_is_stable_after_a_small_lift(
+    engine: str, bumpy: np.ndarray
+) -> None:
+    # The predicted base lies on the mean surface, so the box starts inside the bumps.
+    with ScanChecker(bumpy, BOX, engine=engine) as checker:
+        result = checker.check(make_pose(None, np.zeros(3)), "Place")
+    assert result.stable, result.reason
+    assert 0.0 < result.release_lift_m < 0.01  # a few millimetres of noise, not centimetres
+    assert result.to_dict()["release_lift_m"] == pytest.approx(result.release_lift_m)
+    assert result.support == "scene" and result.contacts[0].startswith("scene/")
+    assert result.final_speed_m_s < ValidationConfig().max_final_speed_m_s
+    assert result.footprint_distance_m < 1e-3
+    assert 0.8 <= result.support_force_ratio <= 1.25
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_sunk_into_a_scan_is_lifted_out_within_the_bound(engine: str) -> None:
+    flat = _noisy_floor(0.0005)
+    with ScanChecker(flat, BOX, engine=engine) as checker:
+        sunk = checker.check(make_pose(None, np.array([0.0, 0.0, -0.02])), "Place")
+        deep = checker.check(make_pose(None, np.array([0.0, 0.0, -0.05])), "Place")
+    assert sunk.stable, sunk.reason
+    assert sunk.release_lift_m == pytest.approx(0.02, abs=0.002)
+    assert sunk.max_penetration_m == pytest.approx(0.02, abs=0.002)
+    assert sunk.translation_m < 0.002  # the 2 cm it rose is no error
+    assert deep.verdict == "penetrating" and "does not free it" in deep.reason
+    assert deep.release_lift_m == pytest.approx(ValidationConfig().max_release_lift_m)
+    assert deep.settle_time_s == 0.0
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_box_2cm_inside_a_closed_solid_is_penetrating(engine: str) -> None:
+    result = _validate(engine, TABLE, make_pose(None, np.array([0.0, 0.0, TABLE_TOP - 0.02])))
+    assert result.verdict == "penetrating" and "closed solid" in result.reason
+    assert result.release_lift_m == 0.0 and result.settle_time_s == 0.0
+    assert result.max_penetration_m == pytest.approx(0.02, abs=5e-4)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_box_5cm_above_a_scan_falls_and_is_unstable(engine: str, bumpy: np.ndarray) -> None:
+    with ScanChecker(bumpy, BOX, engine=engine) as checker:
+        result = checker.check(make_pose(None, np.array([0.0, 0.0, 0.05])), "Place")
+    assert result.verdict == "unstable" and "settled" in result.reason
+    assert result.release_lift_m == 0.0
+    assert result.translation_m == pytest.approx(0.05, abs=0.006)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_stability_conditions_are_measured_on_a_table(engine: str) -> None:
+    result = _validate(engine, TABLE, make_pose(None, np.array([0.47, 0.0, TABLE_TOP])))
+    assert result.stable, result.reason
+    assert result.support_force_ratio == pytest.approx(1.0, abs=0.02)
+    assert result.footprint_distance_m < 1e-6  # centre of mass over the table's edge
+    assert result.final_speed_m_s < 1e-3
+
+
+def test_a_tight_speed_limit_fails_a_held_pose() -> None:
+    config = ValidationConfig(max_final_speed_m_s=0.0, settle_qvel_tol_lin_m_s=1e-3)
+    result = validate_pose(TABLE, BOX, make_pose(None, np.array([0.0, 0.0, TABLE_TOP])),
+                           "Place", config)  # fmt: skip
+    if result.final_speed_m_s > 0.0:  # MuJoCo may come to an exact standstill
+        assert result.verdict == "unstable" and "still moving" in result.reason
+
+
+def test_stability_failure_names_each_condition() -> None:
+    config = ValidationConfig()
+    assert stability_failure(Stability(0.001, 1.0, 0.0), config) == ""
+    assert "still moving" in stability_failure(Stability(0.01, 1.0, 0.0), config)
+    assert "not carried" in stability_failure(Stability(0.0, 0.3, 0.0), config)
+    assert "outside the footprint" in stability_failure(Stability(0.0, 1.0, 0.02), config)
+    assert "still moving" in stability_failure(Stability(float("nan"), 1.0, 0.0), config)
+
+
+def test_footprint_distance_against_hand_computed_values() -> None:
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.5]])
+    assert footprint_distance(np.array([0.5, 0.5]), square) == 0.0
+    assert footprint_distance(np.array([1.0, 0.5]), square) == 0.0  # on an edge
+    assert footprint_distance(np.array([1.3, 0.5]), square) == pytest.approx(0.3)
+    assert footprint_distance(np.array([2.0, 2.0]), square) == pytest.approx(math.sqrt(2.0))
+    line = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.0]])  # a hook's line of contacts
+    assert footprint_distance(np.array([0.5, 0.2]), line) == pytest.approx(0.2)
+    assert footprint_distance(np.array([0.5, 0.0]), line) == 0.0
+    assert footprint_distance(np.array([3.0, 4.0]), np.zeros((1, 2))) == pytest.approx(5.0)
+    assert math.isinf(footprint_distance(np.zeros(2), np.zeros((0, 2))))
+
+
+def test_settled_error_ignores_the_rise_of_the_lift_only() -> None:
+    T = make_pose(None, np.array([0.0, 0.0, 1.0]))
+    risen = make_pose(None, np.array([0.003, 0.004, 1.01]))
+    assert settled_error(T, risen, 0.02) == pytest.approx((0.005, 0.0))
+    assert settled_error(T, risen, 0.0)[0] == pytest.approx(math.sqrt(0.005**2 + 0.01**2))
+    dropped = make_pose(None, np.array([0.0, 0.0, 0.95]))
+    assert settled_error(T, dropped, 0.02)[0] == pytest.approx(0.05)
+
+
+def test_release_settings_are_checked() -> None:
+    with pytest.raises(ConfigError, match="max_release_lift_m"):
+        ValidationConfig(max_release_lift_m=-0.01)
+    with pytest.raises(ConfigError, match="support_force_ratio_range"):
+        ValidationConfig(support_force_ratio_range=(1.2, 0.8))
