@@ -147,10 +147,11 @@ BAD_CASES = {
         lambda p: {"affordance": "Place", "object": "brick", "pose": (2 * np.eye(4)).tolist()},
         "last row",
     ),
-    "non-finite pose": (
+    # (a NaN cannot get this far: strict JSON has none, and the reader refuses the file)
+    "pose beyond 1e6 m": (
         lambda p: {"affordance": "Place", "object": "brick",
-                   "pose": [[float("nan"), 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]},
-        "finite",
+                   "pose": [[1, 0, 0, 1e30], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]},
+        "translation within",
     ),
     "no volume": (
         lambda p: {"affordance": "Place", "object_mesh": _flat_square(p), "pose": _pose(1, 1, 1)},
