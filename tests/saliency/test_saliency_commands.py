@@ -103,3 +103,15 @@ def test_shipped_descriptor_loads_and_detects(tmp_path: Path) -> None:
 def test_shipped_model_loads() -> None:
     net, payload = read_model_file(MODEL)
     assert net.config.n_outputs == 86 and len(payload["names"]) == 85
+
+
+@pytest.mark.skipif(not DESCRIPTOR.is_file(), reason="shipped saliency descriptor missing")
+def test_shipped_descriptor_exports_to_the_legacy_format(tmp_path: Path) -> None:
+    code = cli.main(["export-legacy", str(DESCRIPTOR), "--id", "994", "-o", str(tmp_path)])
+    assert code == 0
+    back = tmp_path / "back.npz"
+    assert cli.main(["import-legacy", str(tmp_path), "--id", "994", "-o", str(back)]) == 0
+    a, b = read_agglomerated(DESCRIPTOR), read_agglomerated(back)
+    assert np.array_equal(a.counts, b.counts)
+    assert np.allclose(a.points, b.points, atol=1e-6)
+    assert np.allclose(a.weights, b.weights, atol=1e-6)
