@@ -118,3 +118,13 @@ def test_missing_torch_raises_dependency_error(monkeypatch: pytest.MonkeyPatch) 
     monkeypatch.setitem(sys.modules, "torch", None)
     with pytest.raises(DependencyNotInstalled, match=r"pip install torch==2\.13\.0"):
         require_torch()
+
+
+def test_importing_the_subpackage_does_not_import_torch() -> None:
+    import subprocess
+    import sys
+
+    code = ("import sys, afford_sim.saliency, afford_sim.saliency.dataset, "
+            "afford_sim.saliency.backprojection, afford_sim.commands.saliency; "
+            "assert 'torch' not in sys.modules, 'torch imported'")  # fmt: skip
+    subprocess.run([sys.executable, "-c", code], check=True)
