@@ -49,8 +49,8 @@ def register(subparsers: Any) -> None:
     d.add_argument("--scenes", nargs="+", required=True, metavar="SCENE",
                    help="scene clouds (.ply/.pcd, e.g. from `afford-sim scene scan`), or folders "
                    "holding scan.ply")
-    d.add_argument("--library", default="descriptors/library", metavar="DIR",
-                   help="single iT library (default descriptors/library)")
+    d.add_argument("--library", default=None, metavar="DIR",
+                   help="single iT library (default: the shipped descriptors/library)")
     d.add_argument("--labeller", choices=LABELLERS, default="agglomerated",
                    help="ground truth: agglomerated 0.5 cm descriptor (default, ~10x faster) "
                    "or every single iT (the authors')")
@@ -92,7 +92,8 @@ def register(subparsers: Any) -> None:
     s.add_argument("--model", required=True, metavar="MODEL.pt")
     s.add_argument("--data", metavar="DATA.npz",
                    help="data set whose training split votes (default: the model's)")
-    s.add_argument("--library", default="descriptors/library", metavar="DIR")
+    s.add_argument("--library", default=None, metavar="DIR",
+                   help="single iT library (default: the shipped descriptors/library)")
     s.add_argument("--cell", type=positive_float, default=0.01, metavar="M",
                    help="grid spacing, m (0.01)")
     s.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads (1)")
@@ -101,11 +102,12 @@ def register(subparsers: Any) -> None:
     s.set_defaults(func=_cmd_descriptor)
 
 
-def _library(folder: str) -> tuple[list[Path], list[Any]]:
+def _library(folder: str | None) -> tuple[list[Path], list[Any]]:
     from afford_sim.io.agglomerated_file import SINGLE_KIND, descriptor_kind
     from afford_sim.io.tensor_file import read_tensor
+    from afford_sim.resources import library_dir
 
-    d = Path(folder)
+    d = library_dir() if folder is None else Path(folder)
     if not d.is_dir():
         raise InputFileError(f"{d}: library folder not found; build it with "
                              "`afford-sim build-descriptors`", path=str(d))  # fmt: skip
