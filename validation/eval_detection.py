@@ -5,12 +5,13 @@ same keypoints, which says how close the approximation is, not whether detection
 Here the truth comes from the scenes themselves (:mod:`afford_sim.evaluation`):
 
 - *Generated rooms* (kitchens, living rooms, offices; seeded; scanned with the simulated RGB-D
-  scanner, 4 views): labels from the annotations and the rooms' exact convex pieces
-  (:func:`afford_sim.evaluation.affordance_labels`: Place on a support, footprint inside its
-  edges, free cylinder above; Hang near a hook, object clear of the scene; Fill: the vessel in
-  the basin under a tap; Sit on a seat with room above). Dev rooms use seeds ``10000 S + i``,
-  the *held-out* rooms ``10000 S + 1000 + i``: no tolerance, affordance or setting was chosen
-  by looking at a held-out room, and they are reported separately.
+  scanner, 8 views: with 4 the hooks are often unseen): labels from the annotations and the
+  rooms' exact convex pieces (:func:`afford_sim.evaluation.affordance_labels`: Place on a
+  support, footprint inside its edges, free cylinder above; Hang near a hook, object clear of
+  the scene; Fill: the vessel in the basin under a tap; Sit on a seat with room above). Dev
+  rooms use seeds ``10000 S + i``, the *held-out* rooms ``10000 S + 2000 + i``, reported
+  separately: no tolerance, affordance or setting was chosen by looking at them (seeds
+  1000-1001 were looked at while the scan's view count was chosen, so they are not used).
 - *Real captures* (``../shared/data/real/sensor/learn*.pcd``, Kinect, per-point object labels):
   the table plane fitted by RANSAC on the background, Place truth from the plane, the objects'
   top faces and the object points above the footprint
@@ -372,7 +373,7 @@ def plot_all(res: dict[str, Any], out: Path, suffix: str) -> list[str]:
             x + (k - (len(keys) - 1) / 2) * w,
             [np.nan if a is None else a for a in vals],
             w,
-            label=key.replace("physics_precision_at_8", "all").lstrip("_"),
+            label="all" if key == keys[0] else key.rsplit("_", 1)[-1],
         )
     ax.set_xticks(x, variants, rotation=20, fontsize=8)
     ax.set_ylabel("stable / validated, top 8")
@@ -429,7 +430,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--rooms", type=int, default=None, help="dev rooms (default 30, quick 3)")
     ap.add_argument("--held-out", type=int, default=None, help="held-out rooms (12, quick 2)")
-    ap.add_argument("--views", type=int, default=4)
+    ap.add_argument("--views", type=int, default=8, help="simulated depth views per room")
     ap.add_argument("--physics-k", type=int, default=8)
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS))
     ap.add_argument("--no-sensor", action="store_true", help="skip the real captures")
@@ -445,7 +446,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     rng = np.random.default_rng(args.seed)
     scenes: list[EvaluationScene] = []
     base = 10_000 * args.seed
-    for split, n, offset in (("dev", n_dev, 0), ("held_out", n_held, 1000)):
+    for split, n, offset in (("dev", n_dev, 0), ("held_out", n_held, 2000)):
         for i in range(n):
             kind = ROOM_KINDS[i % len(ROOM_KINDS)]
             t0 = time.perf_counter()
@@ -507,9 +508,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     args.out.mkdir(parents=True, exist_ok=True)
     suffix = "_quick" if args.quick else ""
     res["plots"] = plot_all(res, args.out, suffix)
-    (args.out / f"eval_detection{suffix}.json").write_text(
-        json.dumps(res, indent=1) + "\n", encoding="utf-8"
-    )
+    (args.out / f"eval_detection{suffix}.json").write_text(json.dumps(res) + "\n", encoding="utf-8")
     print(
         f"\n{'variant':>24} "
         + " ".join(f"{k:>7}" for k in ("place", "hang", "fill", "sit", "phys@8"))
