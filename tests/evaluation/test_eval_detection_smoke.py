@@ -160,3 +160,28 @@ def test_evaluate_tiny_setup(ev, tiny) -> None:
     per = res["dev"]["per_affordance"]["single"]
     assert set(per) == {"Place-bowl", "Place-box"}
     assert f["place_recall"] == pytest.approx(1.0)
+
+
+@pytest.mark.real_data
+def test_real_capture_truth(ev, real_data_dir: Path) -> None:
+    from afford_sim.evaluation import labelled_scan, real_place_labels
+
+    path = real_data_dir / "sensor" / "learn3.pcd"
+    if not path.exists():
+        pytest.skip(f"{path} is absent (the labelled Kinect captures of shared/data/real/sensor)")
+    points, labels = ev.read_labelled_pcd(path)
+    assert labels is not None and len(points) == len(labels) > 100_000
+    assert np.isfinite(points).all()  # the NaN pixels are gone
+    keep = np.random.default_rng(0).choice(len(points), 40_000, replace=False)
+    scan = labelled_scan(points[keep], labels[keep], np.random.default_rng(0))
+    assert scan.background == 1 and len(scan.objects()) == 2
+    assert scan.table.mean() > 0.5 and scan.camera_table[2] > 0.3
+    # the objects stand on the table: their points are above it
+    assert np.median(scan.points_table[scan.labels != scan.background, 2]) > 0.02
+    table = scan.points_table[scan.table][::500]
+    a = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
+    mug = footprint_from_points(
+        "Place-mug", np.column_stack([0.03 * np.cos(a), 0.03 * np.sin(a), np.linspace(0, 0.1, 24)])
+    )
+    got = real_place_labels(scan, table, mug)
+    assert 0.3 < got.mean() < 1.0  # most of the table affords it, not next to the boxes
