@@ -212,7 +212,15 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     _check_output(args.output, ".json")
     descriptor = read_any_descriptor(args.descriptor)
     multi = isinstance(descriptor, AgglomeratedDescriptor)
-    threshold = args.threshold if args.threshold is not None else (0.7 if multi else 0.5)
+    # a descriptor may carry its own threshold (the saliency descriptor's is 0.5)
+    default = descriptor.meta.get("detection_threshold", 0.7) if multi else 0.5
+    if isinstance(default, bool) or not isinstance(default, int | float) or not 0 < default <= 1:
+        raise InputFileError(
+            f"{args.descriptor}: meta.detection_threshold must be a number in (0, 1], found "
+            f"{default!r}; pass --threshold or rebuild the descriptor",
+            path=str(args.descriptor),
+        )
+    threshold = args.threshold if args.threshold is not None else float(default)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     nn_points, candidates, cand_normals, kind, frame = _load_scene(
@@ -225,9 +233,9 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     test_points = candidates[idx]
     test_normals = None if cand_normals is None or args.no_normal_check else cand_normals[idx]
     method = args.method or ("compiled" if multi else "fast")
-    if method == "compiled" and not multi:
+    if method in ("compiled", "field") and not multi:
         raise InputFileError(
-            f"{args.descriptor}: --method compiled is for agglomerated (multi-affordance) "
+            f"{args.descriptor}: --method {method} is for agglomerated (multi-affordance) "
             "descriptors; use fast or reference for a single iT",
             path=str(args.descriptor),
         )
@@ -382,17 +390,19 @@ def _build_parser() -> argparse.ArgumentParser:
                         help="fraction of scene points to test (default 0.01, as the authors)")
     amount.add_argument("--points", type=_positive_int, metavar="N", help="number of test points")
     de.add_argument("--threshold", type=float, default=None,
-                    help="score threshold (default 0.5 for one iT, 0.7 for an agglomerated one)")
+                    help="score threshold (default 0.5 for one iT, 0.7 for an agglomerated one, "
+                    "or the descriptor's own: 0.5 for the saliency descriptor)")
     de.add_argument("--mode", choices=("best", "all"), default="best",
                     help="single iT: best orientation per point, or all above threshold")
     de.add_argument("--score", choices=("code", "paper"), default="code",
                     help="score formula: the authors' code (default) or the paper's Eq. 1")
     de.add_argument("--sampler", choices=("uniform", "weighted"), default="uniform",
                     help="keypoint set (default uniform, as the authors' test)")
-    de.add_argument("--method", choices=("fast", "reference", "compiled"), default=None,
+    de.add_argument("--method", choices=("fast", "reference", "compiled", "field"), default=None,
                     help="nearest-neighbour path: fast (default for one iT) and reference give "
                     "the same scores; compiled (numba, default for an agglomerated descriptor, "
-                    "about 16x faster) is within 4e-4 of them")
+                    "about 16x faster) is within 4e-4 of them; field (numba, agglomerated only) "
+                    "looks nearest points up for long vectors (approximate, issue 16)")
     de.add_argument("--no-free-space", action="store_true",
                     help="accept by score alone, as the authors (skip the free-space check)")
     de.add_argument("--no-normal-check", action="store_true",
