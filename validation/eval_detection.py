@@ -31,8 +31,9 @@ its 32 nearest scan points and gets a camera-facing normal, as in ``afford-sim d
 Variants, all scored raw (no free-space or normal acceptance step), scores max over the 8
 orientations: ``single`` (one iT per affordance), ``agglomeration_0.5cm``, ``agglomeration_1cm``
 (blocks layout), ``agglomeration_1cm_joint``, ``it_all_1cm`` (built over the whole library of 85
-descriptors with ``eval_pr.VARIANTS``' configurations, compiled path), ``icp`` (inlier fraction
-of the example aligned by ICP; for time ``IcpConfig(max_points=200, max_iterations=10)``
+descriptors with ``eval_pr.VARIANTS``' configurations, compiled path), ``saliency_1cm`` (the
+shipped saliency descriptor of issue 13, threshold 0.5; trained on rooms 0-3), ``icp`` (inlier
+fraction of the example aligned by ICP; for time ``IcpConfig(max_points=200, max_iterations=10)``
 onto the cloud thinned to 1 cm voxels),
 ``random`` and ``normal_up`` (the normal's z component).
 
@@ -68,6 +69,7 @@ from typing import Any
 
 import numpy as np
 
+from afford_sim import resources
 from afford_sim.descriptors.agglomeration import agglomerate
 from afford_sim.descriptors.icp_baseline import IcpConfig
 from afford_sim.evaluation import TruthConfig
@@ -79,6 +81,7 @@ from afford_sim.evaluation.detectors import (
     top_k_verdicts,
 )
 from afford_sim.evaluation.scenes import capture_scene, room_scene
+from afford_sim.io.agglomerated_file import read_agglomerated
 
 _ROOT = Path(__file__).resolve().parents[1]
 _SENSOR = _ROOT.parent / "shared" / "data" / "real" / "sensor"
@@ -113,10 +116,14 @@ AGGLOMERATED = {
     "agglomeration_1cm_joint": ep.VARIANTS["joint 1 cm"],
     "it_all_1cm": ep.VARIANTS["iT-All 1 cm"],
 }
-VARIANTS = ("single", *AGGLOMERATED, "icp", "random", "normal_up")
+SALIENCY = {"saliency_1cm": "saliency/saliency-1cm.npz"}
+"""The shipped saliency descriptor (issue 13), relative to the shipped descriptors/ folder; its
+network was trained on rooms of seeds 0-3, so only the held-out rooms judge it fairly."""
+VARIANTS = ("single", *AGGLOMERATED, *SALIENCY, "icp", "random", "normal_up")
 THRESHOLDS = {
     "single": 0.5,
     **{v: 0.7 for v in AGGLOMERATED},
+    **{v: 0.5 for v in SALIENCY},
     "icp": 0.5,
     "random": 0.5,
     "normal_up": 0.9,
@@ -414,6 +421,9 @@ def load_models(
             t0 = time.perf_counter()
             descs[v] = agglomerate(all_tensors, AGGLOMERATED[v])
             log(f"{v}: {descs[v].meta['n_cells']:,} cells ({time.perf_counter() - t0:.1f} s)")
+        elif v in SALIENCY:
+            descs[v] = read_agglomerated(resources.data_folder("descriptors") / SALIENCY[v])
+            log(f"{v}: {descs[v].n_cells:,} cells (shipped)")
     entries = {e.name: e for e in read_catalogue(default_catalogue_path()).entries}
     footprints = [footprint_from_entry(entries[n]) for n in names]
     examples = [
