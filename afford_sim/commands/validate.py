@@ -187,7 +187,7 @@ def _make_checker(
     density: float | None,
     cache_dir: str | Path | None,
     concave_pieces: dict[str, TriangleMesh] | None = None,
-    scan: Points3 | None = None,
+    scan: Any = None,
 ) -> Checker:
     if scan is not None:  # a scan: each pose on its own height-field patch
         from afford_sim.validation.scan_check import ScanChecker
@@ -271,6 +271,11 @@ def validate_detections(
 
     checkers: dict[tuple[str, str], Checker] = {}
     verdicts: list[dict[str, Any]] = []
+    scan: Any = None
+    if scan_points is not None:  # one search tree for every object's checker
+        from afford_sim.validation.scan_check import ScanCloud
+
+        scan = ScanCloud(scan_points)
     for i, entry in enumerate(detections):
         label = "?"
         try:
@@ -282,7 +287,7 @@ def validate_detections(
                 mesh, catalogue_density = _object_mesh(label, mesh_path)
                 rho = density if density is not None else catalogue_density
                 checkers[key] = _make_checker(engine, pieces, mesh, config, rho, cache_dir,
-                                              concave_pieces, scan_points)  # fmt: skip
+                                              concave_pieces, scan)  # fmt: skip
             trajectory = None
             if trajectories is not None:
                 from afford_sim.validation import Trajectory

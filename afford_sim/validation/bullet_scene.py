@@ -172,19 +172,24 @@ class BulletScene:
             self.p.stepSimulation(physicsClientId=self.client)
 
     def contacts(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
-        """Return the contacts of the last step: (scene name, point, normal force on the object).
+        """Return the contacts of the last step: (scene name, point, force on the object).
 
-        The point is on the scene piece (world frame, metres); the force is the normal force
-        the piece exerts on the object (world frame, newtons).
+        The point is on the scene piece (world frame, metres); the force is the whole contact
+        force the piece exerts on the object, normal and friction (world frame, newtons).
         """
         out = []
         for c in self.p.getContactPoints(bodyA=self.body, physicsClientId=self.client):
             name = self.scene_bodies.get(int(c[2]))
             if name is None:
                 continue
-            # c[7]: normal on B (scene) pointing towards A (object); c[9]: normal force
-            out.append((name, np.array(c[6], dtype=np.float64),
-                        float(c[9]) * np.array(c[7], dtype=np.float64)))  # fmt: skip
+            # c[7]: normal on B (scene) towards A (object), c[9] its force; c[10]-c[13]: the
+            # two friction forces and directions, given for the body of the lower id (measured:
+            # with this sign a box at rest on a slope, or squeezed between two pieces, gets
+            # contact forces summing to its weight, straight up, whichever body came first)
+            friction = float(c[10]) * np.array(c[11]) + float(c[12]) * np.array(c[13])
+            sign = 1.0 if self.body < int(c[2]) else -1.0
+            force = float(c[9]) * np.array(c[7]) + sign * friction
+            out.append((name, np.array(c[6], dtype=np.float64), force.astype(np.float64)))
         return out
 
     def closest(self, distance_m: float) -> list[tuple[str, float, float, float]]:

@@ -70,9 +70,9 @@ class ValidationConfig:
     max_final_speed_m_s : float
         Largest linear speed of the object at the end of the hold, m/s (3 mm/s).
     support_force_ratio_range : tuple of 2 float
-        Range of the upward component of the support's summed normal forces at the end of the
-        hold, as a multiple of the object's weight (dimensionless): the support must carry the
-        object.
+        Range of the upward component of the support's summed contact forces (normal and
+        friction) at the end of the hold, as a multiple of the object's weight
+        (dimensionless): the support must carry the object.
     com_footprint_margin_m : float
         Largest distance of the centre of mass, seen from above, outside the convex hull of the
         support's contact points at the end of the hold, metres.

@@ -5,8 +5,13 @@ stable only when the conditions that simulation benchmarks of placement converge
 (each with a named tolerance of :class:`~afford_sim.validation.config.ValidationConfig`):
 
 - **at rest**: its linear speed at the end of the hold is under ``max_final_speed_m_s``;
-- **carried**: the normal forces its support exerts on it add up to an upward force of about
-  its weight (``support_force_ratio_range`` times ``m g``);
+- **carried**: the contact forces its support exerts on it add up to an upward force of about
+  its weight (``support_force_ratio_range`` times ``m g``). The whole contact force counts,
+  normal and friction: where cells of a height field or pieces of a scan meet, an object at
+  rest also touches their side walls, whose near-horizontal normals carry part of the weight
+  through friction (measured: normal forces summing to 0.5-1.7 times the weight of a box at
+  rest on a Kinect table patch, in both engines); an object leaning on something else than its
+  support, or not at rest, still fails;
 - **balanced**: its centre of mass lies over the support's footprint, the convex hull of the
   support's contact points seen from above, within ``com_footprint_margin_m`` (a hanging
   object's footprint is the short line where it touches the hook: its centre of mass hangs
@@ -61,7 +66,8 @@ class ContactForce:
     position : (3,) float64
         Contact point, world frame, metres.
     force : (3,) float64
-        Normal force the scene exerts on the object at that point, world frame, newtons.
+        Contact force (normal and friction) the scene exerts on the object at that point,
+        world frame, newtons.
     """
 
     geom: str
@@ -78,7 +84,7 @@ class Stability:
     final_speed_m_s : float
         Linear speed of the object, m/s.
     support_force_ratio : float
-        Vertical component of the support's summed normal forces over the object's weight
+        Vertical component of the support's summed contact forces over the object's weight
         (1: it carries the whole weight; dimensionless).
     footprint_distance_m : float
         Distance of the centre of mass (seen from above) outside the convex hull of the

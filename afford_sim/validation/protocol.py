@@ -98,7 +98,7 @@ class Engine(Protocol):
         """Return the sorted names of the scene geoms the object touches."""
 
     def contact_forces(self) -> list[ContactForce]:
-        """Return every object-scene contact with the normal force on the object (world, N)."""
+        """Return every object-scene contact with its force on the object (world, N)."""
 
     def standing_on(self, T_world_object: Pose, config: ValidationConfig) -> str:
         """Return the name of a scene geom that carries the object from below ('' if none)."""

@@ -61,8 +61,8 @@ class PoseValidation:
     final_speed_m_s : float
         Linear speed at the end of the hold, m/s (NaN when there was no hold).
     support_force_ratio : float
-        Upward component of the support's normal forces over the object's weight at the end of
-        the hold (NaN when there was no hold).
+        Upward component of the support's contact forces over the object's weight at the end
+        of the hold (NaN when there was no hold).
     footprint_distance_m : float
         Distance of the centre of mass outside the convex hull of the support's contacts, seen
         from above, at the end of the hold, metres (0 inside; NaN when there was no hold).

@@ -47,7 +47,7 @@ from afford_sim.validation.scan_patch import (
 from afford_sim.validation.settle import affordance_kind, apply_options, check_sources
 from afford_sim.validation.trajectory import Trajectory
 
-__all__ = ["SCAN_ENGINES", "ScanChecker"]
+__all__ = ["SCAN_ENGINES", "ScanChecker", "ScanCloud"]
 
 log = logging.getLogger(__name__)
 
@@ -55,14 +55,34 @@ SCAN_ENGINES = ("mujoco", "bullet")
 """Engines a :class:`ScanChecker` runs."""
 
 
+class ScanCloud:
+    """A scan's points with an xy search tree, shared by the checkers of several objects.
+
+    Parameters
+    ----------
+    points_world : (n, 3) float64
+        Cloud points or dense surface samples, world frame (z up), metres; rows with NaN are
+        dropped.
+    """
+
+    def __init__(self, points_world: Points3) -> None:
+        from scipy.spatial import cKDTree
+
+        points = np.asarray(points_world, dtype=np.float64)
+        if points.ndim == 2 and points.shape[1] == 3:
+            points = points[np.all(np.isfinite(points), axis=1)]
+        self.points_world = check_points(points, "points_world")
+        self.tree = cKDTree(self.points_world[:, :2])
+
+
 class ScanChecker:
     """Validate poses of one object on a scan, each against its own local patch.
 
     Parameters
     ----------
-    points_world : (n, 3) float64
+    points_world : (n, 3) float64 or ScanCloud
         The scan: cloud points or dense surface samples, world frame (z up), metres; rows
-        with NaN are dropped.
+        with NaN are dropped. A :class:`ScanCloud` shares its search tree.
     object_mesh : TriangleMesh
         Closed query object, object frame, metres.
     config : ValidationConfig, optional
@@ -84,7 +104,7 @@ class ScanChecker:
 
     def __init__(
         self,
-        points_world: Points3,
+        points_world: Points3 | ScanCloud,
         object_mesh: TriangleMesh,
         config: ValidationConfig | None = None,
         patch_config: ScanPatchConfig | None = None,
@@ -93,18 +113,14 @@ class ScanChecker:
         density_kg_m3: float | None = None,
         cache_dir: str | Path | None = None,
     ) -> None:
-        from scipy.spatial import cKDTree
-
         if engine not in SCAN_ENGINES:
             raise ConfigError(f"engine: expected one of {SCAN_ENGINES}, found {engine!r}")
-        points = np.asarray(points_world, dtype=np.float64)
-        if points.ndim == 2 and points.shape[1] == 3:
-            points = points[np.all(np.isfinite(points), axis=1)]
-        self.points_world = check_points(points, "points_world")
+        cloud = points_world if isinstance(points_world, ScanCloud) else ScanCloud(points_world)
+        self.points_world = cloud.points_world
+        self._tree = cloud.tree
         self.config = config or ValidationConfig()
         self.patch_config = patch_config or ScanPatchConfig()
         self.engine = engine
-        self._tree = cKDTree(self.points_world[:, :2])
         self._centroid, self._radius = object_radius(object_mesh)
         self._n = patch_samples(self._radius, self.patch_config)
         self._span = (self.patch_config.depth_below_m + 2.0 * self._radius

@@ -9,12 +9,20 @@ object's footprint into a square height field of ``ScanPatchConfig.cell_m`` cell
    pose (plus ``clear_above_m``): a shelf above the object is not the ground under it. Points
    below ``depth_below_m`` under the object's lowest point are kept at that depth, the
    patch's floor (falling that far off an edge is as unstable as falling to the real floor).
-2. **Cell heights.** Each grid sample is the ``percentile``-th height of the points in the
-   ``cell_m`` square around it (a robust statistic: isolated stray points and depth noise do
-   not make spikes); a sample with fewer than ``min_points`` points is a hole.
+2. **Cell heights.** Each grid sample is the height of the top surface seen in the ``cell_m``
+   square around it: the median of the cell's points that lie within ``top_band_m`` below its
+   ``percentile``-th height. The percentile trims stray points above the surface (a sensor's
+   flying pixels), the band drops what lies under it (a fused scan mesh also holds a table's
+   underside and the floor below), and the median averages the depth noise. A sample with fewer
+   than ``min_points`` points is a hole.
 3. **Holes.** A hole within ``fill_distance_m`` of a measured sample takes the height of the
    nearest one (occlusion shadows, missing depth); farther holes are the patch's floor (an
    unseen region is not assumed to carry anything).
+4. **Smoothing.** Each sample becomes the mean of the samples within ``smooth_cells`` of it
+   whose heights lie within ``smooth_step_m`` of its own (a sigma filter): a depth sensor's
+   terraces (a Kinect quantises depth in steps of 2-4 mm at a metre or so, which a cup's base
+   rocks on by 5-10 degrees) and its noise are averaged away, while steps higher than
+   ``smooth_step_m`` (edges, objects) stay sharp.
 
 The patch is returned as a :class:`HeightPatch` (heights at grid samples, world frame), which
 :mod:`afford_sim.validation.hfield` turns into MuJoCo height fields and PyBullet triangle
@@ -65,7 +73,10 @@ class ScanPatchConfig:
         geom pair and makes one per penetrating triangular prism (two per cell), so a tile of
         5 x 5 cells can never lose a contact; the patch is split into such tiles.
     percentile : float
-        Height of a sample: this percentile of its cell's point heights (0-100).
+        A cell's top: this percentile of its points' heights (0-100); higher points are strays.
+    top_band_m : float
+        The sample's height is the median of the cell's points within this below its top,
+        metres (a few times a sensor's depth noise).
     min_points : int
         A cell with fewer scan points is a hole.
     fill_distance_m : float
@@ -77,6 +88,10 @@ class ScanPatchConfig:
     clear_above_m : float
         Points higher than this above the object's top at its pose are ignored (they are
         above it, not under it). Metres.
+    smooth_cells : int
+        Half-width of the smoothing window, cells (0: no smoothing).
+    smooth_step_m : float
+        Only samples within this height of each other are averaged, metres.
     merge_tolerance_m : float
         PyBullet gets the patch as convex pieces (:func:`patch_pieces`): a block of cells is
         one piece when its samples lie within this below the block's upper convex hull.
@@ -100,11 +115,14 @@ class ScanPatchConfig:
     margin_m: float = 0.05
     cell_m: float = 0.02
     tile_cells: int = 5
-    percentile: float = 50.0
+    percentile: float = 90.0
+    top_band_m: float = 0.015
     min_points: int = 3
     fill_distance_m: float = 0.03
     depth_below_m: float = 0.1
     clear_above_m: float = 0.0
+    smooth_cells: int = 2
+    smooth_step_m: float = 0.006
     merge_tolerance_m: float = 0.003
     base_m: float = 0.05
     noslip_iterations: int = 0
@@ -227,19 +245,51 @@ def fit_height_patch(
     counts = np.bincount(flat, minlength=n * n)
     flat_measured = counts >= max(1, config.min_points)
     if np.any(flat_measured):
-        order = np.lexsort((z, flat))
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        rank = np.floor(config.percentile / 100.0 * (counts - 1) + 0.5).astype(np.intp)
-        cells = np.flatnonzero(flat_measured)
-        flat_heights[cells] = z[order[starts[cells] + rank[cells]]]
+        flat_heights[flat_measured] = _top_heights(flat, z, counts, flat_measured, config)
     heights = flat_heights.reshape(n, n)
     measured = flat_measured.reshape(n, n)
     if np.any(measured) and not np.all(measured):
         distance, (ri, ci) = distance_transform_edt(~measured, return_indices=True)
         near = distance * cell <= config.fill_distance_m
         heights = np.where(near, heights[ri, ci], floor_z)
+    heights = _sigma_filter(heights, config.smooth_cells, config.smooth_step_m)
     heights = np.clip(heights, floor_z, floor_z + span_m)
     return HeightPatch(origin, cell, heights, measured, floor_z, float(span_m))
+
+
+def _sigma_filter(heights: Array, radius: int, step_m: float) -> Array:
+    """Mean of the samples within ``radius`` cells whose heights are within ``step_m``."""
+    if radius <= 0:
+        return heights
+    n = heights.shape[0]
+    padded = np.pad(heights, radius, mode="edge")
+    total = np.zeros_like(heights)
+    count = np.zeros_like(heights)
+    for dr in range(2 * radius + 1):
+        for dc in range(2 * radius + 1):
+            other = padded[dr:dr + n, dc:dc + n]
+            near = np.abs(other - heights) <= step_m
+            total += np.where(near, other, 0.0)
+            count += near
+    return total / count
+
+
+def _top_heights(
+    cell: np.ndarray, z: Array, counts: np.ndarray, measured: np.ndarray, config: ScanPatchConfig
+) -> Array:
+    """Median of each measured cell's points within ``top_band_m`` below its percentile top."""
+    order = np.lexsort((z, cell))
+    zs, cs = z[order], cell[order]
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    cells = np.flatnonzero(measured)
+    top_rank = np.floor(config.percentile / 100.0 * (counts[cells] - 1) + 0.5).astype(np.intp)
+    top = starts[cells] + top_rank
+    # sorted by (cell, z): one searchsorted on a monotone key finds each band's first point
+    span = float(zs.max() - zs.min()) + 1.0
+    key = cs * span + (zs - zs.min())
+    lo = np.searchsorted(key, cells * span + (zs[top] - config.top_band_m - zs.min()))
+    lo = np.clip(lo, starts[cells], top)
+    return zs[(lo + top) // 2]
 
 
 def patch_mesh(patch: HeightPatch) -> TriangleMesh:

@@ -273,11 +273,11 @@ class _MujocoEngine:
         f6 = np.zeros(6)
         out = []
         for i, g in _object_contacts(physics):
-            mujoco.mj_contactForce(model, data, i, f6)
-            normal = np.array(data.contact.frame[i][:3])  # from geom1 to geom2
-            sign = 1.0 if int(data.contact.geom2[i]) >= n else -1.0  # the object is geom2
+            mujoco.mj_contactForce(model, data, i, f6)  # normal, then friction, contact frame
+            frame = np.asarray(data.contact.frame[i]).reshape(3, 3)  # rows: normal (1 to 2), ...
+            sign = 1.0 if int(data.contact.geom2[i]) >= n else -1.0  # on geom2 if the object
             out.append(ContactForce(physics.scene_geom_names[g], np.array(data.contact.pos[i]),
-                                    sign * float(f6[0]) * normal))  # fmt: skip
+                                    sign * (frame.T @ f6[:3])))  # fmt: skip
         return out
 
     def velocities(self) -> tuple[float, float]:

@@ -1,4 +1,4 @@
-"""Scan scenes that collide like the scan: height-field patches in MuJoCo, convex pieces in PyBullet."""
+"""Scans that collide like the scan: height-field patches in MuJoCo, convex pieces in PyBullet."""
 
 from __future__ import annotations
 
@@ -36,7 +36,6 @@ def table_scan() -> np.ndarray:
 
 def test_mujoco_heights_follow_the_patch(table_scan: np.ndarray) -> None:
     scan = build_scan_physics(BOX)
-    z = np.array([0.0, 0.0, TOP])
     patch = fit_height_patch(table_scan, np.array([0.25, 0.02]), scan.n_samples, TOP, TOP + 0.1,
                              scan.span_m, ScanPatchConfig())  # fmt: skip
     scan.load_patch(patch)
@@ -52,9 +51,8 @@ def test_mujoco_heights_follow_the_patch(table_scan: np.ndarray) -> None:
         d = mujoco.mj_ray(model, data, np.array([x, y, 5.0]), np.array([0.0, 0.0, -1.0]), None, 1,
                           -1, geom)  # fmt: skip
         h = patch.heights
-        lo, hi = min(h[r, c], h[r + 1, c + 1], h[r, c + 1]), max(h[r, c], h[r + 1, c + 1], h[r, c + 1])
-        assert lo - 1e-6 <= 5.0 - d <= hi + 1e-6, (r, c)
-    assert z[2] == TOP
+        corners = [h[r, c], h[r + 1, c + 1], h[r, c + 1]]  # the cell's lower-right triangle
+        assert min(corners) - 1e-6 <= 5.0 - d <= max(corners) + 1e-6, (r, c)
 
 
 def test_a_patch_of_another_size_is_refused() -> None:
@@ -107,3 +105,28 @@ def test_hang_is_not_checkable_and_fill_needs_a_source(table_scan: np.ndarray) -
 def test_unknown_engine_raises_config_error(table_scan: np.ndarray) -> None:
     with pytest.raises(ConfigError, match="engine"):
         ScanChecker(table_scan, BOX, engine="havok")
+
+
+@pytest.mark.slow
+@pytest.mark.real_data
+@pytest.mark.parametrize("engine", ENGINES)
+def test_boxes_dropped_on_a_real_table_capture_hold(engine: str, real_data_dir) -> None:  # type: ignore[no-untyped-def]
+    from afford_sim.geometry.gravity import estimate_up, rotation_to_z_up
+    from afford_sim.io import read_geometry
+
+    path = real_data_dir / "sensor" / "learn3.pcd"
+    if not path.is_file():
+        pytest.skip(f"{path} is absent")
+    points = read_geometry(path).points  # camera frame, NaN pixels dropped
+    points = points @ rotation_to_z_up(estimate_up(points, rng=np.random.default_rng(0)).up)[:3, :3].T
+    table = np.median(points[:, 2])  # most of the capture is the table top
+    free = points[np.abs(points[:, 2] - table) < 0.01]
+    centre = np.median(free[:, :2], axis=0)
+    with ScanChecker(points, BOX, engine=engine) as checker:
+        for dx in (-0.05, 0.0, 0.05):
+            xy = centre + np.array([dx, 0.0])
+            near = free[np.linalg.norm(free[:, :2] - xy, axis=1) < 0.06]
+            T = make_pose(yaw_matrix(dx), np.r_[xy, np.median(near[:, 2])])
+            result = checker.check(T, "Place")
+            assert result.stable, result.reason
+            assert result.release_lift_m < 0.01

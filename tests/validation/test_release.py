@@ -24,6 +24,7 @@ from afford_sim.validation.criteria import (
 )
 from afford_sim.validation.protocol import settled_error
 from afford_sim.validation.scan_check import ScanChecker
+from afford_sim.validation.scan_patch import ScanPatchConfig
 
 pytest.importorskip("mujoco")
 
@@ -59,8 +60,10 @@ def _validate(engine: str, pieces: dict, T: np.ndarray, **kw: object):  # type: 
 def test_box_on_a_bumpy_scan_is_stable_after_a_small_lift(
     engine: str, bumpy: np.ndarray
 ) -> None:
-    # The predicted base lies on the mean surface, so the box starts inside the bumps.
-    with ScanChecker(bumpy, BOX, engine=engine) as checker:
+    # The predicted base lies on the mean surface, so the box starts inside the bumps (the
+    # patch is not smoothed here: its cells keep their +-2 mm of noise).
+    raw = ScanPatchConfig(smooth_cells=0)
+    with ScanChecker(bumpy, BOX, patch_config=raw, engine=engine) as checker:
         result = checker.check(make_pose(None, np.zeros(3)), "Place")
     assert result.stable, result.reason
     assert 0.0 < result.release_lift_m < 0.01  # a few millimetres of noise, not centimetres

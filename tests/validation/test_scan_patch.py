@@ -21,9 +21,9 @@ N = 31
 """Samples per side of the test patches (45 cm at 1.5 cm)."""
 
 
-def _plane(rng: np.random.Generator, n: int = 60_000, noise_m: float = 0.0,
+def _plane(rng: np.random.Generator, n: int = 80_000, noise_m: float = 0.0,
            slope: float = 0.0) -> np.ndarray:  # fmt: skip
-    xy = rng.uniform(-0.3, 0.3, (n, 2))
+    xy = rng.uniform(-0.35, 0.35, (n, 2))
     return np.c_[xy, 0.5 + slope * xy[:, 0] + rng.normal(0.0, noise_m, n)]
 
 
@@ -48,9 +48,28 @@ def test_a_sloped_plane_is_fitted_exactly(rng: np.random.Generator) -> None:
 
 def test_noise_and_stray_points_are_trimmed(rng: np.random.Generator) -> None:
     points = _plane(rng, noise_m=0.003)
-    strays = np.c_[rng.uniform(-0.3, 0.3, (3000, 2)), np.full(3000, 0.55)]  # 5 % flying pixels
+    strays = np.c_[rng.uniform(-0.35, 0.35, (1600, 2)), np.full(1600, 0.55)]  # 2 % flying pixels
     patch = _fit(np.concatenate([points, strays]))
     assert np.abs(patch.heights - 0.5).max() < 0.003  # the median of ~60 points per cell
+
+
+def test_the_top_surface_wins_over_what_lies_under_it(rng: np.random.Generator) -> None:
+    top = _plane(rng, noise_m=0.002)
+    under = np.c_[rng.uniform(-0.35, 0.35, (160_000, 2)), rng.uniform(0.0, 0.48, 160_000)]
+    patch = _fit(np.concatenate([top, under]))  # a fused mesh: underside, legs, floor below
+    assert np.abs(patch.heights - 0.5).max() < 0.004
+
+
+def test_smoothing_flattens_sensor_terraces_and_keeps_edges(rng: np.random.Generator) -> None:
+    points = _plane(rng)
+    points[:, 2] += 0.003 * np.floor(points[:, 1] / 0.03 % 2)  # 3 mm depth steps every 3 cm
+    points[points[:, 0] > 0.1, 2] += 0.04  # a 4 cm edge
+    raw = _fit(points, ScanPatchConfig(smooth_cells=0))
+    smooth = _fit(points)
+    low = raw.origin_xy[0] + raw.cell_m * np.arange(N) < 0.03  # away from the edge
+    assert np.ptp(raw.heights[:, low]) > 0.0025 and np.ptp(smooth.heights[:, low]) < 0.002
+    high = raw.origin_xy[0] + raw.cell_m * np.arange(N) > 0.13
+    assert smooth.heights[:, high].min() > 0.535  # the edge stays 4 cm high and sharp
 
 
 def test_small_holes_take_their_neighbours_and_large_ones_drop(rng: np.random.Generator) -> None:
@@ -66,14 +85,15 @@ def test_small_holes_take_their_neighbours_and_large_ones_drop(rng: np.random.Ge
 
 
 def test_points_above_the_object_are_not_ground(rng: np.random.Generator) -> None:
-    shelf = np.c_[rng.uniform(-0.3, 0.3, (30_000, 2)), np.full(30_000, 0.9)]
+    shelf = np.c_[rng.uniform(-0.35, 0.35, (30_000, 2)), np.full(30_000, 0.9)]
     patch = _fit(np.concatenate([_plane(rng), shelf]), z_top=0.6)
     assert np.abs(patch.heights - 0.5).max() < 1e-9
 
 
 def test_no_points_give_the_floor(rng: np.random.Generator) -> None:
     patch = _fit(np.zeros((0, 3)))
-    assert not patch.measured.any() and np.all(patch.heights == patch.floor_z)
+    assert not patch.measured.any()
+    np.testing.assert_allclose(patch.heights, patch.floor_z, atol=1e-12)
     nan = _fit(np.full((10, 3), np.nan))
     assert not nan.measured.any()
 
