@@ -41,6 +41,7 @@ from afford_sim.descriptors.agglomeration import (
     agglomerate,
 )
 from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_multi
+from afford_sim.descriptors.multi_field import field_for
 from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.sampling import sample_surface
@@ -66,19 +67,28 @@ def _measure(
     extra: np.ndarray,
     threshold: float,
 ) -> dict[str, Any]:
-    """Rates, score differences and agreement of the three paths on one descriptor."""
+    """Rates, score differences and agreement of the four paths on one descriptor."""
     m = desc.meta
     config_c = MultiDetectionConfig(method="compiled", threshold=threshold)
+    config_f = MultiDetectionConfig(method="field", threshold=threshold)
     t0 = time.perf_counter()
     score_multi(scene, test_points[:1], desc, config_c, grid=grid)  # numba load / compile
     t_load = time.perf_counter() - t0
     print(f"compiled kernel load (compiles once per machine, then cached): {t_load:.2f} s")
+    t0 = time.perf_counter()
+    field = field_for(grid, desc, config_f.field_levels)
+    t_field = time.perf_counter() - t0
+    score_multi(scene, test_points[:1], desc, config_f, grid=grid, field=field)  # numba load
+    print(
+        f"nearest-point field {config_f.field_levels}: {t_field:.2f} s, "
+        f"{field.nbytes / 2**20:.0f} MB"
+    )
     rates, scores = {}, {}
-    for method in ("reference", "fast", "compiled"):
-        config = config_c if method == "compiled" else MultiDetectionConfig(
-            method=method, threshold=threshold)  # fmt: skip
+    configs = {"compiled": config_c, "field": config_f}
+    for method in ("reference", "fast", "compiled", "field"):
+        config = configs.get(method) or MultiDetectionConfig(method=method, threshold=threshold)
         t0 = time.perf_counter()
-        scores[method] = score_multi(scene, test_points, desc, config, grid=grid)
+        scores[method] = score_multi(scene, test_points, desc, config, grid=grid, field=field)
         dt = time.perf_counter() - t0
         rates[method] = len(test_points) / dt
         print(
@@ -94,13 +104,20 @@ def _measure(
             f" compiled: {len(extra)} more test points in {dt:.2f} s = "
             f"{rates['compiled_large']:.2f} test points/s"
         )
+    if len(extra):
+        t0 = time.perf_counter()
+        score_multi(scene, extra, desc, config_f, grid=grid, field=field)
+        dt = time.perf_counter() - t0
+        rates["field_large"] = len(extra) / dt
+        print(f"    field: {len(extra)} more test points = {rates['field_large']:.2f} points/s")
     ref = scores["reference"]
-    diff = {k: float(np.abs(scores[k] - ref).max()) for k in ("fast", "compiled")}
+    diff = {k: float(np.abs(scores[k] - ref).max()) for k in ("fast", "compiled", "field")}
+    p99 = {k: float(np.quantile(np.abs(scores[k] - ref), 0.99)) for k in ("compiled", "field")}
     low = float((ref - scores["compiled"]).max())
     high = float((scores["compiled"] - ref).max())
-    agree = {k: _agreement(scores[k], ref, threshold) for k in ("fast", "compiled")}
+    agree = {k: _agreement(scores[k], ref, threshold) for k in ("fast", "compiled", "field")}
     bound = float(np.exp(-(config_c.bound_sigmas**2) / 2.0))
-    speed = {k: rates[k] / rates["reference"] for k in ("fast", "compiled")}
+    speed = {k: rates[k] / rates["reference"] for k in ("fast", "compiled", "field")}
     print(
         f"side by side (test points/s): reference {rates['reference']:.2f} | fast "
         f"{rates['fast']:.2f} ({speed['fast']:.2f}x) | compiled {rates['compiled']:.2f} "
@@ -111,6 +128,14 @@ def _measure(
         f"{diff['compiled']:.2e} (compiled at most {low:.2e} low, {high:.2e} high; claimed "
         f"bound {bound:.2e}); accepted-set agreement at {threshold}: fast "
         f"{agree['fast']:.4f}, compiled {agree['compiled']:.4f}"
+    )
+    fidelity = agree["field"] >= 0.995 and p99["field"] <= 0.01 and diff["field"] <= 0.05
+    print(
+        f"field: {rates['field']:.2f} test points/s ({speed['field']:.2f}x reference, "
+        f"{rates['field'] / rates['compiled']:.2f}x compiled); vs reference: accepted-set "
+        f"Jaccard {agree['field']:.4f}, p99 |score diff| {p99['field']:.4f}, max "
+        f"{diff['field']:.4f} (rule: >= 0.995, <= 0.01, <= 0.05: "
+        f"{'met' if fidelity else 'NOT met'})"
     )
     return {
         "n_cells": m["n_cells"], "n_entries": m["n_entries"], "reduction": round(m["reduction"], 2),
@@ -123,6 +148,13 @@ def _measure(
         "max_score_diff_fast": diff["fast"], "max_score_diff_compiled": diff["compiled"],
         "compiled_bound": bound, "accepted_agreement_fast": round(agree["fast"], 4),
         "accepted_agreement_compiled": round(agree["compiled"], 4),
+        "field_points_per_s": round(rates["field"], 3),
+        "field_points_per_s_large": round(rates.get("field_large", float("nan")), 3),
+        "speedup_field": round(speed["field"], 2), "field_build_s": round(t_field, 3),
+        "field_mb": round(field.nbytes / 2**20, 1),
+        "accepted_agreement_field": round(agree["field"], 4),
+        "p99_score_diff_field": p99["field"], "max_score_diff_field": diff["field"],
+        "p99_score_diff_compiled": p99["compiled"], "field_fidelity_met": bool(fidelity),
     }  # fmt: skip
 
 

@@ -42,16 +42,19 @@ from afford_sim.descriptors.detection import (
 )
 from afford_sim.descriptors.free_space import FREE_SPACE_MIN_POINTS
 from afford_sim.descriptors.multi_acceptance import accept_placements
+from afford_sim.descriptors.multi_field import DEFAULT_FIELD_LEVELS
 from afford_sim.descriptors.scoring import _MIN_MAGNITUDE_M, SCORE_KINDS, entry_terms
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
+from afford_sim.geometry.nearest_field import NearestField
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.rotations import yaw_matrices
 
 __all__ = ["MULTI_METHODS", "MultiDetectionConfig", "detect_affordances", "score_multi"]
 
-MULTI_METHODS = (*METHODS, "compiled")
-"""Nearest-neighbour paths of multi-affordance detection (``"compiled"`` needs numba)."""
+MULTI_METHODS = (*METHODS, "compiled", "field")
+"""Nearest-neighbour paths of multi-affordance detection (``"compiled"`` and ``"field"`` need
+numba; ``"field"`` is approximate, :mod:`afford_sim.descriptors.multi_field`)."""
 
 
 @dataclass(frozen=True)
@@ -66,9 +69,11 @@ class MultiDetectionConfig:
         Base tolerance of the code's score (0.4).
     score : {"code", "paper"}
         Score formula.
-    method : {"fast", "reference", "compiled"}
+    method : {"fast", "reference", "compiled", "field"}
         Nearest-neighbour path: ``"fast"`` and ``"reference"`` give the same scores;
-        ``"compiled"`` (numba) gives them within ``exp(-bound_sigmas^2 / 2)``, never higher.
+        ``"compiled"`` (numba) gives them within ``exp(-bound_sigmas^2 / 2)``, never higher;
+        ``"field"`` (numba) looks nearest points up for cells with long vectors
+        (approximate, :mod:`afford_sim.descriptors.multi_field`).
     batch_size : int
         Test points per task of the fast path's thread pool, and per progress report of the
         compiled path (times 16).
@@ -76,7 +81,10 @@ class MultiDetectionConfig:
         Compiled path: a cell is searched only within ``max (1 + bound_sigmas sigma) |v|`` over
         its entries; beyond it every term is below ``exp(-bound_sigmas^2 / 2)`` and is dropped.
     bucket_m : float
-        Compiled path: bucket edge of the scene grid, metres.
+        Compiled and field paths: bucket edge of the scene grid, metres.
+    field_levels : tuple of (float, float)
+        Field path: (shortest vector, field step) of each level, metres, by growing shortest
+        vector; a cell whose vectors are all at least that long is looked up in that level.
     free_space : bool
         Apply the free-space check to accepted placements.
     free_space_min_points : int
@@ -97,6 +105,7 @@ class MultiDetectionConfig:
     batch_size: int = 4
     bound_sigmas: float = 4.0
     bucket_m: float = 0.03
+    field_levels: tuple[tuple[float, float], ...] = DEFAULT_FIELD_LEVELS
     free_space: bool = True
     free_space_min_points: int = FREE_SPACE_MIN_POINTS
     normal_check: bool = True
@@ -144,6 +153,7 @@ def score_multi(
     *,
     progress: Callable[[int], None] | None = None,
     grid: BucketGrid | None = None,
+    field: NearestField | None = None,
 ) -> Array:
     """Score every affordance and orientation at every test point.
 
@@ -162,6 +172,9 @@ def score_multi(
     grid : BucketGrid, optional
         Compiled path: the scene's bucket grid (:func:`build_bucket_grid` of ``scene.points``
         with ``config.bucket_m``); built here when not given.
+    field : NearestField, optional
+        Field path: :func:`~afford_sim.descriptors.multi_field.field_for` of ``grid`` with
+        ``config.field_levels``; built here when not given.
 
     Returns
     -------
@@ -175,8 +188,8 @@ def score_multi(
     """
     config = MultiDetectionConfig() if config is None else config
     pts = check_points(test_points, "test_points")
-    if config.method == "compiled":
-        return _score_compiled(scene, pts, desc, config, progress, grid)
+    if config.method in ("compiled", "field"):
+        return _score_compiled(scene, pts, desc, config, progress, grid, field)
     v_rot, weights, group, norm = _entry_tables(desc, config.score)
     cells = desc.entry_cells
     n_groups = len(norm)
@@ -243,23 +256,40 @@ def _score_compiled(
     config: MultiDetectionConfig,
     progress: Callable[[int], None] | None,
     grid: BucketGrid | None,
+    field: NearestField | None = None,
 ) -> Array:
-    """Scores by the compiled kernel (see :mod:`afford_sim.descriptors._multi_kernel`)."""
+    """Score by the compiled kernel, or the field kernel for ``method="field"``.
+
+    See :mod:`afford_sim.descriptors._multi_kernel` and :mod:`afford_sim.descriptors.multi_field`.
+    """
+    from afford_sim.descriptors import multi_field
     from afford_sim.descriptors._multi_kernel import load_kernels, score_cells_compiled
 
     load_kernels()  # fail early, before building anything, when numba is missing
     grid = build_bucket_grid(scene.points, bucket_m=config.bucket_m) if grid is None else grid
     tables, bound, norm = _compiled_tables(desc, config)
     order = _morton_order(desc.centroids)
+    if config.method == "field":
+        if field is None:
+            field = multi_field.field_for(grid, desc, config.field_levels)
+        level = multi_field.cell_levels(desc, tables[0], config.field_levels)[order]
     n_groups = len(norm)
     safe_norm = np.where(norm > 0, norm, 1.0)
     scores = np.zeros((len(pts), n_groups))
     step = max(1, config.batch_size) * 16
     for start in range(0, len(pts), step):
-        sums, _ = score_cells_compiled(
-            grid, pts[start : start + step], desc.centroids[order], bound[order],
-            desc.starts[order], desc.counts[order], tables, n_groups, desc.crop_radius_m,
-        )  # fmt: skip
+        if config.method == "field":
+            assert field is not None
+            sums, _ = multi_field.score_field(
+                grid, field, pts[start : start + step], desc.centroids[order], bound[order],
+                level, desc.starts[order], desc.counts[order], tables, n_groups,
+                desc.crop_radius_m,
+            )  # fmt: skip
+        else:
+            sums, _ = score_cells_compiled(
+                grid, pts[start : start + step], desc.centroids[order], bound[order],
+                desc.starts[order], desc.counts[order], tables, n_groups, desc.crop_radius_m,
+            )  # fmt: skip
         scores[start : start + step] = np.where(norm > 0, sums / safe_norm, 0.0)
         if progress is not None:
             progress(len(sums))
@@ -309,7 +339,7 @@ def detect_affordances(
     config = MultiDetectionConfig() if config is None else config
     pts = check_points(test_points, "test_points")
     t0 = time.perf_counter()
-    if grid is None and config.method == "compiled":
+    if grid is None and config.method in ("compiled", "field"):
         grid = build_bucket_grid(scene.points, bucket_m=config.bucket_m)  # shared with free space
     scores = score_multi(scene, pts, desc, config, progress=progress, grid=grid)
     elapsed = time.perf_counter() - t0

@@ -406,3 +406,46 @@ def test_test_normals_must_match_the_test_points(desc: AgglomeratedDescriptor) -
     index, top, _ = _board(np.random.default_rng(8))
     with pytest.raises(ShapeError, match="test_normals"):
         detect_affordances(index, top, desc, test_normals=np.zeros((2, 3)))
+
+
+# --- the approximate field path (issue 16) -------------------------------------------------------
+
+
+def test_field_path_without_levels_is_the_compiled_path(desc: AgglomeratedDescriptor) -> None:
+    pytest.importorskip("numba")
+    scene, test_points = _random_scene(1)
+    compiled = score_multi(scene, test_points, desc, MultiDetectionConfig(method="compiled"))
+    none = MultiDetectionConfig(method="field", field_levels=())
+    np.testing.assert_array_equal(score_multi(scene, test_points, desc, none), compiled)
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_field_path_meets_the_fidelity_rule(desc: AgglomeratedDescriptor, seed: int) -> None:
+    """Issue 16's rule against the exact reference: Jaccard >= 0.995, p99 <= 0.01, max <= 0.05."""
+    pytest.importorskip("numba")
+    from afford_sim.descriptors.multi_field import cell_levels, field_for
+
+    scene, test_points = _random_scene(seed)
+    levels = ((0.01, 0.002), (0.03, 0.005))  # fine steps: the small scene's vectors are short
+    config = MultiDetectionConfig(method="field", field_levels=levels)
+    grid = build_bucket_grid(scene.points, bucket_m=0.03)
+    field = field_for(grid, desc, levels)
+    assert field.dims.shape == (2, 3) and field.nearest.max() < len(scene.points)
+    v_rot = np.einsum("eij,ej->ei", yaw_matrices(8)[desc.orientations], desc.vectors)
+    assert (cell_levels(desc, v_rot, levels) >= 0).mean() > 0.2  # a share is looked up
+    got = score_multi(scene, test_points, desc, config, grid=grid, field=field)
+    ref = score_multi(scene, test_points, desc, MultiDetectionConfig(method="reference"))
+    diff = np.abs(got - ref)
+    assert ref.max() > 0.05 and not np.array_equal(got, ref)
+    assert np.quantile(diff, 0.99) <= 0.01 and diff.max() <= 0.05
+    for threshold in (0.3, 0.5):
+        a, b = ref >= threshold, got >= threshold
+        assert (a & b).sum() >= 0.995 * (a | b).sum()
+    result = detect_affordances(scene, test_points, desc, replace_threshold(config, 0.3))
+    assert result.scores.shape == (8, 2, 8)
+
+
+def replace_threshold(config: MultiDetectionConfig, threshold: float) -> MultiDetectionConfig:
+    from dataclasses import replace
+
+    return replace(config, threshold=threshold)
