@@ -6,7 +6,8 @@ physics check wherever they are found. This drops every Place/Hang/Fill example 
 ``descriptors/catalogue.toml`` at its own pose on its own scene object (CoACD pieces, without
 CoACD's remeshing, which thickens thin hooks by millimetres, of
 :func:`afford_sim.scenes.build_furniture`'s mesh; floor-less, so a falling object keeps falling)
-with the default :class:`~afford_sim.validation.ValidationConfig` and reports the verdicts.
+with the default :class:`~afford_sim.validation.ValidationConfig` and reports the verdicts. A Fill
+example's source is its anchor, the tap outlet it was trained under.
 
 Usage::
 
@@ -24,11 +25,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from afford_sim.descriptors.catalogue import entry_pose
 from afford_sim.io.atomic import atomic_open
 from afford_sim.io.catalogue_file import default_catalogue_path, read_catalogue
 from afford_sim.scenes import build_furniture, build_object, object_spec
 from afford_sim.validation import ValidationConfig, build_physics_scene, validate_pose_in
+from afford_sim.validation.criteria import FillOpening
 from afford_sim.validation.mujoco_scene import object_convex_pieces
 
 _ROOT = Path(__file__).resolve().parents[1]
@@ -53,12 +57,16 @@ def main() -> None:
             mesh, _ = build_furniture(entry.scene)
             parts = object_convex_pieces(mesh, config, preprocess="off")  # closed, built here
             scenes[entry.scene] = {f"{entry.scene}/{k}": p for k, p in enumerate(parts)}
-        T, _ = entry_pose(entry)
+        T, anchor = entry_pose(entry)
         physics = build_physics_scene(
             scenes[entry.scene], build_object(entry.object_name), config,
             density_kg_m3=object_spec(entry.object_name).density_kg_m3,
         )  # fmt: skip
-        v = validate_pose_in(physics, T, entry.affordance, config).to_dict()
+        source = anchor if entry.affordance == "Fill" else None  # Fill anchors: the tap outlet
+        cavity = object_spec(entry.object_name).parts.get("cavity")
+        opening = None if cavity is None else FillOpening(np.asarray(cavity.center), cavity.radius)
+        v = validate_pose_in(physics, T, entry.affordance, config, sources_world=source,
+                             fill_opening=opening).to_dict()
         rows.append({"entry": entry.name, "scene": entry.scene, **v,
                      "time_s": time.perf_counter() - t0})  # fmt: skip
         print(f"{entry.name:22s} {v['verdict']:11s} {v['reason'][:90]}", flush=True)

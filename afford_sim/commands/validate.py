@@ -188,25 +188,38 @@ def _make_checker(
     cache_dir: str | Path | None,
     concave_pieces: dict[str, TriangleMesh] | None = None,
     scan: Any = None,
+    opening: Any = None,
 ) -> Checker:
     if scan is not None:  # a scan: each pose on its own height-field patch
         from afford_sim.validation.scan_check import ScanChecker
 
         checker = ScanChecker(scan, mesh, config, engine=engine, density_kg_m3=density,
                               cache_dir=cache_dir)  # fmt: skip
-        return lambda T, aff, tr, src: checker.check(T, aff, sources_world=src, trajectory=tr)
+        return lambda T, aff, tr, src: checker.check(T, aff, sources_world=src,
+                                                     fill_opening=opening, trajectory=tr)
     if engine == "bullet":
         from afford_sim.validation.bullet import build_bullet_scene, validate_pose_bullet_in
 
         scene = build_bullet_scene(pieces, mesh, config, density_kg_m3=density,
                                    cache_dir=cache_dir, concave_pieces=concave_pieces)  # fmt: skip
-        return lambda T, aff, tr, src: validate_pose_bullet_in(scene, T, aff, config,
-                                                               sources_world=src, trajectory=tr)
+        return lambda T, aff, tr, src: validate_pose_bullet_in(
+            scene, T, aff, config, sources_world=src, fill_opening=opening, trajectory=tr)
     from afford_sim.validation import build_physics_scene, validate_pose_in
 
     physics = build_physics_scene(pieces, mesh, config, density_kg_m3=density, cache_dir=cache_dir)
     return lambda T, aff, tr, src: validate_pose_in(physics, T, aff, config, sources_world=src,
-                                                    trajectory=tr)
+                                                    fill_opening=opening, trajectory=tr)
+
+
+def _cavity(label: str, mesh_path: Path | None) -> Any:
+    """Return a library object's opening (its ``"cavity"`` part); None: estimate the rim."""
+    if mesh_path is not None:
+        return None
+    from afford_sim.scenes import object_spec
+    from afford_sim.validation.criteria import FillOpening
+
+    part = object_spec(label).parts.get("cavity")
+    return None if part is None else FillOpening(np.asarray(part.center, float), part.radius)
 
 
 def summarise(verdicts: list[dict[str, Any]]) -> dict[str, Any]:
@@ -287,7 +300,8 @@ def validate_detections(
                 mesh, catalogue_density = _object_mesh(label, mesh_path)
                 rho = density if density is not None else catalogue_density
                 checkers[key] = _make_checker(engine, pieces, mesh, config, rho, cache_dir,
-                                              concave_pieces, scan)  # fmt: skip
+                                              concave_pieces, scan,
+                                              _cavity(label, mesh_path))  # fmt: skip
             trajectory = None
             if trajectories is not None:
                 from afford_sim.validation import Trajectory

@@ -44,7 +44,7 @@ from afford_sim.validation.bullet_scene import (
     require_pybullet,
 )
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.criteria import ContactForce
+from afford_sim.validation.criteria import ContactForce, FillOpening
 from afford_sim.validation.protocol import check_pose as run_protocol
 from afford_sim.validation.protocol import resolve_support
 from afford_sim.validation.result import PoseValidation
@@ -66,6 +66,7 @@ def validate_pose_bullet(
     *,
     support: str | None = None,
     sources_world: Points3 | None = None,
+    fill_opening: FillOpening | None = None,
     density_kg_m3: float | None = None,
     cache_dir: str | Path | None = None,
 ) -> PoseValidation:
@@ -76,7 +77,8 @@ def validate_pose_bullet(
     with build_bullet_scene(scene, object_mesh, config, density_kg_m3=density_kg_m3,
                             cache_dir=cache_dir) as world:  # fmt: skip
         return validate_pose_bullet_in(world, T, kind, config, support=support,
-                                       sources_world=sources_world)  # fmt: skip
+                                       sources_world=sources_world,
+                                       fill_opening=fill_opening)  # fmt: skip
 
 
 def validate_pose_bullet_in(
@@ -87,6 +89,7 @@ def validate_pose_bullet_in(
     *,
     support: str | None = None,
     sources_world: Points3 | None = None,
+    fill_opening: FillOpening | None = None,
     trajectory: Trajectory | None = None,
 ) -> PoseValidation:
     """:func:`~afford_sim.validation.settle.validate_pose_in` in PyBullet (reuses the world).
@@ -102,7 +105,8 @@ def validate_pose_bullet_in(
                                       physicsClientId=scene.client)  # fmt: skip
     found, inferred = resolve_support(scene.hulls, scene.points_object, T, kind, support, config)
     return run_protocol(_BulletEngine(scene), T, kind, found, config, inferred=inferred,
-                        sources_world=sources, trajectory=trajectory)  # fmt: skip
+                        sources_world=sources, fill_opening=fill_opening,
+                        trajectory=trajectory)  # fmt: skip
 
 
 class _BulletEngine:

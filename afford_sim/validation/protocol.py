@@ -34,6 +34,7 @@ from afford_sim._typing import Points3, Pose, Vector3
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.criteria import (
     ContactForce,
+    FillOpening,
     affordance_failure,
     fill_opening,
     fill_source_failure,
@@ -241,6 +242,7 @@ def check_pose(
     *,
     inferred: bool = False,
     sources_world: Points3 | None = None,
+    fill_opening: FillOpening | None = None,
     trajectory: Trajectory | None = None,
 ) -> PoseValidation:
     """Release, settle, hold and judge one predicted pose (the whole protocol).
@@ -264,6 +266,10 @@ def check_pose(
     sources_world : (k, 3) float64, optional
         Where a Fill's liquid comes from (tap outlets), world frame, metres; without one a
         Fill is ``"not_checkable"``. Ignored for Place and Hang.
+    fill_opening : FillOpening, optional
+        The container's opening (object frame); estimated from the object's rim
+        (:func:`~afford_sim.validation.criteria.fill_opening`) when not given. Library objects
+        know theirs (their ``"cavity"`` part), which a handle higher than the rim hides.
     trajectory : Trajectory, optional
         Filled with the object's pose every ``trajectory.every_s`` from the release to the
         final pose; left empty when nothing is simulated. The verdict does not depend on it.
@@ -276,7 +282,7 @@ def check_pose(
     if trajectory is not None:
         trajectory.clear()
     result = _check_pose(engine, T_world_object, kind, support, config, inferred,
-                         sources_world, trajectory)  # fmt: skip
+                         sources_world, fill_opening, trajectory)  # fmt: skip
     return replace(result, support=support, support_inferred=inferred)
 
 
@@ -288,6 +294,7 @@ def _check_pose(
     config: ValidationConfig,
     inferred: bool,
     sources: Points3 | None,
+    opening: FillOpening | None,
     trajectory: Trajectory | None,
 ) -> PoseValidation:
     if kind == "fill" and (sources is None or len(sources) == 0):
@@ -307,7 +314,7 @@ def _check_pose(
     engine.set_pose(T_release)
     recorder = RecordingEngine(engine, trajectory, config) if trajectory is not None else None
     result = _settle_and_judge(recorder or engine, T, kind, support, depth, lift, config,
-                               inferred, sources)  # fmt: skip
+                               inferred, sources, opening)  # fmt: skip
     if recorder is not None:
         recorder.finish()
     return result
@@ -323,6 +330,7 @@ def _settle_and_judge(
     config: ValidationConfig,
     inferred: bool,
     sources: Points3 | None,
+    opening: FillOpening | None,
 ) -> PoseValidation:
     nan = float("nan")
     settled, t_settle, bad = settle(engine, config)
@@ -374,7 +382,7 @@ def _settle_and_judge(
     if failure := stability_failure(stability, config):
         return replace(held, reason=f"{kind}: {failure}")
     if kind == "fill" and sources is not None:
-        opening = fill_opening(engine.points_object, config)
+        opening = opening or fill_opening(engine.points_object, config)
         if failure := fill_source_failure(opening, T_held, sources):
             return replace(held, reason=failure)
         return replace(held, verdict="stable",

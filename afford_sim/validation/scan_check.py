@@ -34,6 +34,7 @@ from afford_sim._typing import Points3, Pose
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
+from afford_sim.validation.criteria import FillOpening
 from afford_sim.validation.hfield import SCAN_PART, build_scan_physics, object_radius
 from afford_sim.validation.protocol import check_pose as run_protocol
 from afford_sim.validation.result import PoseValidation
@@ -189,6 +190,7 @@ class ScanChecker:
         affordance: str,
         *,
         sources_world: Points3 | None = None,
+        fill_opening: FillOpening | None = None,
         trajectory: Trajectory | None = None,
     ) -> PoseValidation:
         """Validate one pose on its local patch.
@@ -201,6 +203,8 @@ class ScanChecker:
             ``"Place"``, ``"Hang"`` or ``"Fill"`` (``"Place-bowl"`` style names work too).
         sources_world : (k, 3) float64, optional
             Tap outlets a Fill must lie under, world frame, metres.
+        fill_opening : FillOpening, optional
+            The container's opening (object frame); estimated from its rim when not given.
         trajectory : Trajectory, optional
             Filled with the object's motion (see :func:`~afford_sim.validation.validate_pose_in`).
 
@@ -242,7 +246,7 @@ class ScanChecker:
             self._load_bullet_patch(patch)
             engine = _BulletEngine(self._bullet)
         return run_protocol(engine, T, kind, SCAN_PART, self.config, sources_world=sources,
-                            trajectory=trajectory)  # fmt: skip
+                            fill_opening=fill_opening, trajectory=trajectory)  # fmt: skip
 
     def _load_bullet_patch(self, patch: HeightPatch) -> None:
         from afford_sim.validation.bullet_scene import _COLLISION_MARGIN_M

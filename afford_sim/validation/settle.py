@@ -44,7 +44,7 @@ from afford_sim._typing import Points3, Pose, Vector3
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.criteria import ContactForce
+from afford_sim.validation.criteria import ContactForce, FillOpening
 from afford_sim.validation.mujoco_scene import PhysicsScene, build_physics_scene, scene_pieces
 from afford_sim.validation.protocol import AffordanceKind, resolve_support
 from afford_sim.validation.protocol import check_pose as run_protocol
@@ -99,6 +99,7 @@ def validate_pose(
     *,
     support: str | None = None,
     sources_world: Points3 | None = None,
+    fill_opening: FillOpening | None = None,
     density_kg_m3: float | None = None,
     cache_dir: str | Path | None = None,
 ) -> PoseValidation:
@@ -129,6 +130,9 @@ def validate_pose(
         Where a Fill's liquid comes from (tap outlets), world frame, metres: the settled
         container's opening must lie under one of them. Without any, a Fill is
         ``"not_checkable"``. Ignored for Place and Hang.
+    fill_opening : FillOpening, optional
+        The container's opening in its object frame; estimated from its rim when not given
+        (see :func:`~afford_sim.validation.protocol.check_pose`).
     density_kg_m3 : float, optional
         Object density; ``config.density_kg_m3`` by default.
     cache_dir : str or Path, optional
@@ -158,7 +162,7 @@ def validate_pose(
         pieces, object_mesh, config, density_kg_m3=density_kg_m3, cache_dir=cache_dir
     )
     return validate_pose_in(physics, T, kind, config, support=support,
-                            sources_world=sources_world)  # fmt: skip
+                            sources_world=sources_world, fill_opening=fill_opening)  # fmt: skip
 
 
 def validate_pose_in(
@@ -169,6 +173,7 @@ def validate_pose_in(
     *,
     support: str | None = None,
     sources_world: Points3 | None = None,
+    fill_opening: FillOpening | None = None,
     trajectory: Trajectory | None = None,
 ) -> PoseValidation:
     """Validate a pose in an already compiled model (reuse one model for many poses).
@@ -192,7 +197,8 @@ def validate_pose_in(
     found, inferred = resolve_support(physics.hulls, physics.points_object, T, kind, support,
                                       config)  # fmt: skip
     return run_protocol(_MujocoEngine(physics), T, kind, found, config, inferred=inferred,
-                        sources_world=sources, trajectory=trajectory)  # fmt: skip
+                        sources_world=sources, fill_opening=fill_opening,
+                        trajectory=trajectory)  # fmt: skip
 
 
 def check_sources(sources_world: object) -> Points3 | None:

@@ -18,7 +18,7 @@ from afford_sim.validation import (
     build_physics_scene,
     validate_pose_in,
 )
-from afford_sim.validation.criteria import fill_opening, fill_source_failure
+from afford_sim.validation.criteria import FillOpening, fill_opening, fill_source_failure
 
 pytest.importorskip("mujoco")
 
@@ -105,6 +105,18 @@ def test_fill_source_must_be_above_and_within_the_radius() -> None:
     assert "above" in fill_source_failure(opening, T, np.array([[1.0, 2.0, top - 0.01]]))
     two = np.array([[5.0, 5.0, 3.0], [1.0, 2.0, top + 0.2]])  # any one source will do
     assert fill_source_failure(opening, T, two) == ""
+
+
+def test_a_known_opening_replaces_the_rim_estimate(table: PhysicsScene) -> None:
+    # A saucepan's handle rises above its rim, so the rim hides its opening: library objects
+    # pass their "cavity" part instead (here one moved 3 cm off the axis, 1 cm wide).
+    T = make_pose(None, np.array([0.0, 0.0, TABLE_TOP]))
+    tap = np.array([0.03, 0.0, TABLE_TOP + 0.4])
+    estimated = validate_pose_in(table, T, "Fill", sources_world=tap)
+    assert estimated.stable  # within the 4 cm rim radius of the axis
+    off_axis = FillOpening(np.array([-0.03, 0.0, CUP_H]), 0.01)
+    given = validate_pose_in(table, T, "Fill", sources_world=tap, fill_opening=off_axis)
+    assert given.verdict == "unstable" and "to the side" in given.reason
 
 
 def test_bad_sources_raise_shape_error(table: PhysicsScene) -> None:

@@ -118,7 +118,8 @@ def test_boxes_dropped_on_a_real_table_capture_hold(engine: str, real_data_dir) 
     if not path.is_file():
         pytest.skip(f"{path} is absent")
     points = read_geometry(path).points  # camera frame, NaN pixels dropped
-    points = points @ rotation_to_z_up(estimate_up(points, rng=np.random.default_rng(0)).up)[:3, :3].T
+    up = estimate_up(points, rng=np.random.default_rng(0)).up
+    points = points @ rotation_to_z_up(up)[:3, :3].T
     table = np.median(points[:, 2])  # most of the capture is the table top
     free = points[np.abs(points[:, 2] - table) < 0.01]
     centre = np.median(free[:, :2], axis=0)
