@@ -419,6 +419,7 @@ def test_field_path_without_levels_is_the_compiled_path(desc: AgglomeratedDescri
     np.testing.assert_array_equal(score_multi(scene, test_points, desc, none), compiled)
 
 
+@pytest.mark.slow  # 30 s a seed on 2 cores: the field build dominates
 @pytest.mark.parametrize("seed", [0, 2])
 def test_field_path_meets_the_fidelity_rule(desc: AgglomeratedDescriptor, seed: int) -> None:
     """Issue 16's rule against the exact reference: p99 <= 0.01, max <= 0.05, borderline flips."""
