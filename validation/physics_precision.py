@@ -1,7 +1,7 @@
 """Physics-validated precision of the iT detector's top detections against the paper's ICP baseline.
 
 Our counterpart of the paper's human study (87 % preference of iT over ICP): instead of asking
-people, every top-ranked placement is dropped in MuJoCo
+people, every top-ranked placement is dropped in MuJoCo (the objects' catalogue densities)
 (:func:`afford_sim.validation.validate_pose_in`, default
 :class:`~afford_sim.validation.ValidationConfig`) and counts as correct when its verdict is
 ``"stable"``. Precision@k = stable / validated among a method's ``k`` best-ranked placements.
@@ -22,9 +22,12 @@ For every (scene, affordance):
 3. *ICP baseline* (:mod:`afford_sim.descriptors.icp_baseline`): the example (training scene crop in
    the anchor frame) aligned onto each candidate's crop from 8 yaw starts; rank = best inlier
    fraction; pose = the best alignment composed with the example's ``T_anchor_object``.
-4. The ``--k`` best of each method are validated in the scene's exact collision geometry
-   (generated scenes: their convex pieces in MuJoCo; kitchen5: its scan mesh as a static concave
-   triangle mesh in PyBullet, since convex pieces of a whole room are centimetres coarse).
+4. The ``--k`` best of each method are validated in MuJoCo in the scene's collision geometry:
+   generated scenes: their exact convex pieces, Fill under their annotated tap outlets;
+   kitchen5 (a scan): a height-field patch of its dense samples around each pose
+   (:class:`~afford_sim.validation.scan_check.ScanChecker`; convex pieces of a whole room are
+   centimetres coarse), Fill "not_checkable" (no tap is known in a scan). Fill openings are the
+   objects' ``cavity`` parts.
 
 Usage::
 
@@ -57,7 +60,7 @@ from afford_sim.io import read_geometry
 from afford_sim.io.atomic import atomic_open
 from afford_sim.io.catalogue_file import default_catalogue_path, read_catalogue
 from afford_sim.io.tensor_file import read_tensor
-from afford_sim.scenes import build_object
+from afford_sim.scenes import build_object, object_spec
 from afford_sim.scenes.rooms import Scene, generate_scene
 from afford_sim.validation import (
     ValidationConfig,
@@ -65,11 +68,8 @@ from afford_sim.validation import (
     scene_pieces,
     validate_pose_in,
 )
-from afford_sim.validation.bullet import (
-    BulletScene,
-    build_bullet_scene,
-    validate_pose_bullet_in,
-)
+from afford_sim.validation.criteria import FillOpening
+from afford_sim.validation.scan_check import ScanChecker, ScanCloud
 
 _ROOT = Path(__file__).resolve().parents[1]
 _KITCHEN5 = _ROOT.parent / "shared" / "data" / "real" / "kitchen5.ply"
@@ -107,10 +107,13 @@ def _example_anchor(name: str, tensor: InteractionTensor, seed: int) -> np.ndarr
     return local[np.linalg.norm(local, axis=1) <= tensor.crop_radius_m]
 
 
-def _validate(physics: Any, poses: list[np.ndarray], affordance: str) -> list[dict[str, Any]]:
-    if isinstance(physics, BulletScene):
-        return [validate_pose_bullet_in(physics, T, affordance).to_dict() for T in poses]
-    return [validate_pose_in(physics, T, affordance).to_dict() for T in poses]
+def _validate(physics: Any, poses: list[np.ndarray], affordance: str, sources: Any,
+              opening: Any) -> list[dict[str, Any]]:  # fmt: skip
+    if isinstance(physics, ScanChecker):
+        return [physics.check(T, affordance, sources_world=sources,
+                              fill_opening=opening).to_dict() for T in poses]  # fmt: skip
+    return [validate_pose_in(physics, T, affordance, sources_world=sources,
+                             fill_opening=opening).to_dict() for T in poses]  # fmt: skip
 
 
 def _rank_icp(
@@ -173,11 +176,13 @@ def main() -> None:
         if real:
             # a whole scanned room cut into convex pieces is centimetres coarse (CoACD's threshold
             # is relative to the mesh's size): every placement starts "penetrating" in MuJoCo.
-            # PyBullet collides the scan mesh itself as a static concave triangle mesh.
-            pieces = {}
+            # A scan is checked on height-field patches of its samples instead.
+            pieces, taps = {}, None
+            cloud = ScanCloud(dense)
             vnormals = vertex_normals(mesh.vertices, mesh.faces)
         else:
             pieces = scene_pieces(scene)
+            taps = np.array([t.point for t in scene.annotations.taps]).reshape(-1, 3)
             dense_normals = triangle_normals(mesh.vertices, mesh.faces)[sample.face_index]
         for aff in args.affordances:
             t0 = time.perf_counter()
@@ -197,14 +202,18 @@ def main() -> None:
                                        test_normals=normals)  # fmt: skip
             top = result.detections[: args.k]
             object_mesh = build_object(tensor.object_name)
-            physics = (build_bullet_scene({}, object_mesh, vconfig, concave_pieces={"scene": mesh})
-                       if real else build_physics_scene(pieces, object_mesh, vconfig))  # fmt: skip
-            it_verdicts = _validate(physics, [d.T_world_object for d in top], aff)
+            spec = object_spec(tensor.object_name)
+            density = spec.density_kg_m3
+            cavity = spec.parts.get("cavity")
+            opening = None if cavity is None else FillOpening(np.asarray(cavity.center),
+                                                              cavity.radius)  # fmt: skip
+            physics = (ScanChecker(cloud, object_mesh, vconfig, density_kg_m3=density) if real
+                       else build_physics_scene(pieces, object_mesh, vconfig,
+                                                density_kg_m3=density))  # fmt: skip
+            it_verdicts = _validate(physics, [d.T_world_object for d in top], aff, taps, opening)
             icp_poses, icp_values = _rank_icp(index, cands, examples[aff], tensor, args.k,
                                               icp_config, rng)  # fmt: skip
-            icp_verdicts = _validate(physics, icp_poses, aff)
-            if isinstance(physics, BulletScene):
-                physics.close()
+            icp_verdicts = _validate(physics, icp_poses, aff, taps, opening)
             row = {
                 "scene": label,
                 "affordance": aff,

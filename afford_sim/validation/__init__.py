@@ -10,6 +10,8 @@ from afford_sim.validation.mujoco_scene import PhysicsScene
 from afford_sim.validation.mujoco_scene import build_physics_scene
 from afford_sim.validation.mujoco_scene import scene_pieces
 from afford_sim.validation.result import PoseValidation
+from afford_sim.validation.scan_check import ScanChecker
+from afford_sim.validation.scan_patch import ScanPatchConfig
 from afford_sim.validation.scene_input import read_scene_pieces
 from afford_sim.validation.settle import validate_pose
 from afford_sim.validation.settle import validate_pose_in
@@ -19,6 +21,8 @@ from afford_sim.validation.trajectory import Trajectory
 __all__ = [
     "PhysicsScene",
     "PoseValidation",
+    "ScanChecker",
+    "ScanPatchConfig",
     "Trajectory",
     "ValidationConfig",
     "build_physics_scene",

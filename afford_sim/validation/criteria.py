@@ -25,6 +25,7 @@ its radius; :func:`fill_opening`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -103,14 +104,18 @@ def carries(geom: str, support: str, inferred: bool) -> bool:
     return part_of(geom) == support if inferred else in_part(geom, support)
 
 
-def _hull_2d(points: Array) -> Array:
-    """Convex hull of (n, 2) points, counter-clockwise, no collinear points (monotone chain)."""
-    pts = np.unique(points, axis=0)
+def _hull_2d(points: Array) -> list[tuple[float, float]]:
+    """Convex hull of (n, 2) points, counter-clockwise, no collinear points (monotone chain).
+
+    Plain Python: a pose check has a handful of contacts, for which numpy's overhead is most
+    of the cost.
+    """
+    pts = sorted({(float(x), float(y)) for x, y in points})
     if len(pts) < 3:
         return pts
 
-    def half(seq: Array) -> list[Array]:
-        out: list[Array] = []
+    def half(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
         for p in seq:
             while len(out) >= 2:
                 a, b = out[-2], out[-1]
@@ -122,7 +127,7 @@ def _hull_2d(points: Array) -> Array:
         return out
 
     lower, upper = half(pts), half(pts[::-1])
-    return np.array(lower[:-1] + upper[:-1])
+    return lower[:-1] + upper[:-1]
 
 
 def footprint_distance(point_xy: Array, contacts_xy: Array) -> float:
@@ -141,20 +146,23 @@ def footprint_distance(point_xy: Array, contacts_xy: Array) -> float:
         0 when the point is inside the hull (or on it); otherwise the distance to it (to the
         segment or the point when the contacts are collinear or one); ``inf`` when ``n = 0``.
     """
-    p = np.asarray(point_xy, dtype=np.float64)
+    px, py = (float(v) for v in np.asarray(point_xy, dtype=np.float64)[:2])
     hull = _hull_2d(np.asarray(contacts_xy, dtype=np.float64).reshape(-1, 2))
     if len(hull) == 0:
         return float("inf")
     if len(hull) == 1:
-        return float(np.linalg.norm(p - hull[0]))
-    a, b = hull, np.roll(hull, -1, axis=0)
-    edge, rel = b - a, p - a
-    if len(hull) >= 3:
-        cross = edge[:, 0] * rel[:, 1] - edge[:, 1] * rel[:, 0]
-        if np.all(cross >= 0.0):  # left of every counter-clockwise edge
-            return 0.0
-    t = np.clip(np.einsum("ij,ij->i", rel, edge) / np.einsum("ij,ij->i", edge, edge), 0.0, 1.0)
-    return float(np.min(np.linalg.norm(rel - t[:, None] * edge, axis=1)))
+        return math.hypot(px - hull[0][0], py - hull[0][1])
+    edges = list(zip(hull, hull[1:] + hull[:1], strict=True))
+    if len(hull) >= 3 and all(  # left of every counter-clockwise edge
+        (bx - ax) * (py - ay) - (by - ay) * (px - ax) >= 0.0 for (ax, ay), (bx, by) in edges
+    ):
+        return 0.0
+    best = float("inf")
+    for (ax, ay), (bx, by) in edges:
+        ex, ey = bx - ax, by - ay
+        t = min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey)))
+        best = min(best, math.hypot(px - ax - t * ex, py - ay - t * ey))
+    return best
 
 
 def measure_stability(

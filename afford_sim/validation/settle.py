@@ -241,11 +241,21 @@ class _MujocoEngine:
         self.physics = physics
         self.mass_kg = physics.mass_kg
         self.points_object = physics.points_object
+        self._posed: Pose | None = None
+        self._quat = np.zeros(4)
 
     def set_pose(self, T_world_object: Pose) -> None:
         import mujoco
 
-        self.physics.set_pose(T_world_object)
+        posed = self._posed
+        if posed is not None and np.array_equal(posed[:3, :3], T_world_object[:3, :3]):
+            # a lift of the last pose (the release): the same orientation, one fresh start
+            mujoco.mj_resetData(self.physics.model, self.physics.data)
+            self.physics.data.qpos[:7] = np.r_[T_world_object[:3, 3], self._quat]
+        else:
+            self.physics.set_pose(T_world_object)
+            self._quat = np.array(self.physics.data.qpos[3:7])
+        self._posed = T_world_object
         mujoco.mj_forward(self.physics.model, self.physics.data)
 
     def step(self, n: int) -> None:
