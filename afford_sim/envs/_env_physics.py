@@ -98,6 +98,9 @@ class CommitPhysics:
         self._pieces_fn = pieces_fn
         self._object_mesh_fn = object_mesh_fn
         self.config = config
+        self.sources_world: Points3 | None = None
+        """Tap outlets of the scene, (k, 3) world frame, metres: what a Fill commit is judged
+        under (``None``: none known, every Fill commit is "not_checkable")."""
         self._models: dict[str, PhysicsScene] = {}
         self._renderers: dict[str, Any] = {}
         self.last_object: str | None = None
@@ -117,7 +120,8 @@ class CommitPhysics:
         from afford_sim.validation.settle import validate_pose_in
 
         physics = self.model(object_name)
-        verdict = validate_pose_in(physics, T_world_object, affordance, self.config)
+        verdict = validate_pose_in(physics, T_world_object, affordance, self.config,
+                                   sources_world=self.sources_world)  # fmt: skip
         self.last_object = object_name
         return verdict
 

@@ -261,6 +261,10 @@ class FixedScene:
         Scene surface, world frame, metres.
     pieces_fn : callable
         Returns the static convex pieces (computed on the first commit, then cached).
+    cloud : PointCloud or None
+        A point-cloud scene (``mesh`` is then ``None``).
+    sources : (k, 3) float64 or None
+        Tap outlets (Fill sources) of a generated scene folder, world frame, metres.
     sampler : BallSampler
         Samples the surface inside a ball.
     """
@@ -269,6 +273,7 @@ class FixedScene:
     mesh: TriangleMesh | None
     pieces_fn: Callable[[], dict[str, Points3]]
     cloud: PointCloud | None = None
+    sources: Points3 | None = None
     sampler: BallSampler | CloudBall = field(init=False)
 
     def __post_init__(self) -> None:
@@ -353,7 +358,10 @@ def load_fixed_scene(scene_path: str | Path, options: Any = None) -> FixedScene:
 
             return pieces_from_mjcf(path / "scene.xml")
 
-        return FixedScene(str(path), mesh, functools.cache(folder_pieces))
+        from afford_sim.validation.scene_input import tap_outlets
+
+        return FixedScene(str(path), mesh, functools.cache(folder_pieces),
+                          sources=tap_outlets(path))  # fmt: skip
     if not path.is_file():
         raise InputFileError(
             f"{path}: no such file or folder; scene_path takes a folder written by "

@@ -284,12 +284,15 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
             # the scene geometry is the same every episode: keep the compiled models
             self._physics = self._physics or self._new_physics(self._fixed.pieces_fn)
             self._physics.last_object = None
+            self._physics.sources_world = self._fixed.sources
         else:
             kind = self.kind or SCENE_KINDS[int(rng.integers(len(SCENE_KINDS)))]
             self.scene = generated_env_scene(kind, rng, n_points)
             if self._physics is not None:
                 self._physics.close()
             self._physics = self._new_physics(self.scene.physics_pieces)
+            taps = self.scene.annotations.taps if self.scene.annotations is not None else ()
+            self._physics.sources_world = np.array([t.point for t in taps]).reshape(-1, 3)
         self._episode_key = int(rng.integers(2**63))
         self._reset_state()
         self._points = self.scene.points.astype(np.float32)

@@ -393,3 +393,14 @@ def test_rgb_array_render_draws_the_room_and_the_committed_object():
     finally:
         env.close()
         env.close()
+
+
+def test_fill_commits_are_judged_under_the_rooms_tap_outlets() -> None:
+    """A Fill verdict needs a source above the container; the env hands the physics the room's
+    annotated tap outlets (without them every Fill commit would be 'not checkable')."""
+    env = WhatCanIDoHereEnv(kind="kitchen", n_points=256, surface_density_m2=20_000.0)
+    env.reset(seed=0)
+    taps = env.scene.annotations.taps
+    assert taps, "a generated kitchen has a sink with a tap"
+    np.testing.assert_allclose(env._physics.sources_world, [t.point for t in taps])
+    env.close()
