@@ -19,11 +19,11 @@ mypy afford_sim
 # slow, real-data and rendering tests first (exit code 5 = none selected is not a failure),
 # then the fast default suite, whose summary line closes the run
 pytest -q -m "slow or render" || [ $? -eq 5 ]
-# the solids code has a branch per manifold3d API: run its tests on the oldest release the bounds
-# admit too (3.5; constraints.txt pins 4.x)
-old_m3=$(mktemp -d)
-python -m pip install -q --no-deps --target "$old_m3" manifold3d==3.5.5
-PYTHONPATH="$old_m3" python -c "import manifold3d; assert hasattr(manifold3d, 'FillRule'), 'not 3.5'"
-PYTHONPATH="$old_m3" pytest -q -p no:cacheprovider tests/scenes
-rm -rf "$old_m3"
+# the solids code has a branch per manifold3d API: run its tests on the newest major the bounds
+# admit too (4.x; constraints.txt pins 3.5.5, with which the library was built)
+new_m3=$(mktemp -d)
+python -m pip install -q --no-deps --target "$new_m3" "manifold3d>=4,<5"
+PYTHONPATH="$new_m3" python -c "import manifold3d; assert not hasattr(manifold3d, 'FillRule'), 'not 4.x'"
+PYTHONPATH="$new_m3" pytest -q -p no:cacheprovider tests/scenes
+rm -rf "$new_m3"
 pytest -q
