@@ -47,9 +47,10 @@ log = logging.getLogger(__name__)
 DEFAULT_VOXEL_M = 0.002
 """Default thinning voxel, metres. Thinning always lowers scores a little (the nearest scene point
 of a keypoint's tip is farther away), most for objects with millimetre provenance vectors (a
-book): on a Kinect table capture (1.4 mm spacing) 2 mm moves the 99th percentile of score
-differences by 0.011-0.021 and keeps 97-100 % of the accepted set, 4 mm by 0.035-0.055 and
-90-100 % (``python validation/voxel_fidelity.py``). Pass a larger ``--voxel`` for speed."""
+book): on the Kinect table captures (1.4 mm spacing) 2 mm lowers the 99th percentile of
+scores by 0.009-0.020 and keeps 97-100 % of the accepted set, 4 mm by 0.029-0.051 and 92-100 %
+(``python validation/voxel_fidelity.py``, validation/RESULTS.md). Pass a larger ``--voxel`` for
+speed."""
 _SPACING_SAMPLE = 2000
 """Points whose nearest-neighbour distance estimates a cloud's spacing."""
 
