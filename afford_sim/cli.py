@@ -76,7 +76,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
         place_on_anchor,
     )
     from afford_sim.io import file_sha256, load_points
-    from afford_sim.io.tensor_file import write_tensor
+    from afford_sim.io.project.tensor import write_tensor
 
     _check_output(args.output, ".npz", args.force)
     rng = np.random.default_rng(args.seed)
@@ -206,8 +206,8 @@ def _cmd_detect(args: argparse.Namespace) -> int:
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig, detect_affordances
     from afford_sim.geometry.neighbours import SceneIndex
     from afford_sim.io import file_sha256
-    from afford_sim.io.agglomerated_file import read_any_descriptor
-    from afford_sim.io.detections_file import write_detections
+    from afford_sim.io.project.agglomerated import read_any_descriptor
+    from afford_sim.io.project.detections import write_detections
 
     _check_output(args.output, ".json")
     descriptor = read_any_descriptor(args.descriptor)

@@ -69,8 +69,8 @@ def _write_json(path: Path, doc: dict[str, Any]) -> None:
 
 def _library_descriptor(library: Path | None) -> tuple[Any, float]:
     from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
-    from afford_sim.io.catalogue_file import default_library_dir
-    from afford_sim.io.tensor_file import read_tensor
+    from afford_sim.io.project.catalogue import default_library_dir
+    from afford_sim.io.project.tensor import read_tensor
 
     folder = default_library_dir() if library is None else Path(library)
     files = sorted(folder.glob("*.npz"))
@@ -158,8 +158,8 @@ def run_demo(
     from afford_sim.demo_scene import load_default_kitchen, load_scene_file
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig, detect_affordances
     from afford_sim.geometry.neighbours import SceneIndex
-    from afford_sim.io.detections_file import write_detections
-    from afford_sim.io.verdicts_file import write_verdicts
+    from afford_sim.io.project.detections import write_detections
+    from afford_sim.io.project.verdicts import write_verdicts
     from afford_sim.validation import ValidationConfig
 
     if n_points < 1 or max_checks < 0 or per_affordance < 1:
@@ -296,7 +296,7 @@ def _objects(detections: list[Any], chosen: list[int], verdicts: list[dict[str, 
 
 def _write_picture(path: Path, cloud: np.ndarray, detections: list[Any], chosen: list[int],
                    verdicts: list[dict[str, Any]], rng: np.random.Generator) -> None:  # fmt: skip
-    from afford_sim.io.png import write_png
+    from afford_sim.io.formats.png import write_png
     from afford_sim.viz.snapshot import render_snapshot
 
     step = max(1, len(cloud) // 600_000)

@@ -17,7 +17,7 @@ from afford_sim.geometry.primitives import box_mesh, merge_meshes
 from afford_sim.geometry.rotations import yaw_matrix
 from afford_sim.geometry.transforms import translation
 from afford_sim.io import file_sha256, load_points, write_mesh, write_points
-from afford_sim.io.tensor_file import read_tensor
+from afford_sim.io.project.tensor import read_tensor
 
 OBJECT_POINTS = 10_000
 SCENE_POINTS = 30_000

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from afford_sim.cli import main
-from afford_sim.io.tensor_file import read_tensor
+from afford_sim.io.project.tensor import read_tensor
 
 SMALL = ["--object-points", "3000", "--scene-points", "9000"]
 PAIR = ["Place-bowl", "Hang-mug"]

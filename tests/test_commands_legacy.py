@@ -19,9 +19,9 @@ from afford_sim.descriptors.tensor import (
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.primitives import bowl_mesh, box_mesh
 from afford_sim.geometry.sampling import sample_surface
-from afford_sim.io.agglomerated_file import read_agglomerated
-from afford_sim.io.legacy import legacy_paths
-from afford_sim.io.tensor_file import write_tensor
+from afford_sim.io.legacy.descriptor import legacy_paths
+from afford_sim.io.project.agglomerated import read_agglomerated
+from afford_sim.io.project.tensor import write_tensor
 
 if TYPE_CHECKING:
     from conftest import HandWrittenLegacy

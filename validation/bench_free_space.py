@@ -41,8 +41,8 @@ from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_m
 from afford_sim.geometry.bucket_grid import build_bucket_grid
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.rotations import yaw_matrices
+from afford_sim.io.project.tensor import read_tensor
 from afford_sim.io.scene_frame import SceneOptions
-from afford_sim.io.tensor_file import read_tensor
 
 _ROOT = Path(__file__).resolve().parents[1]
 _REAL = _ROOT.parent / "shared" / "data" / "real"

@@ -46,8 +46,8 @@ from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.io import read_geometry
-from afford_sim.io.agglomerated_file import read_agglomerated
-from afford_sim.io.tensor_file import read_tensor
+from afford_sim.io.project.agglomerated import read_agglomerated
+from afford_sim.io.project.tensor import read_tensor
 
 _ROOT = Path(__file__).resolve().parents[1]
 _KITCHEN = _ROOT.parent / "shared" / "data" / "real" / "kitchen5.ply"

@@ -1,6 +1,6 @@
 """Benchmark of physics validation: pose checks per second on a generated kitchen.
 
-Generates a kitchen (``afford_sim.scenes.rooms.generate_scene("kitchen", rng)``), draws
+Generates a kitchen (``afford_sim.scenes.rooms.generate.generate_scene("kitchen", rng)``), draws
 ``--n`` Place poses of a box-like object (8 x 8 x 10 cm, 500 kg/m^3) uniformly over its annotated
 support surfaces (random yaw, base on the surface), and validates them with one compiled model
 (:func:`afford_sim.validation.validate_pose_in`, settle with early exit + hold) three ways, in
@@ -37,7 +37,7 @@ import numpy as np
 from afford_sim.geometry.primitives import box_mesh
 from afford_sim.geometry.rotations import yaw_matrix
 from afford_sim.geometry.transforms import make_pose
-from afford_sim.scenes.rooms import generate_scene
+from afford_sim.scenes.rooms.generate import generate_scene
 from afford_sim.validation import (
     PhysicsScene,
     build_physics_scene,

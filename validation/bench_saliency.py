@@ -25,8 +25,8 @@ from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerat
 from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_multi
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.io import read_geometry
-from afford_sim.io.agglomerated_file import read_agglomerated
-from afford_sim.io.tensor_file import read_tensor
+from afford_sim.io.project.agglomerated import read_agglomerated
+from afford_sim.io.project.tensor import read_tensor
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:

@@ -29,7 +29,7 @@ import numpy as np
 
 from afford_sim.descriptors.catalogue import entry_pose
 from afford_sim.io.atomic import atomic_open
-from afford_sim.io.catalogue_file import default_catalogue_path, read_catalogue
+from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue
 from afford_sim.scenes import build_furniture, build_object, object_spec
 from afford_sim.validation import ValidationConfig, build_physics_scene, validate_pose_in
 from afford_sim.validation.criteria import FillOpening

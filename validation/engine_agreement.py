@@ -1,6 +1,7 @@
 """Agreement of the MuJoCo and PyBullet pose checks on the same Place poses.
 
-Generates a few rooms (``afford_sim.scenes.rooms.generate_scene`` with fixed seeds) and, for each
+Generates a few rooms (``afford_sim.scenes.rooms.generate.generate_scene`` with fixed seeds) and,
+for each
 (scene, object) pair of a few convex library objects (no CoACD time), compiles one MuJoCo model
 (:func:`afford_sim.validation.build_physics_scene`) and one PyBullet world
 (:func:`afford_sim.validation.bullet.build_bullet_scene`) and validates the same Place poses in
@@ -41,7 +42,7 @@ import numpy as np
 from afford_sim.geometry.rotations import yaw_matrix
 from afford_sim.geometry.transforms import make_pose
 from afford_sim.scenes import build_object
-from afford_sim.scenes.rooms import generate_scene
+from afford_sim.scenes.rooms.generate import generate_scene
 from afford_sim.validation import (
     PoseValidation,
     ValidationConfig,
@@ -93,7 +94,7 @@ def draw_poses(
 
     Parameters
     ----------
-    scene : afford_sim.scenes.rooms.Scene
+    scene : afford_sim.scenes.rooms.generate.Scene
         A generated room.
     mesh : TriangleMesh
         The object, base at ``z = 0``.

@@ -81,7 +81,7 @@ from afford_sim.evaluation.detectors import (
     top_k_verdicts,
 )
 from afford_sim.evaluation.scenes import capture_scene, room_scene
-from afford_sim.io.agglomerated_file import read_agglomerated
+from afford_sim.io.project.agglomerated import read_agglomerated
 
 _ROOT = Path(__file__).resolve().parents[1]
 _SENSOR = _ROOT.parent / "shared" / "data" / "real" / "sensor"
@@ -147,8 +147,8 @@ def read_labelled_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     the reader keeps only ``x y z`` (and refused NaN pixels before the change that drops them),
     so the label field is decoded here from the same header parser and LZF decoder.
     """
-    from afford_sim.io._pcd_header import parse_header
-    from afford_sim.io.lzf import lzf_decompress
+    from afford_sim.io.formats._pcd_header import parse_header
+    from afford_sim.io.formats.lzf import lzf_decompress
 
     data = path.read_bytes()
     h = parse_header(data, path)
@@ -400,8 +400,8 @@ def load_models(
 ) -> DetectorSet:
     """Read the library, build the agglomerated variants, footprints and ICP examples."""
     from afford_sim.evaluation import footprint_from_entry
-    from afford_sim.io.catalogue_file import default_catalogue_path, read_catalogue
-    from afford_sim.io.tensor_file import read_tensor
+    from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue
+    from afford_sim.io.project.tensor import read_tensor
 
     pp = _script("physics_precision")
     files = sorted(library.glob("*.npz"))

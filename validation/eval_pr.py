@@ -250,9 +250,9 @@ def scanned_room(kind: str, seed: int, n_views: int) -> np.ndarray:
     """A generated room scanned like ``afford-sim scene scan`` (default sensor and voxel grid)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from afford_sim.envs.scan import ScanConfig, obstacles_from_annotations, simulate_scan
-    from afford_sim.scenes.annotations import annotations_to_dict
     from afford_sim.scenes.mjcf import scene_to_mjcf
-    from afford_sim.scenes.rooms import generate_scene
+    from afford_sim.scenes.rooms.annotations import annotations_to_dict
+    from afford_sim.scenes.rooms.generate import generate_scene
 
     scene = generate_scene(kind, np.random.default_rng(seed))
     doc = annotations_to_dict(scene, {"seed": seed})
@@ -378,7 +378,7 @@ def plot_all(res: dict[str, Any], out: Path) -> list[str]:
 # ------------------------------------------------------------------------------------------ main
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Command line entry point."""
-    from afford_sim.io.tensor_file import read_tensor
+    from afford_sim.io.project.tensor import read_tensor
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--library", type=Path, default=_ROOT / "descriptors" / "library")

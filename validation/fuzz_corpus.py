@@ -110,7 +110,7 @@ def _geometry() -> tuple[Any, Any, Any]:
 def _geometry_seeds(d: Path, corpus: Corpus) -> None:
     from afford_sim.geometry.mesh import PointCloud
     from afford_sim.io import write_mesh, write_npz, write_obj, write_pcd, write_ply, write_stl
-    from afford_sim.io.lzf import lzf_compress
+    from afford_sim.io.formats.lzf import lzf_compress
 
     cloud, tetra, box = _geometry()
     bare = PointCloud(cloud.points)
@@ -224,9 +224,9 @@ def _train(query: Any, n_query: int, obj: str, seed: int) -> Any:
 def _descriptor_seeds(d: Path, corpus: Corpus) -> None:
     from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
     from afford_sim.geometry.primitives import bowl_mesh, box_mesh
-    from afford_sim.io.agglomerated_file import write_agglomerated
-    from afford_sim.io.legacy import legacy_paths, write_legacy
-    from afford_sim.io.tensor_file import write_tensor
+    from afford_sim.io.legacy.descriptor import legacy_paths, write_legacy
+    from afford_sim.io.project.agglomerated import write_agglomerated
+    from afford_sim.io.project.tensor import write_tensor
 
     tensors = [
         _train(box_mesh([-0.04, -0.03, 0.0], [0.04, 0.03, 0.05]), 500, "box", 2),
@@ -285,7 +285,7 @@ def _json_seeds(d: Path, corpus: Corpus) -> None:
     from afford_sim.commands.validate import SCHEMA, summarise
     from afford_sim.descriptors.detection import Detection
     from afford_sim.io.atomic import atomic_open
-    from afford_sim.io.detections_file import write_detections
+    from afford_sim.io.project.detections import write_detections
 
     dets = [
         Detection("Place", "brick", np.array([0.0, 0.0, 0.0]), 0, 0.0, 0.93,

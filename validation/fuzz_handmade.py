@@ -57,7 +57,7 @@ end_header
 
 def pcd_multi(encoding: str, points: np.ndarray) -> bytes:
     """x y z + intensity (U 2) + label (I 4) + normal (F 4 COUNT 3), organised 4 x 3."""
-    from afford_sim.io.lzf import lzf_compress
+    from afford_sim.io.formats.lzf import lzf_compress
 
     n = len(points)
     dtype = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("intensity", "<u2"),

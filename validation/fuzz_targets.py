@@ -76,7 +76,7 @@ def _file_reader(import_path: str) -> Callable[[Path, str], Any]:
 
 def _read_lzf(d: Path, main: str) -> Any:
     """LZF target files are ``<uint32 expected size><stream>`` (the PCD body's framing)."""
-    from afford_sim.io.lzf import lzf_decompress
+    from afford_sim.io.formats.lzf import lzf_decompress
 
     data = (d / main).read_bytes()
     expected = struct.unpack_from("<I", data)[0] if len(data) >= 4 else 0
@@ -92,7 +92,7 @@ def _load_points(d: Path, main: str) -> Any:
 def _read_detections(d: Path, main: str) -> Any:
     """``read_detections``, then the per-entry parsing ``afford-sim validate`` applies."""
     from afford_sim.commands import validate
-    from afford_sim.io.detections_file import read_detections
+    from afford_sim.io.project.detections import read_detections
 
     doc = read_detections(d / main)
     entry_fields = getattr(validate, "_entry_fields", None)
@@ -103,8 +103,8 @@ def _read_detections(d: Path, main: str) -> Any:
 
 
 VERDICT_READERS = (
-    "afford_sim.io.verdicts_file.read_verdicts",
-    "afford_sim.io.detections_file.read_verdicts",
+    "afford_sim.io.project.verdicts.read_verdicts",
+    "afford_sim.io.project.detections.read_verdicts",
     "afford_sim.commands.validate.read_verdicts",
 )
 """Where a verdicts-file reader may live; the first that imports is fuzzed."""
@@ -132,7 +132,7 @@ def _read_verdicts(d: Path, main: str) -> Any:
 
 
 def _read_legacy(d: Path, main: str) -> Any:
-    from afford_sim.io.legacy import read_legacy
+    from afford_sim.io.legacy.descriptor import read_legacy
 
     return read_legacy(d, LEGACY_ID)
 
@@ -165,14 +165,14 @@ def _targets() -> dict[str, Target]:
         Target("stl", ("stl",), _file_reader("afford_sim.io.read_stl")),
         Target("npz", ("npz",), _file_reader("afford_sim.io.read_npz")),
         Target("load_points", ("mesh",), _load_points),
-        Target("tensor", ("tensor",), _file_reader("afford_sim.io.tensor_file.read_tensor")),
+        Target("tensor", ("tensor",), _file_reader("afford_sim.io.project.tensor.read_tensor")),
         Target("agglomerated", ("agglomerated",),
-               _file_reader("afford_sim.io.agglomerated_file.read_any_descriptor")),
+               _file_reader("afford_sim.io.project.agglomerated.read_any_descriptor")),
         Target("legacy", ("legacy",), _read_legacy),
         Target("detections", ("detections",), _read_detections),
         Target("verdicts", ("verdicts",), _read_verdicts),
         Target("catalogue", ("catalogue",),
-               _file_reader("afford_sim.io.catalogue_file.read_catalogue")),
+               _file_reader("afford_sim.io.project.catalogue.read_catalogue")),
         Target("cli_detect_descriptor", ("tensor", "agglomerated"), _cli(lambda d, m: [
             "detect", d / "scene.ply", "--descriptor", d / m, "--points", "3", "-q",
             "-o", d / "out.json"]), cli=True, weight=cli, support=("scene.ply",)),

@@ -32,7 +32,7 @@ from afford_sim.descriptors.multi_detection import MultiDetectionConfig, _compil
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.io import read_geometry
-from afford_sim.io.tensor_file import read_tensor
+from afford_sim.io.project.tensor import read_tensor
 
 _ROOT = Path(__file__).resolve().parents[1]
 _KITCHEN = _ROOT.parent / "shared" / "data" / "real" / "kitchen5.ply"

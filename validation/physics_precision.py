@@ -58,10 +58,10 @@ from afford_sim.geometry.sampling import sample_surface
 from afford_sim.geometry.transforms import compose, make_pose
 from afford_sim.io import read_geometry
 from afford_sim.io.atomic import atomic_open
-from afford_sim.io.catalogue_file import default_catalogue_path, read_catalogue
-from afford_sim.io.tensor_file import read_tensor
+from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue
+from afford_sim.io.project.tensor import read_tensor
 from afford_sim.scenes import build_object, object_spec
-from afford_sim.scenes.rooms import Scene, generate_scene
+from afford_sim.scenes.rooms.generate import Scene, generate_scene
 from afford_sim.validation import (
     ValidationConfig,
     build_physics_scene,

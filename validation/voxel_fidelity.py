@@ -26,9 +26,9 @@ import numpy as np
 
 from afford_sim.descriptors.detection import DetectionConfig, detect_affordance
 from afford_sim.geometry.neighbours import SceneIndex
-from afford_sim.io.catalogue_file import default_library_dir
+from afford_sim.io.project.catalogue import default_library_dir
+from afford_sim.io.project.tensor import read_tensor
 from afford_sim.io.scene_frame import SceneOptions, read_scene
-from afford_sim.io.tensor_file import read_tensor
 from afford_sim.scenes.depth import voxel_downsample
 
 _SENSOR = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "sensor"

@@ -2,7 +2,7 @@
 
 Reads single iT files (named, or every single iT ``*.npz`` of a library folder, in name order),
 agglomerates them (:func:`afford_sim.descriptors.agglomeration.agglomerate`), prints the keypoint
-reduction and writes the agglomerated ``.npz`` (:mod:`afford_sim.io.agglomerated_file`).
+reduction and writes the agglomerated ``.npz`` (:mod:`afford_sim.io.project.agglomerated`).
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ def register(subparsers: Any) -> None:
 
 def _library_files(folder: str, output: Path) -> list[Path]:
     """Single iT files of a library folder, sorted by name (the output and multis skipped)."""
-    from afford_sim.io.agglomerated_file import AGGLOMERATED_KIND, descriptor_kind
+    from afford_sim.io.project.agglomerated import AGGLOMERATED_KIND, descriptor_kind
 
     d = Path(folder)
     if not d.is_dir():
@@ -116,12 +116,12 @@ def run(args: argparse.Namespace) -> int:
     from afford_sim._version import __version__
     from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
     from afford_sim.io import file_sha256
-    from afford_sim.io.agglomerated_file import (
+    from afford_sim.io.project.agglomerated import (
         AGGLOMERATED_KIND,
         descriptor_kind,
         write_agglomerated,
     )
-    from afford_sim.io.tensor_file import read_tensor
+    from afford_sim.io.project.tensor import read_tensor
 
     if bool(args.descriptors) == bool(args.library):
         raise ConfigError(

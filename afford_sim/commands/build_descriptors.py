@@ -101,7 +101,7 @@ def build_one(
     ``field_points_full`` or ``error`` (the one-line message of an afford-sim error).
     """
     from afford_sim.descriptors.library_build import train_entry
-    from afford_sim.io.tensor_file import write_tensor
+    from afford_sim.io.project.tensor import write_tensor
 
     t0 = time.perf_counter()
     path = Path(out_dir) / f"{entry.name}.npz"
@@ -126,7 +126,7 @@ def _since(t0: float) -> float:
 
 def _is_current(path: Path, entry: CatalogueEntry, seed: int) -> bool:
     from afford_sim.descriptors.library_build import is_current
-    from afford_sim.io.tensor_file import read_tensor
+    from afford_sim.io.project.tensor import read_tensor
 
     if not path.is_file():
         return False
@@ -140,7 +140,7 @@ def _is_current(path: Path, entry: CatalogueEntry, seed: int) -> bool:
 
 
 def _output_dir(args: argparse.Namespace) -> Path:
-    from afford_sim.io.catalogue_file import default_library_dir
+    from afford_sim.io.project.catalogue import default_library_dir
 
     out = Path(args.output) if args.output is not None else default_library_dir()
     if out.exists() and not out.is_dir():
@@ -202,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
     """Build the library; return the exit code (1 if any entry failed)."""
     from afford_sim.descriptors.catalogue import select_entries
     from afford_sim.descriptors.library_build import FIELD_SUBSAMPLE
-    from afford_sim.io.catalogue_file import default_catalogue_path, read_catalogue
+    from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue
 
     t0 = time.perf_counter()
     if args.field_subsample is None:

@@ -36,7 +36,7 @@ def _placement_text(entry: Any) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """List the catalogue; return the exit code."""
-    from afford_sim.io.catalogue_file import default_catalogue_path, read_catalogue
+    from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue
 
     path = args.catalogue if args.catalogue is not None else default_catalogue_path()
     catalogue = read_catalogue(path)

@@ -2,7 +2,8 @@
 
 ``import-legacy DIR --id N -o D.npz`` reads ``DIR/NewN_Approx_descriptor_8*.pcd``,
 ``point_countN.dat`` and ``tmpN.csv`` (checking every consistency rule, see
-:mod:`afford_sim.io.legacy`) and writes an agglomerated ``.npz``; ``export-legacy D.npz --id N -o
+:mod:`afford_sim.io.legacy.descriptor`) and writes an agglomerated ``.npz``; ``export-legacy D.npz
+--id N -o
 DIR`` writes those files (and our ``_poses.json`` sidecar) from an agglomerated ``.npz``.
 """
 
@@ -20,7 +21,7 @@ __all__ = ["register", "run_export", "run_import"]
 
 def register(subparsers: Any) -> None:
     """Add the ``import-legacy`` and ``export-legacy`` subcommands to the CLI's subparsers."""
-    from afford_sim.io.legacy import AUTHORS_CROP_RADIUS_M
+    from afford_sim.io.legacy.descriptor import AUTHORS_CROP_RADIUS_M
 
     im = subparsers.add_parser(
         "import-legacy",
@@ -72,8 +73,8 @@ def register(subparsers: Any) -> None:
 
 def run_import(args: argparse.Namespace) -> int:
     """Run ``afford-sim import-legacy``; return the exit code."""
-    from afford_sim.io.agglomerated_file import write_agglomerated
-    from afford_sim.io.legacy import legacy_paths, read_legacy
+    from afford_sim.io.legacy.descriptor import legacy_paths, read_legacy
+    from afford_sim.io.project.agglomerated import write_agglomerated
 
     output = check_output_file(args.output, ".npz", args.force)
     desc = read_legacy(args.folder, args.id, crop_radius_m=args.crop_radius)
@@ -91,12 +92,12 @@ def run_import(args: argparse.Namespace) -> int:
 
 def run_export(args: argparse.Namespace) -> int:
     """Run ``afford-sim export-legacy``; return the exit code."""
-    from afford_sim.io.agglomerated_file import (
+    from afford_sim.io.legacy.descriptor import write_legacy
+    from afford_sim.io.project.agglomerated import (
         AGGLOMERATED_KIND,
         descriptor_kind,
         read_agglomerated,
     )
-    from afford_sim.io.legacy import write_legacy
 
     if descriptor_kind(args.descriptor) != AGGLOMERATED_KIND:
         raise ConfigError(

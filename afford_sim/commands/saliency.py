@@ -103,8 +103,8 @@ def register(subparsers: Any) -> None:
 
 
 def _library(folder: str | None) -> tuple[list[Path], list[Any]]:
-    from afford_sim.io.agglomerated_file import SINGLE_KIND, descriptor_kind
-    from afford_sim.io.tensor_file import read_tensor
+    from afford_sim.io.project.agglomerated import SINGLE_KIND, descriptor_kind
+    from afford_sim.io.project.tensor import read_tensor
     from afford_sim.resources import library_dir
 
     d = library_dir() if folder is None else Path(folder)
@@ -138,7 +138,7 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_multi
     from afford_sim.geometry.neighbours import SceneIndex
     from afford_sim.io import file_sha256
-    from afford_sim.io.saliency_files import write_dataset
+    from afford_sim.io.project.saliency import write_dataset
     from afford_sim.saliency.dataset import (
         DatasetConfig,
         build_examples,
@@ -196,7 +196,7 @@ def _network_config(name: str, n_outputs: int) -> Any:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from afford_sim.io.saliency_files import read_dataset, read_model_file, write_model_file
+    from afford_sim.io.project.saliency import read_dataset, read_model_file, write_model_file
     from afford_sim.saliency._torch import require_torch
     from afford_sim.saliency.dataset import split_mask
     from afford_sim.saliency.training import TrainConfig, check_covers, train_network
@@ -271,8 +271,8 @@ def _fmt(x: float | None) -> str:
 
 def _cmd_descriptor(args: argparse.Namespace) -> int:
     from afford_sim.io import file_sha256
-    from afford_sim.io.agglomerated_file import write_agglomerated
-    from afford_sim.io.saliency_files import read_dataset, read_model_file
+    from afford_sim.io.project.agglomerated import write_agglomerated
+    from afford_sim.io.project.saliency import read_dataset, read_model_file
     from afford_sim.saliency._torch import require_torch
     from afford_sim.saliency.descriptor import saliency_descriptor
 

@@ -11,7 +11,7 @@
   hooks, tap_outlets, seats``; each support surface has ``name, part, kind, height_m,
   polygon_xy, holes_xy, area_m2, clear_above_m``, each hook ``point, direction``, each tap
   outlet ``point, flow_direction, basin``, each seat ``point, height_m``. The full schema is
-  in the docstring of :mod:`afford_sim.scenes.annotations`.
+  in the docstring of :mod:`afford_sim.scenes.rooms.annotations`.
 
 All three are written atomically. An existing non-empty ``DIR`` is refused unless ``--force``.
 
@@ -39,7 +39,7 @@ from afford_sim.errors import InputFileError
 __all__ = ["SCENE_KINDS", "register"]
 
 SCENE_KINDS = ("kitchen", "living", "office")
-"""Kinds offered on the command line (kept equal to ``afford_sim.scenes.rooms.SCENE_KINDS``)."""
+"""Kinds offered on the command line (= ``afford_sim.scenes.rooms.generate.SCENE_KINDS``)."""
 
 _SCENE_FILES = ("scene.ply", "scene.xml", "annotations.json")
 
@@ -67,9 +67,9 @@ def _write_text(path: Path, text: str) -> None:
 def _cmd_generate(args: argparse.Namespace) -> int:
     from afford_sim._version import __version__
     from afford_sim.io import write_mesh
-    from afford_sim.scenes.annotations import annotations_to_dict
     from afford_sim.scenes.mjcf import scene_to_mjcf
-    from afford_sim.scenes.rooms import generate_scene
+    from afford_sim.scenes.rooms.annotations import annotations_to_dict
+    from afford_sim.scenes.rooms.generate import generate_scene
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():

@@ -1,7 +1,7 @@
 """``afford-sim validate DET.json --scene SCENE -o VERDICTS.json``: physics verdicts of detections.
 
 Each detection of a detections file (``afford-sim detect``; see
-:mod:`afford_sim.io.detections_file`) is settled in a physics engine and judged by
+:mod:`afford_sim.io.project.detections`) is settled in a physics engine and judged by
 :func:`afford_sim.validation.validate_pose_in` (or its PyBullet twin with ``--engine bullet``),
 with the tolerances of :class:`~afford_sim.validation.ValidationConfig`.
 
@@ -350,8 +350,8 @@ def _pose_to_up(entry: Any, T_up_file: Any) -> Any:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from afford_sim.io.detections_file import read_detections
-    from afford_sim.io.verdicts_file import write_verdicts
+    from afford_sim.io.project.detections import read_detections
+    from afford_sim.io.project.verdicts import write_verdicts
     from afford_sim.validation import ValidationConfig
     from afford_sim.validation.scene_input import tap_outlets
 

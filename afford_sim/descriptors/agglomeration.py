@@ -27,7 +27,7 @@ Two grid layouts (``AgglomerationConfig.layout``):
   detection makes half the nearest-neighbour queries (the compiled path measured 1.2-1.6x
   faster: each query scores twice the entries, and fewer cells are less coherent; see
   ``validation/RESULTS.md``). The legacy format cannot hold it (its
-  consistency rules require the block layout): :func:`afford_sim.io.legacy.write_legacy`
+  consistency rules require the block layout): :func:`afford_sim.io.legacy.descriptor.write_legacy`
   refuses it.
 
 Deviations, on purpose:

@@ -1,9 +1,11 @@
 """The affordance catalogue: one declarative example interaction per affordance-object pair.
 
 The catalogue (``descriptors/catalogue.toml`` in a checkout, read by
-:func:`afford_sim.io.catalogue_file.read_catalogue`) lists, for every pair such as
-``Place-bowl`` or ``Hang-mug``, the query object (a name of :mod:`afford_sim.scenes.library`),
-the scene object it interacts with (a name of :mod:`afford_sim.scenes.furniture`) and where the
+:func:`afford_sim.io.project.catalogue.read_catalogue`) lists, for every pair such as
+``Place-bowl`` or ``Hang-mug``, the query object (a name of
+:mod:`afford_sim.scenes.objects.library`),
+the scene object it interacts with (a name of :mod:`afford_sim.scenes.furniture.builders`) and
+where the
 object is put for the training example. This module is pure: it takes the parsed TOML document
 (a dict) and returns frozen dataclasses, and reads no files.
 
@@ -295,7 +297,7 @@ def placement_overlap_m3(entry: CatalogueEntry) -> float:
         Intersection volume of the two watertight meshes (0 when they do not interpenetrate).
     """
     from afford_sim.scenes import build_object
-    from afford_sim.scenes.overlap import intersection_volume
+    from afford_sim.scenes.modelling.overlap import intersection_volume
 
     T_scene_object, _ = entry_pose(entry)
     scene_mesh, _ = _furniture(entry.scene)

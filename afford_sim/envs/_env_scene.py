@@ -33,8 +33,13 @@ from afford_sim.envs._local_surface import BallSampler, CloudBall
 from afford_sim.errors import ConfigError, InputFileError
 from afford_sim.geometry.mesh import PointCloud, TriangleMesh, triangle_normals
 from afford_sim.geometry.sampling import sample_surface
-from afford_sim.scenes.annotations import SceneAnnotations
-from afford_sim.scenes.rooms import ROOM_SIZE_RANGE_M, SCENE_KINDS, WALL_THICKNESS_M, generate_scene
+from afford_sim.scenes.rooms.annotations import SceneAnnotations
+from afford_sim.scenes.rooms.generate import (
+    ROOM_SIZE_RANGE_M,
+    SCENE_KINDS,
+    WALL_THICKNESS_M,
+    generate_scene,
+)
 
 __all__ = [
     "DEFAULT_AFFORDANCES",
@@ -92,7 +97,7 @@ def affordance_object(name: str) -> tuple[str, str]:
 def _cached_descriptor(
     library_dir: str, affordances: tuple[str, ...], cell_m: float
 ) -> AgglomeratedDescriptor:
-    from afford_sim.io.tensor_file import read_tensor
+    from afford_sim.io.project.tensor import read_tensor
 
     folder = Path(library_dir)
     tensors = []
@@ -230,7 +235,7 @@ def generated_env_scene(kind: str, rng: np.random.Generator, n_points: int) -> E
     Parameters
     ----------
     kind : str
-        One of :data:`~afford_sim.scenes.rooms.SCENE_KINDS`.
+        One of :data:`~afford_sim.scenes.rooms.generate.SCENE_KINDS`.
     rng : numpy.random.Generator
         Source of the room and of the surface samples.
     n_points : int

@@ -165,7 +165,7 @@ def obstacles_from_annotations(doc: Mapping[str, Any]) -> Array:
     Parameters
     ----------
     doc : mapping
-        The parsed document (schema in :mod:`afford_sim.scenes.annotations`).
+        The parsed document (schema in :mod:`afford_sim.scenes.rooms.annotations`).
 
     Returns
     -------

@@ -34,7 +34,7 @@ from afford_sim.envs._env_scene import (
 from afford_sim.envs._env_settings import EnvSettings
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.neighbours import SceneIndex
-from afford_sim.scenes.rooms import SCENE_KINDS
+from afford_sim.scenes.rooms.generate import SCENE_KINDS
 from afford_sim.validation.config import ValidationConfig
 
 __all__ = ["EnvSettings", "WhatCanIDoHereEnv"]
@@ -53,7 +53,8 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
     ## Description
 
     Each episode is a room: a procedural kitchen, living room or office drawn from the reset
-    seed (:func:`afford_sim.scenes.rooms.generate_scene`), or a fixed scene file. The agent sees
+    seed (:func:`afford_sim.scenes.rooms.generate.generate_scene`), or a fixed scene file. The
+    agent sees
     a fixed-size sample of the room's surface points. At any point it may **ask** what the
     agglomerated interaction tensor of a set of library affordances (default ``Place-bowl``,
     ``Place-mug``, ``Place-book``, ``Hang-mug``, ``Fill-cup``) scores there, for every affordance

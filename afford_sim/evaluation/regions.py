@@ -1,6 +1,6 @@
 """Horizontal regions of support: which points stand on them, and how far inside their edges.
 
-A support annotation (:class:`afford_sim.scenes.annotations.SupportSurface`) is a polygon with
+A support annotation (:class:`afford_sim.scenes.rooms.annotations.SupportSurface`) is a polygon with
 holes at a height. An object of footprint radius ``r`` stands on it at a point when the point is
 in the region and at least ``r`` from every edge of the outline and of the holes (the whole
 footprint disc is on the surface).
@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from afford_sim._typing import Array
-from afford_sim.scenes.annotations import SupportSurface
+from afford_sim.scenes.rooms.annotations import SupportSurface
 
 __all__ = ["boundary_distance", "on_support"]
 

@@ -1,6 +1,7 @@
 """Generated rooms scanned for evaluation: the scene, its truth and the simulated RGB-D cloud.
 
-The room comes from :func:`afford_sim.scenes.rooms.generate_scene` (kind and seed), the cloud
+The room comes from :func:`afford_sim.scenes.rooms.generate.generate_scene` (kind and seed), the
+cloud
 from the simulated scanner of :mod:`afford_sim.envs.scan` (MuJoCo depth rendering, headless:
 ``MUJOCO_GL=egl`` is set when unset, before mujoco is imported). The room and the scan draw from
 two generators seeded alike, as ``afford-sim scene scan`` and ``validation/eval_pr.py`` do.
@@ -15,7 +16,7 @@ import numpy as np
 
 from afford_sim._typing import Points3
 from afford_sim.evaluation.truth import TruthScene
-from afford_sim.scenes.rooms import Scene, generate_scene
+from afford_sim.scenes.rooms.generate import Scene, generate_scene
 
 __all__ = ["ScannedRoom", "scan_room"]
 
@@ -65,8 +66,8 @@ def scan_room(kind: str, seed: int, n_views: int) -> ScannedRoom:
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
     from afford_sim.envs.scan import ScanConfig, obstacles_from_annotations, simulate_scan
-    from afford_sim.scenes.annotations import annotations_to_dict
     from afford_sim.scenes.mjcf import scene_to_mjcf
+    from afford_sim.scenes.rooms.annotations import annotations_to_dict
 
     scene = generate_scene(kind, np.random.default_rng(seed))
     doc = annotations_to_dict(scene, {"seed": seed})

@@ -1,6 +1,7 @@
 """Convex scene solids as half-space sets: which points lie inside the scene's geometry.
 
-The generated rooms are unions of convex pieces (:class:`afford_sim.scenes.assembly.ScenePart`),
+The generated rooms are unions of convex pieces
+(:class:`afford_sim.scenes.rooms.assembly.ScenePart`),
 so "is this point inside the scene" is exact: a point is inside a piece when it is on the inner
 side of every face plane of the piece's hull. :func:`cylinder_offsets` samples the volume of a
 vertical cylinder, which is how the ground truth asks whether the space an object needs is free.

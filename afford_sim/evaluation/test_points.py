@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from afford_sim._typing import Points3
-from afford_sim.scenes.annotations import SceneAnnotations
+from afford_sim.scenes.rooms.annotations import SceneAnnotations
 
 __all__ = ["TAGS", "TargetRadii", "sample_from_masks", "sample_test_points"]
 

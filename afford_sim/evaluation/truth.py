@@ -42,10 +42,10 @@ from afford_sim.evaluation.footprint import ObjectFootprint
 from afford_sim.evaluation.regions import on_support
 from afford_sim.evaluation.solids import ConvexSolids, cylinder_offsets
 from afford_sim.geometry.rotations import yaw_matrices
-from afford_sim.scenes.annotations import SceneAnnotations
+from afford_sim.scenes.rooms.annotations import SceneAnnotations
 
 if TYPE_CHECKING:
-    from afford_sim.scenes.rooms import Scene
+    from afford_sim.scenes.rooms.generate import Scene
 
 __all__ = ["N_ORIENTATIONS", "TruthScene", "affordance_labels"]
 

@@ -8,30 +8,30 @@ Readers return :class:`~afford_sim.geometry.PointCloud` or
 
 
 # front door
-from afford_sim.io.load import SUPPORTED_EXTENSIONS
-from afford_sim.io.load import file_sha256
-from afford_sim.io.load import load_points
-from afford_sim.io.load import read_geometry
-from afford_sim.io.load import write_mesh
-from afford_sim.io.load import write_points
+from afford_sim.io.formats.load import SUPPORTED_EXTENSIONS
+from afford_sim.io.formats.load import file_sha256
+from afford_sim.io.formats.load import load_points
+from afford_sim.io.formats.load import read_geometry
+from afford_sim.io.formats.load import write_mesh
+from afford_sim.io.formats.load import write_points
 
 # formats
-from afford_sim.io.npz import read_npz
-from afford_sim.io.npz import write_npz
-from afford_sim.io.obj import read_obj
-from afford_sim.io.obj import write_obj
-from afford_sim.io.pcd import read_pcd
-from afford_sim.io.pcd import write_pcd
-from afford_sim.io.ply import read_ply
-from afford_sim.io.ply import write_ply
-from afford_sim.io.stl import read_stl
-from afford_sim.io.stl import write_stl
+from afford_sim.io.formats.npz import read_npz
+from afford_sim.io.formats.npz import write_npz
+from afford_sim.io.formats.obj import read_obj
+from afford_sim.io.formats.obj import write_obj
+from afford_sim.io.formats.pcd import read_pcd
+from afford_sim.io.formats.pcd import write_pcd
+from afford_sim.io.formats.ply import read_ply
+from afford_sim.io.formats.ply import write_ply
+from afford_sim.io.formats.stl import read_stl
+from afford_sim.io.formats.stl import write_stl
 
 # building blocks
 from afford_sim.io.atomic import atomic_open
 from afford_sim.io.atomic import atomic_write
-from afford_sim.io.lzf import lzf_compress
-from afford_sim.io.lzf import lzf_decompress
+from afford_sim.io.formats.lzf import lzf_compress
+from afford_sim.io.formats.lzf import lzf_decompress
 
 __all__ = [
     "SUPPORTED_EXTENSIONS",

@@ -56,8 +56,8 @@ MAX_COORDINATE_M = _MAX_COORDINATE_M
 """Largest accepted ``|x|``, ``|y|`` or ``|z|`` of a loaded file, metres (1000 km).
 
 Scenes are rooms and objects; larger values are corrupt files or wrong units (they overflow the
-nearest-neighbour trees of detection). :func:`~afford_sim.io.load.read_geometry` and
-:func:`~afford_sim.io.load.load_points` refuse them unless called with ``allow_huge=True``
+nearest-neighbour trees of detection). :func:`~afford_sim.io.formats.load.read_geometry` and
+:func:`~afford_sim.io.formats.load.load_points` refuse them unless called with ``allow_huge=True``
 (``--allow-huge`` on the command line).
 """
 

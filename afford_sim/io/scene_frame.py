@@ -210,7 +210,7 @@ def read_scene(
     ConfigError
         ``up="auto"`` found no supporting plane (give ``up`` explicitly).
     """
-    from afford_sim.io.load import read_geometry
+    from afford_sim.io.formats.load import read_geometry
     from afford_sim.scenes.depth import voxel_downsample
 
     opts = options or SceneOptions()

@@ -2,7 +2,7 @@
 
 MuJoCo collides (and, for a mesh given by vertices only, renders) a mesh geom as the convex hull
 of its vertices, so concave parts must be split into convex pieces. The scenes of
-:mod:`afford_sim.scenes.rooms` are built from convex pieces only (boxes, wedges and n-gon
+:mod:`afford_sim.scenes.rooms.generate` are built from convex pieces only (boxes, wedges and n-gon
 prisms; the sink's basin is a box cavity framed by four worktop blocks), so the export is exact:
 the only approximation is the faceting of round things (16- or 20-sided prisms, the same in the
 mesh and in the MJCF). Each geom is named ``"<part>/<k>"`` and sits directly in the worldbody
@@ -16,7 +16,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from afford_sim.scenes.rooms import Scene
+from afford_sim.scenes.rooms.generate import Scene
 
 __all__ = ["MATERIAL_RGBA", "scene_to_mjcf"]
 

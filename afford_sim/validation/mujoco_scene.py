@@ -2,7 +2,7 @@
 
 MuJoCo collides a mesh geom as the convex hull of its vertices, so everything here is convex
 pieces: the scene arrives as named convex pieces (the procedural scenes of
-:mod:`afford_sim.scenes.rooms` are built that way; see :func:`scene_pieces`), and a concave
+:mod:`afford_sim.scenes.rooms.generate` are built that way; see :func:`scene_pieces`), and a concave
 query object is split with CoACD (:func:`object_convex_pieces`, cached by content hash). The
 object's mass and inertia come from its own closed mesh (density x volume), not from the
 overlapping hulls. Scene geoms keep their piece names; object geoms are ``"object/<k>"``.
@@ -31,7 +31,7 @@ from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.support import SceneHulls
 
 if TYPE_CHECKING:
-    from afford_sim.scenes.rooms import Scene
+    from afford_sim.scenes.rooms.generate import Scene
 
 __all__ = [
     "OBJECT_PREFIX",
@@ -60,7 +60,7 @@ def scene_pieces(scene: Scene) -> dict[str, Points3]:
 
     Parameters
     ----------
-    scene : afford_sim.scenes.rooms.Scene
+    scene : afford_sim.scenes.rooms.generate.Scene
         A generated scene.
 
     Returns

@@ -52,7 +52,7 @@ from afford_sim.validation.result import PoseValidation
 from afford_sim.validation.trajectory import Trajectory
 
 if TYPE_CHECKING:
-    from afford_sim.scenes.rooms import Scene
+    from afford_sim.scenes.rooms.generate import Scene
 
 __all__ = [
     "AFFORDANCE_KINDS",

@@ -2,7 +2,7 @@
 
 Pure numpy and stdlib (no rerun): :mod:`afford_sim.viz.rerun_log` turns these into archetypes.
 Detections come either as :class:`~afford_sim.descriptors.detection.Detection` objects or as
-the dicts of a detections file (:mod:`afford_sim.io.detections_file`, schema in the README).
+the dicts of a detections file (:mod:`afford_sim.io.project.detections`, schema in the README).
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ from afford_sim.descriptors.catalogue import (
     select_entries,
 )
 from afford_sim.errors import ConfigError
-from afford_sim.io.catalogue_file import default_catalogue_path, read_catalogue
+from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue
 from afford_sim.scenes import build_furniture
 
 FILL = "bin bowl bucket cup glass mug pitcher saucepan"

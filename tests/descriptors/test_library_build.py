@@ -22,8 +22,12 @@ from afford_sim.descriptors.library_build import (
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.neighbours import SceneIndex
-from afford_sim.io.catalogue_file import default_catalogue_path, default_library_dir, read_catalogue
-from afford_sim.io.tensor_file import read_tensor
+from afford_sim.io.project.catalogue import (
+    default_catalogue_path,
+    default_library_dir,
+    read_catalogue,
+)
+from afford_sim.io.project.tensor import read_tensor
 
 SMALL = {"n_object_points": 3000, "n_scene_points": 9000}
 

@@ -177,9 +177,9 @@ N_VIEWS = 4
 @pytest.fixture(scope="module")
 def rendered():
     """A seed-0 kitchen, its cameras and clean depth images (rendered once for the module)."""
-    from afford_sim.scenes.annotations import annotations_to_dict
     from afford_sim.scenes.mjcf import scene_to_mjcf
-    from afford_sim.scenes.rooms import generate_scene
+    from afford_sim.scenes.rooms.annotations import annotations_to_dict
+    from afford_sim.scenes.rooms.generate import generate_scene
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("MUJOCO_GL", "egl")

@@ -25,7 +25,7 @@ from afford_sim.envs.what_can_i_do import WhatCanIDoHereEnv
 from afford_sim.errors import ConfigError, DependencyNotInstalled, InputFileError
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.primitives import box_mesh
-from afford_sim.scenes.rooms import SCENE_KINDS
+from afford_sim.scenes.rooms.generate import SCENE_KINDS
 
 SMALL: dict[str, object] = {
     "kind": "office", "affordances": ["Place-book"], "n_points": 256, "n_crop": 64,
@@ -272,9 +272,9 @@ def test_a_mesh_file_scene_commits_on_its_top(tmp_path: Path):
 
 def test_a_generated_scene_folder_commits_like_the_room_it_was_written_from(tmp_path: Path):
     from afford_sim.io import write_mesh
-    from afford_sim.scenes.annotations import annotations_to_dict
     from afford_sim.scenes.mjcf import scene_to_mjcf
-    from afford_sim.scenes.rooms import generate_scene
+    from afford_sim.scenes.rooms.annotations import annotations_to_dict
+    from afford_sim.scenes.rooms.generate import generate_scene
 
     room = generate_scene("office", np.random.default_rng(0))
     write_mesh(tmp_path / "scene.ply", room.mesh)

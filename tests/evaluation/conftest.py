@@ -8,8 +8,8 @@ import pytest
 from afford_sim.evaluation.footprint import ObjectFootprint, footprint_from_points
 from afford_sim.evaluation.solids import ConvexSolids
 from afford_sim.evaluation.truth import TruthScene
-from afford_sim.scenes.annotations import Hook, SceneAnnotations, SupportSurface, TapOutlet
-from afford_sim.scenes.polygons import rectangle_xy
+from afford_sim.scenes.modelling.polygons import rectangle_xy
+from afford_sim.scenes.rooms.annotations import Hook, SceneAnnotations, SupportSurface, TapOutlet
 
 
 def box(lo: tuple[float, float, float], hi: tuple[float, float, float]) -> np.ndarray:

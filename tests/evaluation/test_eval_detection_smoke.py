@@ -17,8 +17,8 @@ from afford_sim.evaluation import TruthScene, affordance_labels, footprint_from_
 from afford_sim.evaluation.solids import ConvexSolids
 from afford_sim.geometry.primitives import bowl_mesh, box_mesh
 from afford_sim.geometry.sampling import sample_surface
-from afford_sim.scenes.annotations import SceneAnnotations, SupportSurface
-from afford_sim.scenes.polygons import rectangle_xy
+from afford_sim.scenes.modelling.polygons import rectangle_xy
+from afford_sim.scenes.rooms.annotations import SceneAnnotations, SupportSurface
 
 _SCRIPT = Path(__file__).resolve().parents[2] / "validation" / "eval_detection.py"
 

@@ -22,7 +22,7 @@ def test_footprint_of_a_box() -> None:
 
 
 def test_footprint_from_catalogue_entries() -> None:
-    from afford_sim.io.catalogue_file import default_catalogue_path, read_catalogue
+    from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue
 
     entries = {e.name: e for e in read_catalogue(default_catalogue_path()).entries}
     bowl = footprint_from_entry(entries["Place-bowl"], n_points=200)

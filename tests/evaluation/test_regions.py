@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from afford_sim.evaluation.regions import boundary_distance, on_support
-from afford_sim.scenes.annotations import SupportSurface
-from afford_sim.scenes.polygons import rectangle_xy
+from afford_sim.scenes.modelling.polygons import rectangle_xy
+from afford_sim.scenes.rooms.annotations import SupportSurface
 
 SQUARE = rectangle_xy((0, 0), (1, 1))
 HOLE = rectangle_xy((0.4, 0.4), (0.6, 0.6))

@@ -115,7 +115,7 @@ def _pieces(room: TruthScene) -> dict[str, np.ndarray]:
 def _moved(room: TruthScene, shift: np.ndarray) -> TruthScene:
     from dataclasses import replace
 
-    from afford_sim.scenes.annotations import SceneAnnotations
+    from afford_sim.scenes.rooms.annotations import SceneAnnotations
 
     a = room.annotations
     supports = tuple(

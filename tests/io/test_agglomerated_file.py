@@ -25,7 +25,7 @@ from afford_sim.errors import FileFormatError, InputFileError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.primitives import bowl_mesh, box_mesh
 from afford_sim.geometry.sampling import sample_surface
-from afford_sim.io.agglomerated_file import (
+from afford_sim.io.project.agglomerated import (
     AGGLOMERATED_FORMAT_VERSION,
     AGGLOMERATED_KIND,
     SINGLE_KIND,
@@ -34,7 +34,7 @@ from afford_sim.io.agglomerated_file import (
     read_any_descriptor,
     write_agglomerated,
 )
-from afford_sim.io.tensor_file import write_tensor
+from afford_sim.io.project.tensor import write_tensor
 
 ARRAYS = (
     "centroids", "counts", "starts", "points", "vectors", "weights", "affordance_ids",

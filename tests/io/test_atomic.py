@@ -12,7 +12,7 @@ import pytest
 from afford_sim.errors import InputFileError
 from afford_sim.geometry.mesh import PointCloud
 from afford_sim.io.atomic import atomic_open, atomic_write
-from afford_sim.io.load import write_points
+from afford_sim.io.formats.load import write_points
 
 
 class _Boom(RuntimeError):

@@ -256,14 +256,14 @@ def _compressed_pcd(p: Path) -> None:
 
 
 def _tensor(p: Path) -> None:
-    from afford_sim.io.tensor_file import write_tensor
+    from afford_sim.io.project.tensor import write_tensor
 
     write_tensor(p, _scope(_TRAIN)["train"](1, 500, "old-box"))
 
 
 def _agglomerated(p: Path) -> None:
     from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
-    from afford_sim.io.agglomerated_file import write_agglomerated
+    from afford_sim.io.project.agglomerated import write_agglomerated
 
     train = _scope(_TRAIN)["train"]
     desc = agglomerate([train(1, 500, "a"), train(2, 500, "b", 0.02)], AgglomerationConfig(0.02))
@@ -272,7 +272,7 @@ def _agglomerated(p: Path) -> None:
 
 def _legacy(p: Path) -> None:
     from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
-    from afford_sim.io.legacy import write_legacy
+    from afford_sim.io.legacy.descriptor import write_legacy
 
     train = _scope(_TRAIN)["train"]
     desc = agglomerate([train(1, 500, "a"), train(2, 500, "b", 0.02)], AgglomerationConfig(0.02))
@@ -280,21 +280,21 @@ def _legacy(p: Path) -> None:
 
 
 def _detections(p: Path) -> None:
-    from afford_sim.io.detections_file import write_detections
+    from afford_sim.io.project.detections import write_detections
 
     write_detections(p, _scope(_DETECTIONS)["detections"](2), {"seed": 0})
 
 
 def _verdicts(p: Path) -> None:
     from afford_sim.commands import validate
-    from afford_sim.io.verdicts_file import write_verdicts
+    from afford_sim.io.project.verdicts import write_verdicts
 
     verdicts = [{"index": 0, "affordance": "Place", "object": "brick", "verdict": "stable"}]
     write_verdicts(p, {"schema": validate.SCHEMA, "complete": True, "verdicts": verdicts})
 
 
 def _png(p: Path) -> None:
-    from afford_sim.io.png import write_png
+    from afford_sim.io.formats.png import write_png
 
     write_png(p, np.zeros((4, 5, 3), dtype=np.uint8))
 
@@ -338,35 +338,35 @@ WRITERS: dict[str, Writer] = {
         "stl_ascii", "write_mesh(PATH, BIG_MESH, binary=False)")),
     "tensor": Writer("d.npz", _tensor, """
 def job_tensor(PATH):
-    from afford_sim.io.tensor_file import write_tensor
+    from afford_sim.io.project.tensor import write_tensor
     write_tensor(PATH, train(2, 3_000, "new-box"))
 """),
     "agglomerated": Writer("multi.npz", _agglomerated, """
 def job_agglomerated(PATH):
-    from afford_sim.io.agglomerated_file import write_agglomerated
+    from afford_sim.io.project.agglomerated import write_agglomerated
     write_agglomerated(PATH, big_multi())
 """),
     "legacy": Writer("New7_Approx_descriptor_8.pcd", _legacy, """
 def job_legacy(PATH):
     from pathlib import Path
-    from afford_sim.io.legacy import write_legacy
+    from afford_sim.io.legacy.descriptor import write_legacy
     write_legacy(Path(PATH).parent, 7, big_multi(), overwrite=True)
 """),
     "detections": Writer("det.json", _detections, """
 def job_detections(PATH):
-    from afford_sim.io.detections_file import write_detections
+    from afford_sim.io.project.detections import write_detections
     write_detections(PATH, detections(3_000), {"seed": 1})
 """),
     "verdicts": Writer("verdicts.json", _verdicts, """
 def job_verdicts(PATH):
     from afford_sim.commands import validate
-    from afford_sim.io.verdicts_file import write_verdicts
+    from afford_sim.io.project.verdicts import write_verdicts
     verdicts = [{"index": i, "verdict": "stable"} for i in range(50_000)]
     write_verdicts(PATH, {"schema": validate.SCHEMA, "verdicts": verdicts})
 """),
     "png": Writer("image.png", _png, """
 def job_png(PATH):
-    from afford_sim.io.png import write_png
+    from afford_sim.io.formats.png import write_png
     rng = np.random.default_rng(0)
     write_png(PATH, rng.integers(0, 255, size=(600, 800, 3), dtype=np.uint8))
 """),
@@ -423,7 +423,7 @@ def test_writer_killed_mid_write_keeps_the_old_file(
 def test_the_legacy_set_is_still_readable_after_a_kill_in_its_first_file(
     killed_mid_write: tuple[dict[str, str], dict[str, dict[str, bytes]], Path],
 ) -> None:
-    from afford_sim.io.legacy import read_legacy
+    from afford_sim.io.legacy.descriptor import read_legacy
 
     _, before, root = killed_mid_write
     assert len(before["legacy"]) == 9  # the published eight files and our sidecar
@@ -447,7 +447,7 @@ def test_legacy_export_killed_in_a_later_file_keeps_the_old_set(tmp_path: Path) 
     """The nine files are one set: the export writes every one to its temporary before it
     renames any (``atomic_write_all``), so a kill while writing the fifth leaves all nine old
     files as they were and the old descriptor readable; only temporaries are left."""
-    from afford_sim.io.legacy import read_legacy
+    from afford_sim.io.legacy.descriptor import read_legacy
 
     jobs = _prepare(tmp_path, ["legacy"])
     folder = tmp_path / "legacy"

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from afford_sim.errors import ConfigError, FileFormatError, InputFileError
-from afford_sim.io.catalogue_file import (
+from afford_sim.io.project.catalogue import (
     data_dir,
     default_catalogue_path,
     default_library_dir,

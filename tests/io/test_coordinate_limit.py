@@ -16,8 +16,8 @@ from afford_sim import cli
 from afford_sim.errors import InputFileError
 from afford_sim.geometry.mesh import PointCloud, TriangleMesh
 from afford_sim.io import load_points, read_geometry, write_mesh, write_points
-from afford_sim.io.load import MAX_COORDINATE_M
-from afford_sim.io.ply import write_ply
+from afford_sim.io.formats.load import MAX_COORDINATE_M
+from afford_sim.io.formats.ply import write_ply
 
 
 def _huge_cloud(tmp_path: Path, name: str = "huge.ply") -> Path:

@@ -16,8 +16,8 @@ from afford_sim.descriptors.agglomeration import (
 )
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.errors import AffordSimError, ConfigError, FileFormatError, FrameError, ShapeError
-from afford_sim.io.agglomerated_file import read_agglomerated, write_agglomerated
-from afford_sim.io.tensor_file import read_tensor, write_tensor
+from afford_sim.io.project.agglomerated import read_agglomerated, write_agglomerated
+from afford_sim.io.project.tensor import read_tensor, write_tensor
 
 
 def _arrays(path: Path) -> dict[str, Any]:

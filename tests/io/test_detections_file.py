@@ -12,7 +12,7 @@ from afford_sim.descriptors.detection import Detection
 from afford_sim.errors import FileFormatError, InputFileError
 from afford_sim.geometry.rotations import yaw_matrix
 from afford_sim.geometry.transforms import make_pose
-from afford_sim.io.detections_file import read_detections, write_detections
+from afford_sim.io.project.detections import read_detections, write_detections
 
 DETECTION_KEYS = {"affordance", "object", "point", "orientation", "yaw", "score", "pose"}
 

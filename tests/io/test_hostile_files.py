@@ -18,7 +18,7 @@ import pytest
 from afford_sim.errors import FileFormatError
 from afford_sim.geometry.mesh import PointCloud, TriangleMesh
 from afford_sim.io import read_geometry
-from afford_sim.io.lzf import LZFError, lzf_decompress
+from afford_sim.io.formats.lzf import LZFError, lzf_decompress
 
 PEAK_LIMIT_BYTES = 8 * 1024**2
 """Most a reader may allocate on the small hostile files below (they declare far more)."""

@@ -29,8 +29,9 @@ from afford_sim.geometry.mesh import PointCloud, TriangleMesh
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.primitives import bowl_mesh, box_mesh
 from afford_sim.geometry.sampling import sample_surface
-from afford_sim.io._legacy_text import directory_name
-from afford_sim.io.legacy import (
+from afford_sim.io.formats.pcd import write_pcd
+from afford_sim.io.legacy._text import directory_name
+from afford_sim.io.legacy.descriptor import (
     AUTHORS_CROP_RADIUS_M,
     LegacyPaths,
     find_legacy_ids,
@@ -38,7 +39,6 @@ from afford_sim.io.legacy import (
     read_legacy,
     write_legacy,
 )
-from afford_sim.io.pcd import write_pcd
 
 ID = 7
 HEADER_LINES = 10
@@ -235,7 +235,7 @@ def test_import_without_sidecar_uses_identity_poses_and_the_authors_radius(
     paths: LegacyPaths, desc: AgglomeratedDescriptor, caplog: pytest.LogCaptureFixture
 ) -> None:
     paths.sidecar.unlink()
-    with caplog.at_level(logging.WARNING, logger="afford_sim.io.legacy"):
+    with caplog.at_level(logging.WARNING, logger="afford_sim.io.legacy.descriptor"):
         back = _read(paths)
     assert "_poses.json not found" in caplog.text and "identity" in caplog.text
     np.testing.assert_array_equal(back.T_anchor_object, np.tile(np.eye(4), (2, 1, 1)))
@@ -251,7 +251,7 @@ def test_import_without_sidecar_uses_identity_poses_and_the_authors_radius(
 def test_crop_radius_is_ignored_with_a_sidecar(
     paths: LegacyPaths, desc: AgglomeratedDescriptor, caplog: pytest.LogCaptureFixture
 ) -> None:
-    with caplog.at_level(logging.WARNING, logger="afford_sim.io.legacy"):
+    with caplog.at_level(logging.WARNING, logger="afford_sim.io.legacy.descriptor"):
         back = read_legacy(paths.centroids.parent, ID, crop_radius_m=0.25)
     assert back.crop_radius_m == pytest.approx(desc.crop_radius_m)
     assert "ignored" in caplog.text

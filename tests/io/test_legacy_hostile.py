@@ -17,7 +17,7 @@ from afford_sim.descriptors.agglomeration import (
 )
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.errors import AffordSimError, ConfigError, FileFormatError, ShapeError
-from afford_sim.io.legacy import LegacyPaths, legacy_paths, read_legacy, write_legacy
+from afford_sim.io.legacy.descriptor import LegacyPaths, legacy_paths, read_legacy, write_legacy
 
 ID = 4
 HEADER_LINES = 10

@@ -19,7 +19,7 @@ from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor, agglome
 from afford_sim.descriptors.tensor import TensorConfig, compute_interaction_tensor, place_on_anchor
 from afford_sim.geometry.primitives import bowl_mesh, box_mesh
 from afford_sim.geometry.sampling import sample_surface
-from afford_sim.io.legacy import AUTHORS_CROP_RADIUS_M, read_legacy, write_legacy
+from afford_sim.io.legacy.descriptor import AUTHORS_CROP_RADIUS_M, read_legacy, write_legacy
 
 if TYPE_CHECKING:
     from conftest import HandWrittenLegacy

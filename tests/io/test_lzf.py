@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from afford_sim.io.lzf import LZFError, lzf_compress, lzf_decompress
+from afford_sim.io.formats.lzf import LZFError, lzf_compress, lzf_decompress
 
 
 def test_literal_run() -> None:

@@ -9,7 +9,7 @@ import pytest
 
 from afford_sim.errors import FileFormatError, InputFileError
 from afford_sim.geometry.mesh import PointCloud
-from afford_sim.io.npz import read_npz, write_npz
+from afford_sim.io.formats.npz import read_npz, write_npz
 
 
 def test_round_trip_with_normals_is_exact(tmp_path: Path, cloud: PointCloud) -> None:

@@ -13,12 +13,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-import afford_sim.io._npy as npy_module
+import afford_sim.io.formats._npy as npy_module
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.errors import FileFormatError
-from afford_sim.io._npz_archive import open_npz
-from afford_sim.io.npz import read_npz
-from afford_sim.io.tensor_file import read_tensor, write_tensor
+from afford_sim.io.formats._npz_archive import open_npz
+from afford_sim.io.formats.npz import read_npz
+from afford_sim.io.project.tensor import read_tensor, write_tensor
 
 SMALL_PEAK_BYTES = 4 * 1024**2
 """A hostile file must be refused with less than this allocated (tracemalloc peak)."""

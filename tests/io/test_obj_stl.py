@@ -10,8 +10,8 @@ import pytest
 
 from afford_sim.errors import FileFormatError, InputFileError, ShapeError
 from afford_sim.geometry.mesh import PointCloud, TriangleMesh
-from afford_sim.io.obj import read_obj, write_obj
-from afford_sim.io.stl import read_stl, write_stl
+from afford_sim.io.formats.obj import read_obj, write_obj
+from afford_sim.io.formats.stl import read_stl, write_stl
 
 
 def _write(tmp_path: Path, content: str | bytes, name: str) -> Path:

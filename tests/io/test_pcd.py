@@ -11,8 +11,8 @@ import pytest
 
 from afford_sim.errors import ConfigError, FileFormatError, InputFileError
 from afford_sim.geometry.mesh import PointCloud
-from afford_sim.io.lzf import lzf_compress, lzf_decompress
-from afford_sim.io.pcd import read_pcd, write_pcd
+from afford_sim.io.formats.lzf import lzf_compress, lzf_decompress
+from afford_sim.io.formats.pcd import read_pcd, write_pcd
 
 
 def _header(

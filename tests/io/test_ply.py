@@ -10,7 +10,7 @@ import pytest
 
 from afford_sim.errors import ConfigError, FileFormatError, InputFileError, ShapeError
 from afford_sim.geometry.mesh import PointCloud, TriangleMesh
-from afford_sim.io.ply import read_ply, write_ply
+from afford_sim.io.formats.ply import read_ply, write_ply
 
 
 def _write(tmp_path: Path, text: str, body: bytes = b"", name: str = "t.ply") -> Path:

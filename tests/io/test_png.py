@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from afford_sim.errors import ShapeError
-from afford_sim.io.png import encode_png, write_png
+from afford_sim.io.formats.png import encode_png, write_png
 
 
 def _decode(data: bytes) -> np.ndarray:

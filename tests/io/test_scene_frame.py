@@ -107,7 +107,7 @@ def test_detect_on_a_camera_frame_capture_reports_poses_in_the_files_frame(
     """With --up auto the bowl is placed on the tilted table of the capture, object up = file
     up, every pose on the table plane; the table is where the training anchor was (a level top)."""
     from afford_sim.cli import main
-    from afford_sim.io.tensor_file import write_tensor
+    from afford_sim.io.project.tensor import write_tensor
 
     points, up_file, n_table = _camera_frame_table(rng, spacing_m=0.004)
     scene = tmp_path / "capture.ply"

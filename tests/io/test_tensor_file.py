@@ -15,7 +15,7 @@ from afford_sim.descriptors.tensor import FORMAT_VERSION, InteractionTensor
 from afford_sim.errors import FileFormatError, InputFileError
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.transforms import random_rigid_transform
-from afford_sim.io.tensor_file import read_tensor, write_tensor
+from afford_sim.io.project.tensor import read_tensor, write_tensor
 
 if TYPE_CHECKING:
     from conftest import TrainedExample

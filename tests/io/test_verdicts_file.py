@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from afford_sim.errors import FileFormatError
-from afford_sim.io.verdicts_file import read_verdicts, write_verdicts
+from afford_sim.io.project.verdicts import read_verdicts, write_verdicts
 
 GOOD = {"verdicts": [{"index": 0, "verdict": "stable", "stable": True, "translation_m": 0.001}],
         "summary": {"stable": 1}}  # fmt: skip

@@ -14,8 +14,8 @@ from afford_sim import cli
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import PointCloud
 from afford_sim.io import write_points
-from afford_sim.io.agglomerated_file import read_agglomerated
-from afford_sim.io.saliency_files import read_model_file, write_dataset
+from afford_sim.io.project.agglomerated import read_agglomerated
+from afford_sim.io.project.saliency import read_model_file, write_dataset
 from afford_sim.saliency.dataset import SaliencyDataset
 
 SHIPPED = Path(__file__).resolve().parents[2] / "descriptors" / "saliency"

@@ -11,7 +11,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from afford_sim.errors import ConfigError, FileFormatError  # noqa: E402
-from afford_sim.io.saliency_files import (  # noqa: E402
+from afford_sim.io.project.saliency import (  # noqa: E402
     read_dataset,
     read_model_file,
     write_dataset,

@@ -7,7 +7,7 @@ import pytest
 
 from afford_sim.errors import ConfigError
 from afford_sim.scenes import Anchors, build_furniture, furniture_names
-from afford_sim.scenes.anchors import SinkAnchors, TableAnchors
+from afford_sim.scenes.furniture.anchors import SinkAnchors, TableAnchors
 
 NAMES = (
     "table_top",

@@ -17,8 +17,8 @@ from scipy.spatial import ConvexHull
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.scenes import ObjectSpec, build_object, object_names, object_spec
-from afford_sim.scenes.library import mesh_volume
-from afford_sim.scenes.objects_body import SEAT_HEIGHT_M
+from afford_sim.scenes.objects.body import SEAT_HEIGHT_M
+from afford_sim.scenes.objects.library import mesh_volume
 
 REQUIRED = (
     "apple banana big-box bin bleach book bowl brick bucket cap casserole chair clamps "

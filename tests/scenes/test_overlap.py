@@ -9,7 +9,7 @@ from afford_sim.errors import ShapeError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.primitives import box_mesh
 from afford_sim.geometry.transforms import translation
-from afford_sim.scenes.overlap import intersection_volume, mesh_gap, to_solid
+from afford_sim.scenes.modelling.overlap import intersection_volume, mesh_gap, to_solid
 
 
 def test_overlapping_boxes_share_the_closed_form_volume() -> None:

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from afford_sim.scenes.assembly import planar_pose
-from afford_sim.scenes.polygons import (
+from afford_sim.scenes.modelling.polygons import (
     convex_polygons_overlap,
     points_in_polygon,
     points_in_region,
@@ -15,6 +14,7 @@ from afford_sim.scenes.polygons import (
     regular_polygon_xy,
     transform_polygon,
 )
+from afford_sim.scenes.rooms.assembly import planar_pose
 
 
 def test_rectangle_and_regular_polygon_are_counter_clockwise_with_the_right_area():

@@ -15,10 +15,10 @@ from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import triangle_areas, triangle_normals
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.io import read_geometry
-from afford_sim.scenes.annotations import SCHEMA, annotations_to_dict
 from afford_sim.scenes.mjcf import scene_to_mjcf
-from afford_sim.scenes.polygons import polygon_area
-from afford_sim.scenes.rooms import ROOM_SIZE_RANGE_M, SCENE_KINDS, Scene, generate_scene
+from afford_sim.scenes.modelling.polygons import polygon_area
+from afford_sim.scenes.rooms.annotations import SCHEMA, annotations_to_dict
+from afford_sim.scenes.rooms.generate import ROOM_SIZE_RANGE_M, SCENE_KINDS, Scene, generate_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_KITCHEN = ROOT / "envs" / "default_kitchen"

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from afford_sim.errors import AffordSimError
-from afford_sim.scenes.parts import box_part, finalize, opening_part, point_part
-from afford_sim.scenes.sections import arc_tube, extrude, rounded_rectangle, vessel
-from afford_sim.scenes.solids import (
+from afford_sim.scenes.modelling.sections import arc_tube, extrude, rounded_rectangle, vessel
+from afford_sim.scenes.modelling.solids import (
     Solid,
     box,
     capsule,
@@ -19,6 +18,7 @@ from afford_sim.scenes.solids import (
     to_triangle_mesh,
     union,
 )
+from afford_sim.scenes.objects.parts import box_part, finalize, opening_part, point_part
 
 
 def _polygon_factor(n: int) -> float:

@@ -10,7 +10,7 @@ import pytest
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.primitives import box_mesh, merge_meshes
 from afford_sim.geometry.transforms import make_pose
-from afford_sim.scenes.assembly import box_vertices, prism_vertices
+from afford_sim.scenes.rooms.assembly import box_vertices, prism_vertices
 from afford_sim.validation import (
     PhysicsScene,
     ValidationConfig,

@@ -8,7 +8,7 @@ import pytest
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.primitives import box_mesh
 from afford_sim.geometry.transforms import make_pose
-from afford_sim.scenes.assembly import box_vertices
+from afford_sim.scenes.rooms.assembly import box_vertices
 from afford_sim.validation import (
     PhysicsScene,
     Trajectory,

@@ -31,7 +31,7 @@ from afford_sim.errors import (  # noqa: E402
 )
 from afford_sim.geometry.primitives import box_mesh  # noqa: E402
 from afford_sim.geometry.rotations import quat_to_matrix, yaw_matrix  # noqa: E402
-from afford_sim.io.detections_file import read_detections, write_detections  # noqa: E402
+from afford_sim.io.project.detections import read_detections, write_detections  # noqa: E402
 from afford_sim.viz import (  # noqa: E402
     add_rerun_arguments,
     affordance_color,

@@ -1,0 +1,1 @@
+"""afford-sim's own files: descriptors, detections, verdicts, catalogue, saliency sets, models."""

@@ -1,0 +1,1 @@
+"""Scene objects of the training interactions (tables, shelves, hooks, taps, seats) and anchors."""

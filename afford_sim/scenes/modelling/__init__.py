@@ -1,0 +1,1 @@
+"""Solid modelling: watertight primitives and booleans, cross-sections, plane polygons, overlaps."""

@@ -1,0 +1,1 @@
+"""The object library: query objects by name, their table of materials and extents, their parts."""

@@ -1,0 +1,1 @@
+"""Procedural rooms drawn from a seed: recipes, layout, fittings, furnishings, ground truth."""

@@ -1,0 +1,284 @@
+"""Write descriptors/catalogue.toml: the 85 example interactions and how they were placed.
+
+Run from the checkout root: ``python descriptors/make_catalogue.py`` (rewrites the file; prints the
+clearance of every explicit pose). The catalogue is the source of truth; this script records how
+its explicit poses were computed, so edit either and re-check with ``afford-sim catalogue``.
+
+How the poses are found (all in the scene object's frame, metres):
+
+- Place: the object's bottom-mid on the support's anchor, lifted 3 mm (the authors' default).
+  There is no floor scene object, so big things (big-box, chair, stool, pc-case, printer, ...)
+  stand on the table; kitchen things on the counter; small boxed and paper things on the shelf.
+- Fill: the container stands on the basin floor (3 mm clearance) with the centre of its
+  opening straight under the tap outlet; the saucepan is turned -45 degrees so its handle points
+  into the basin's corner instead of into its wall. Anchor: the tap outlet.
+- Hang (loops: mug, pitcher, headphones, handbag, coat-hanger, umbrella, saucepan): the loop's
+  inner top (first surface straight above the centre of its opening part) 3 mm above the top of
+  the hook or rail, the loop's axis along the hook's arm or the rail; the saucepan's handle
+  points up with the hook through its hanging hole (0.2 mm clearance: the hole is 6.4 mm and the
+  hook wire 6 mm in radius). Cap and hat hang by the crown: opening towards the wall, lowered onto
+  the hook's tip until 3 mm clear. Anchor: the hook's saddle or the rail's top.
+- Sit: human-sitting lowered onto the stool seat until 3 mm clear. Anchor: the seat.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from afford_sim.geometry.rotations import rpy_matrix
+from afford_sim.geometry.transforms import make_pose
+from afford_sim.scenes import build_furniture, build_object, object_spec
+from afford_sim.scenes.modelling.overlap import intersection_volume, mesh_gap, to_solid
+from afford_sim.scenes.modelling.solids import transform
+
+OUT = Path(__file__).resolve().parents[1] / "descriptors" / "catalogue.toml"
+LIFT = 0.003
+
+PLACE = {
+    "kitchen_counter": (
+        "apple banana bleach bowl casserole coffee-maker cup detergent fork frying-pan glass "
+        "knife lemon mug mustard-bottle orange pear pitcher plate pot saucepan spatula sponge "
+        "spoon tea-pot toaster wine-bottle"
+    ),
+    "shelf": (
+        "book coffee-can crackers-box marker notebook padlock pencil pudding-box spam-can tape"
+    ),
+    "table_top": (
+        "big-box bin brick bucket cap chair clamps coat-hanger drill flower football hammer "
+        "handbag hat headphones lamp laptop nail pc-case pc-monitor pc-mouse plant printer "
+        "scissors screwdriver stool tool-box tv-remote umbrella wrench"
+    ),
+}
+ANCHOR_OF = {"kitchen_counter": "counter_top", "shelf": "shelf", "table_top": "table_top"}
+PLACE_NOTES = {
+    "big-box": "no floor scene object exists: stands on the table",
+    "chair": "no floor scene object exists: stands on the table",
+    "stool": "no floor scene object exists: stands on the table",
+    "pc-case": "no floor scene object exists: stands on the table",
+    "printer": "no floor scene object exists: stands on the table",
+    "bin": "no floor scene object exists: stands on the table",
+    "bucket": "no floor scene object exists: stands on the table",
+    "plant": "no floor scene object exists: stands on the table",
+    "umbrella": "upright on its ferrule, as the object frame has it",
+    "coat-hanger": "upright on its shoulders, as the object frame has it",
+}
+FILL = "bin bowl bucket cup glass mug pitcher saucepan".split()
+FILL_YAW = {"saucepan": -math.pi / 4}
+# name: (scene, anchor, (roll, pitch, yaw), opening part, shift along the arm (m), note)
+HANG_LOOPS = {
+    "mug": (
+        "wall_hook",
+        "hook",
+        (0.0, 0.0, 0.0),
+        "handle_hole",
+        0.0,
+        "handle over the wall hook's saddle",
+    ),
+    "pitcher": (
+        "coat_stand",
+        "hook",
+        (0.0, 0.0, 0.0),
+        "handle_hole",
+        0.0,
+        "handle over the coat stand's hook (too deep for the 6 cm wall hook)",
+    ),
+    "headphones": (
+        "coat_stand",
+        "hook",
+        (0.0, 0.0, 0.0),
+        "band_opening",
+        0.02,
+        "headband over the coat stand's hook, 2 cm in from the saddle (clear of the hook's curl)",
+    ),
+    "handbag": (
+        "coat_stand",
+        "hook",
+        (0.0, 0.0, 0.0),
+        "strap_hole",
+        0.0,
+        "strap over the coat stand's hook",
+    ),
+    "coat-hanger": (
+        "rack",
+        "rail_top",
+        (0.0, 0.0, math.pi / 2),
+        "hook_opening",
+        0.0,
+        "hook over the clothes rail, hanger across the rail",
+    ),
+    "umbrella": (
+        "rack",
+        "rail_top",
+        (0.0, 0.0, math.pi / 2),
+        "crook_opening",
+        0.0,
+        "crook over the clothes rail",
+    ),
+}
+
+
+def _fmt(x: float) -> str:
+    return repr(round(float(x), 9) + 0.0)
+
+
+def _inner_top(obj_mesh, rotation, start) -> np.ndarray:
+    """First surface point straight above ``rotation @ start`` on the rotated object."""
+    solid = transform(to_solid(obj_mesh), make_pose(rotation))
+    p0 = rotation @ np.asarray(start, dtype=np.float64)
+    hits = solid.ray_cast(tuple(p0), tuple(p0 + np.array([0.0, 0.0, 0.5])))
+    return np.asarray(hits[0].position, dtype=np.float64)
+
+
+def _lower(obj_mesh, scene_mesh, rotation, xy, z_free, z_hit, gap=LIFT, steps=40) -> np.ndarray:
+    """Lower the object from a free height until it is ``gap`` clear of the scene object."""
+
+    def pose(z: float) -> np.ndarray:
+        return make_pose(rotation, [xy[0], xy[1], z])
+
+    assert intersection_volume(scene_mesh, obj_mesh, pose(z_free)) == 0.0
+    for _ in range(steps):
+        z = 0.5 * (z_free + z_hit)
+        free = intersection_volume(scene_mesh, obj_mesh, pose(z)) == 0.0
+        if free and mesh_gap(scene_mesh, obj_mesh, pose(z)) >= gap:
+            z_free = z
+        else:
+            z_hit = z
+    return pose(z_free)
+
+
+def _rpy(rotation: np.ndarray) -> tuple[float, float, float]:
+    pitch = -math.asin(max(-1.0, min(1.0, rotation[2, 0])))
+    roll = math.atan2(rotation[2, 1], rotation[2, 2])
+    yaw = math.atan2(rotation[1, 0], rotation[0, 0])
+    assert np.allclose(rpy_matrix(roll, pitch, yaw), rotation, atol=1e-12)
+    return roll, pitch, yaw
+
+
+def _pose_entry(aff, obj, scene, anchor, pose, note) -> tuple[str, float]:
+    roll, pitch, yaw = _rpy(pose[:3, :3])
+    t = pose[:3, 3]
+    scene_mesh, _ = build_furniture(scene)
+    gap = mesh_gap(scene_mesh, build_object(obj), pose)
+    angles = "".join(
+        f", {k} = {_fmt(v)}"
+        for k, v in (("roll_rad", roll), ("pitch_rad", pitch), ("yaw_rad", yaw))
+        if abs(v) > 1e-12
+    )
+    text = (
+        f'[[entry]]\nname = "{aff}-{obj}"\naffordance = "{aff}"\nobject = "{obj}"\n'
+        f'scene = "{scene}"\nnote = "{note} ({gap * 1000:.1f} mm clear)"\n'
+        f'placement = {{ anchor = "{anchor}", translation_m = [{", ".join(_fmt(v) for v in t)}]'
+        f"{angles} }}\n"
+    )
+    return text, gap
+
+
+def main() -> None:
+    """Write descriptors/catalogue.toml."""
+    chunks = [
+        "# The affordance catalogue: one example interaction per affordance-object pair.\n"
+        "# 84 pairs of the paper plus Hang-mug. Read by afford_sim.io.project.catalogue; "
+        "schema in\n"
+        "# afford_sim/descriptors/catalogue.py. Written by descriptors/make_catalogue.py, which\n"
+        "# documents how every explicit pose was found. Frames: the scene object's, z up, metres.\n"
+        "format = 1\n\n[defaults]\nn_object_points = 100000\nn_scene_points = 300000\n"
+        "clip_scale = 2.0\n"
+    ]
+    gaps: dict[str, float] = {}
+    texts: dict[str, str] = {}
+    # Fill: stand on the basin floor, opening under the tap outlet.
+    _, sink = build_furniture("sink_with_tap")
+    for obj in FILL:
+        rotation = rpy_matrix(0.0, 0.0, FILL_YAW.get(obj, 0.0))
+        c = rotation @ object_spec(obj).parts["cavity"].point
+        t = [sink.tap_outlet[0] - c[0], sink.tap_outlet[1] - c[1], sink.basin_bottom[2] + LIFT]
+        note = "stands on the basin floor, opening under the tap outlet"
+        if obj in FILL_YAW:
+            note += "; turned so the handle points into the basin's corner"
+        texts[f"Fill-{obj}"], gaps[f"Fill-{obj}"] = _pose_entry(
+            "Fill", obj, "sink_with_tap", "tap_outlet", make_pose(rotation, t), note
+        )
+    # Hang: loops over hooks and rails.
+    for obj, (scene, anchor, rpy, part, shift, note) in HANG_LOOPS.items():
+        mesh = build_object(obj)
+        _, anchors = build_furniture(scene)
+        a = anchors.points()[anchor]
+        rotation = rpy_matrix(*rpy)
+        top = _inner_top(mesh, rotation, object_spec(obj).parts[part].point)
+        # "Along the arm, towards the support": +y for the hooks that point to -y.
+        offset = np.array([0.0, shift, LIFT])
+        pose = make_pose(rotation, a + offset - top)
+        texts[f"Hang-{obj}"], gaps[f"Hang-{obj}"] = _pose_entry(
+            "Hang", obj, scene, anchor, pose, note
+        )
+    # Hang-saucepan: handle straight up, hole axis along the wall hook's arm (y).
+    tilt = math.radians(12.0)
+    hole = object_spec("saucepan").parts["handle_hole"]
+    handle_dir = np.array([math.cos(tilt), 0.0, math.sin(tilt)])
+    src = np.stack([handle_dir, hole.axis, np.cross(handle_dir, hole.axis)], axis=1)
+    dst = np.stack([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]], axis=1)
+    rotation = dst @ src.T
+    mesh = build_object("saucepan")
+    _, hook = build_furniture("wall_hook")
+    top = _inner_top(mesh, rotation, hole.point)
+    pose = make_pose(rotation, hook.hook + np.array([0.0, 0.01, 0.0002]) - top)
+    texts["Hang-saucepan"], gaps["Hang-saucepan"] = _pose_entry(
+        "Hang",
+        "saucepan",
+        "wall_hook",
+        "hook",
+        pose,
+        "handle up, the wall hook's arm through the hanging hole 1 cm in from the saddle",
+    )
+    # Hang-cap, Hang-hat: crown opening towards the wall, lowered onto the hook's tip.
+    hook_mesh, _ = build_furniture("wall_hook")
+    for obj, x in (("cap", 0.04), ("hat", 0.0)):
+        rotation = rpy_matrix(math.pi / 2, 0.0, 0.0)
+        pose = _lower(build_object(obj), hook_mesh, rotation, (x, -0.013), 1.60, 1.50)
+        texts[f"Hang-{obj}"], gaps[f"Hang-{obj}"] = _pose_entry(
+            "Hang",
+            obj,
+            "wall_hook",
+            "hook",
+            pose,
+            "crown opening towards the wall, resting on the hook's tip",
+        )
+    # Sit: lowered onto the stool seat.
+    stool_mesh, stool = build_furniture("stool")
+    human = build_object("human-sitting")
+    c = object_spec("human-sitting").parts["seat_contact"].point
+    xy = stool.seat[:2] - c[:2]
+    z0 = stool.seat[2] - c[2]
+    pose = _lower(human, stool_mesh, np.eye(3), xy, z0 + 0.05, z0 - 0.01)
+    texts["Sit-human-sitting"], gaps["Sit-human-sitting"] = _pose_entry(
+        "Sit",
+        "human-sitting",
+        "stool",
+        "seat",
+        pose,
+        "seat contact over the stool seat centre, lowered until clear",
+    )
+    # Place: bottom-mid on the support's anchor.
+    for scene, names in PLACE.items():
+        for obj in names.split():
+            note = PLACE_NOTES.get(obj, "")
+            texts[f"Place-{obj}"] = (
+                f'[[entry]]\nname = "Place-{obj}"\naffordance = "Place"\nobject = "{obj}"\n'
+                f'scene = "{scene}"\n'
+                + (f'note = "{note}"\n' if note else "")
+                + f'placement = {{ anchor = "{ANCHOR_OF[scene]}", lift_m = {LIFT} }}\n'
+            )
+    order = {"Fill": 0, "Hang": 1, "Place": 2, "Sit": 3}
+    names = sorted(texts, key=lambda n: (order[n.split("-")[0]], n == "Hang-mug", n))
+    chunks += [texts[n] for n in names]
+    OUT.write_text("\n".join(chunks), encoding="utf-8")
+    for name, gap in gaps.items():
+        print(f"{name:20s} clear by {gap * 1000:.2f} mm")
+    print(f"wrote {OUT} ({len(chunks) - 1} entries)")
+
+
+if __name__ == "__main__":
+    main()
