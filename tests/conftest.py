@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from afford_sim.demo import demo_query_object, demo_training_table
+from afford_sim.scenes.example import demo_query_object, demo_training_table
 from afford_sim.descriptors.tensor import (
     InteractionTensor,
     compute_interaction_tensor,

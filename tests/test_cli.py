@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from afford_sim import cli
-from afford_sim.demo import demo_query_object, demo_training_table
+from afford_sim.scenes.example import demo_query_object, demo_training_table
 from afford_sim.descriptors.tensor import place_on_anchor
 from afford_sim.geometry.mesh import PointCloud
 from afford_sim.geometry.primitives import box_mesh, merge_meshes

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from test_cli import assert_one_line_error, run
 
-from afford_sim.demo_run import DEMO_FILES, _choose_checks, _prepare_out
+from afford_sim.pipeline.demo import DEMO_FILES, _choose_checks, _prepare_out
 from afford_sim.descriptors.detection import Detection
 
 
@@ -95,7 +95,7 @@ def test_demo_on_kitchen5(
 
 
 def test_without_opengl_the_kitchen_mesh_is_sampled(monkeypatch: pytest.MonkeyPatch) -> None:
-    from afford_sim.demo_scene import load_default_kitchen
+    from afford_sim.pipeline.scene import load_default_kitchen
     from afford_sim.envs import scan
     from afford_sim.errors import DependencyNotInstalled
 

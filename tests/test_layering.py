@@ -2,11 +2,11 @@
 
 Order (a module may import its own layer and the layers below it)::
 
-    errors/_typing/_checks/_version/resources/_data < geometry < scenes < descriptors
-    < saliency < validation < envs
+    errors/_typing/_checks/_version/resources/_data/kinds < geometry < scenes < descriptors
+    < saliency < validation/sensing < pipeline < envs < evaluation/jobs
 
-``io``, ``viz``, ``cli``, ``commands``, ``demo``, ``demo_run`` and the package facade
-``afford_sim/__init__.py`` are edges: they may import anything, nothing in the layers may import
+``io``, ``viz``, ``cli``, ``commands`` and the package facade ``afford_sim/__init__.py`` are
+edges: they may import anything, nothing in the layers may import
 them. The core (the bottom layers through ``descriptors``) never imports heavy or edge-only
 packages, not even lazily inside a function.
 """
@@ -25,17 +25,24 @@ PACKAGE_ROOT = Path(__file__).resolve().parents[1] / "afford_sim"
 
 LAYERS: dict[str, int] = {
     "errors": 0, "_typing": 0, "_checks": 0, "_version": 0, "resources": 0, "_data": 0,
-    "geometry": 1, "scenes": 2, "descriptors": 3, "saliency": 4, "validation": 5, "envs": 6,
-    "evaluation": 7,  # detection judged by independent truth: scans rooms (envs), drops poses
+    "kinds": 0,
+    "geometry": 1, "scenes": 2, "descriptors": 3, "saliency": 4, "validation": 5, "sensing": 5,
+    "pipeline": 6,  # scan -> detect -> verify -> report: the main job's home
+    "envs": 7,  # the gym env asks the pipeline
+    "evaluation": 8,  # detection judged by independent truth: scans rooms, drops poses
+    "jobs": 8,  # resumable batch runs (local processes or Ray) of pipeline units
 }  # fmt: skip
 """Layer of each top-level module or subpackage of afford_sim."""
 EDGES = frozenset(
-    {"io", "viz", "cli", "commands", "demo", "demo_run", "demo_scene", "__init__"}
+    {"io", "viz", "cli", "commands", "__init__"}
 )
 """Modules and subpackages at the edges."""
 EDGE_IMPORTS_ALLOWED: dict[str, frozenset[str]] = {
     "validation": frozenset({"io"}),
     "envs": frozenset({"io"}),
+    "pipeline": frozenset({"io", "viz"}),  # reads the user's scene, writes the demo's files
+    "evaluation": frozenset({"io"}),
+    "jobs": frozenset({"io"}),  # atomic writes of each unit's results
 }
 """Edges a layer may import: validation and the envs read the scene files users name (an env is
 built by ``gymnasium.make`` from keyword arguments, so nothing above it could read them)."""

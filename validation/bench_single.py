@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from afford_sim.demo import demo_query_object, demo_training_table
+from afford_sim.scenes.example import demo_query_object, demo_training_table
 from afford_sim.descriptors.detection import DetectionConfig, score_test_points, select_test_points
 from afford_sim.descriptors.tensor import compute_interaction_tensor, place_on_anchor
 from afford_sim.geometry.neighbours import SceneIndex

@@ -249,7 +249,7 @@ def kitchen5_cloud(path: Path, n_points: int, rng: np.random.Generator) -> np.nd
 def scanned_room(kind: str, seed: int, n_views: int) -> np.ndarray:
     """A generated room scanned like ``afford-sim scene scan`` (default sensor and voxel grid)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from afford_sim.envs.scan import ScanConfig, obstacles_from_annotations, simulate_scan
+    from afford_sim.sensing.scan import ScanConfig, obstacles_from_annotations, simulate_scan
     from afford_sim.scenes.mjcf import scene_to_mjcf
     from afford_sim.scenes.rooms.annotations import annotations_to_dict
     from afford_sim.scenes.rooms.generate import generate_scene

@@ -1,6 +1,6 @@
 """``afford-sim demo``: the main job on the default kitchen (or ``--scene PATH``), with a table.
 
-See :mod:`afford_sim.demo_run` for what it does; this module parses the options, shows progress
+See :mod:`afford_sim.pipeline.demo` for what it does; this module parses the options, shows progress
 bars and prints the summary table.
 """
 
@@ -37,7 +37,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     # can still run without a scan (it samples the kitchen mesh instead, and says so).
     if "MUJOCO_GL" not in os.environ and ctypes.util.find_library("EGL"):
         os.environ["MUJOCO_GL"] = "egl"
-    from afford_sim.demo_run import run_demo
+    from afford_sim.pipeline.demo import run_demo
 
     def say(text: str) -> None:
         if not args.quiet:

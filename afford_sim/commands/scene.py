@@ -18,7 +18,7 @@ All three are written atomically. An existing non-empty ``DIR`` is refused unles
 ``afford-sim scene scan DIR --views K --seed S -o scan.ply`` renders ``K`` depth views of
 ``DIR/scene.xml`` with MuJoCo (setting ``MUJOCO_GL=egl`` when it is unset), applies the
 Kinect-style sensor model of :mod:`afford_sim.scenes.depth` and writes the fused cloud as a
-binary PLY (see :mod:`afford_sim.envs.scan`).
+binary PLY (see :mod:`afford_sim.sensing.scan`).
 """
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ def _read_scene_dir(folder: Path) -> tuple[str, dict[str, Any]]:
 
 def _cmd_scan(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from afford_sim.envs.scan import ScanConfig, obstacles_from_annotations, simulate_scan
+    from afford_sim.sensing.scan import ScanConfig, obstacles_from_annotations, simulate_scan
     from afford_sim.geometry.mesh import PointCloud
     from afford_sim.io import write_points
     from afford_sim.scenes.depth import DepthNoiseModel

@@ -2,7 +2,7 @@
 
 The room comes from :func:`afford_sim.scenes.rooms.generate.generate_scene` (kind and seed), the
 cloud
-from the simulated scanner of :mod:`afford_sim.envs.scan` (MuJoCo depth rendering, headless:
+from the simulated scanner of :mod:`afford_sim.sensing.scan` (MuJoCo depth rendering, headless:
 ``MUJOCO_GL=egl`` is set when unset, before mujoco is imported). The room and the scan draw from
 two generators seeded alike, as ``afford-sim scene scan`` and ``validation/eval_pr.py`` do.
 """
@@ -65,7 +65,7 @@ def scan_room(kind: str, seed: int, n_views: int) -> ScannedRoom:
         If MuJoCo (or its OpenGL backend) is missing.
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from afford_sim.envs.scan import ScanConfig, obstacles_from_annotations, simulate_scan
+    from afford_sim.sensing.scan import ScanConfig, obstacles_from_annotations, simulate_scan
     from afford_sim.scenes.mjcf import scene_to_mjcf
     from afford_sim.scenes.rooms.annotations import annotations_to_dict
 

@@ -1,6 +1,6 @@
 """Depth-camera maths: pinhole intrinsics, look-at poses, back-projection, a Kinect noise model.
 
-Pure numpy (no renderer): :mod:`afford_sim.envs.scan` renders the depth images and calls these
+Pure numpy (no renderer): :mod:`afford_sim.sensing.scan` renders the depth images and calls these
 functions, and tests check them on hand-made images.
 
 Camera frame: the OpenCV optical frame, x right, y down, z forward along the optical axis.

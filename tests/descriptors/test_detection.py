@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
-from afford_sim.demo import demo_query_object
+from afford_sim.scenes.example import demo_query_object
 from afford_sim.descriptors.detection import (
     Detection,
     DetectionConfig,
@@ -509,7 +509,7 @@ def _on_upward_face(mesh: TriangleMesh, points: np.ndarray, tol_m: float = 1e-6)
 def kitchen_run(
     real_data_dir: Path, train_place_example: Callable[..., TrainedExample]
 ) -> KitchenRun:
-    from afford_sim.demo import demo_training_table
+    from afford_sim.scenes.example import demo_training_table
     from afford_sim.io import read_geometry
 
     mesh = read_geometry(real_data_dir / "kitchen5.ply")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from afford_sim.envs.scan import (
+from afford_sim.sensing.scan import (
     ScanConfig,
     fuse_views,
     obstacles_from_annotations,

@@ -1,7 +1,7 @@
 """``afford-sim demo``, the main job: what can I do here? In the default kitchen, physics-checked.
 
 1. The scene: the embedded default kitchen, seen through the simulated RGB-D scanner
-   (:mod:`afford_sim.demo_scene`), or any scan or mesh given with ``--scene``.
+   (:mod:`afford_sim.pipeline.scene`), or any scan or mesh given with ``--scene``.
 2. The descriptor: the committed library (``descriptors/library/``, 85 interactions) agglomerated
    at 1 cm into one multi-affordance descriptor (:mod:`afford_sim.descriptors.agglomeration`).
 3. Detection: every affordance and orientation scored at ``n_points`` test points in one pass per
@@ -155,7 +155,7 @@ def run_demo(
         The content of ``summary.json``.
     """
     from afford_sim.commands.validate import summarise, validate_detections
-    from afford_sim.demo_scene import load_default_kitchen, load_scene_file
+    from afford_sim.pipeline.scene import load_default_kitchen, load_scene_file
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig, detect_affordances
     from afford_sim.geometry.neighbours import SceneIndex
     from afford_sim.io.project.detections import write_detections
@@ -257,7 +257,7 @@ def _tap_outlets(scene: str | Path | None) -> Any:
     """Fill sources: the default kitchen's tap outlets (a scan or mesh file has none known)."""
     if scene is not None:
         return None
-    from afford_sim.demo_scene import default_kitchen_dir
+    from afford_sim.pipeline.scene import default_kitchen_dir
     from afford_sim.validation.scene_input import tap_outlets
 
     return tap_outlets(default_kitchen_dir())

@@ -1,7 +1,7 @@
 """Scenes of ``afford-sim demo``: the embedded default kitchen, scanned, or any scan or mesh.
 
 - **Default**: the generated kitchen in ``envs/default_kitchen/`` (kitchen seed 0). Its MJCF is
-  scanned by the simulated RGB-D scanner (:mod:`afford_sim.envs.scan`, headless MuJoCo); the
+  scanned by the simulated RGB-D scanner (:mod:`afford_sim.sensing.scan`, headless MuJoCo); the
   fused scan is the scene cloud the detector sees, and the normals at the test points are fitted
   to the scan and turned toward the camera that saw each point; each test point is moved onto the
   plane of its 32 nearest scan points (our addition: the scanner's depth noise, ~6 mm at 2 m,
@@ -121,7 +121,7 @@ def load_default_kitchen(
     folder = default_kitchen_dir()
     notes: list[str] = []
     try:
-        from afford_sim.envs.scan import ScanConfig, obstacles_from_annotations, simulate_scan
+        from afford_sim.sensing.scan import ScanConfig, obstacles_from_annotations, simulate_scan
 
         doc = json.loads((folder / "annotations.json").read_text(encoding="utf-8"))
         scan = simulate_scan(
