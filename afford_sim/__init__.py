@@ -4,6 +4,8 @@ Importing ``afford_sim`` loads numpy and scipy only; heavy dependencies are impo
 the modules that need them.
 """
 
+import sys
+
 from afford_sim._version import __version__
 
 # training one interaction tensor
@@ -25,10 +27,11 @@ from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.result import PoseValidation
 from afford_sim.validation.settle import validate_pose
 
-# gymnasium envs: registered now, or when gymnasium is first imported (string entry points)
-from afford_sim.envs.registration import register_envs
-
-register_envs()
+# gymnasium envs: ``import afford_sim.envs`` registers them. It imports gymnasium, so it is
+# imported here only when gymnasium already is, as when gymnasium.make("afford_sim:<id>")
+# imports this package (no import hook: plain register calls, string entry points).
+if "gymnasium" in sys.modules:
+    from afford_sim import envs  # noqa: F401
 
 __all__ = [
     "Detection",

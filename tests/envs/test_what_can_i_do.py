@@ -334,18 +334,17 @@ def _run(code: str) -> dict[str, object]:
 _SMALL_SRC = repr(SMALL)
 
 
-def test_make_after_import_afford_sim_loads_mujoco_only_on_a_commit():
+def test_make_after_import_afford_sim_envs_loads_mujoco_only_on_a_commit():
     got = _run(
         "import json, sys, numpy as np\n"
-        "import afford_sim\n"
-        "gym_early = 'gymnasium' in sys.modules\n"
-        "import gymnasium\n"
+        "import afford_sim.envs, gymnasium\n"
+        "early = 'mujoco' in sys.modules\n"
         f"env = gymnasium.make('AffordSim/WhatCanIDoHere-v0', **{_SMALL_SRC})\n"
         "after_make = 'mujoco' in sys.modules\n"
         "env.reset(seed=0); env.step(np.array([0, 0, 0, 0]))\n"
         "after_ask = 'mujoco' in sys.modules\n"
         "env.step(np.array([0, 1, 0, 0]))\n"
-        "print(json.dumps([gym_early, after_make, after_ask, 'mujoco' in sys.modules]))\n"
+        "print(json.dumps([early, after_make, after_ask, 'mujoco' in sys.modules]))\n"
     )
     assert got == [False, False, False, True]
 
