@@ -37,6 +37,7 @@ __all__ = [
     "data_folder",
     "default_kitchen_dir",
     "library_dir",
+    "seeded_collision_cache",
     "shipped_collision_cache",
 ]
 
@@ -155,3 +156,21 @@ def cache_dir() -> Path:
     if override:
         return Path(override).expanduser()
     return Path(tempfile.gettempdir()) / "afford_sim_coacd"
+
+
+def seeded_collision_cache() -> Path:
+    """Return :func:`cache_dir`, created and seeded with the shipped decompositions.
+
+    Files already in the cache are kept; shipped ones it lacks are copied in (the cache is
+    keyed by content hash, so a copy is never stale).
+    """
+    import shutil
+
+    cache = cache_dir()
+    shipped = shipped_collision_cache()
+    if shipped.is_dir():
+        cache.mkdir(parents=True, exist_ok=True)
+        for f in shipped.glob("*.npz"):
+            if not (cache / f.name).exists():
+                shutil.copyfile(f, cache / f.name)
+    return cache

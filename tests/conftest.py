@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from afford_sim.scenes.example import demo_query_object, demo_training_table
 from afford_sim.descriptors.tensor import (
     InteractionTensor,
     compute_interaction_tensor,
@@ -24,6 +23,7 @@ from afford_sim.descriptors.tensor import (
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.primitives import box_mesh, merge_meshes
 from afford_sim.geometry.sampling import sample_surface
+from afford_sim.scenes.example import demo_query_object, demo_training_table
 
 REAL_DATA_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
 """The authors' real scans, in ``shared/data/real/`` beside the checkout (never copied in)."""

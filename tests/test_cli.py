@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from afford_sim import cli
-from afford_sim.scenes.example import demo_query_object, demo_training_table
 from afford_sim.descriptors.tensor import place_on_anchor
 from afford_sim.geometry.mesh import PointCloud
 from afford_sim.geometry.primitives import box_mesh, merge_meshes
@@ -18,6 +17,7 @@ from afford_sim.geometry.rotations import yaw_matrix
 from afford_sim.geometry.transforms import translation
 from afford_sim.io import file_sha256, load_points, write_mesh, write_points
 from afford_sim.io.project.tensor import read_tensor
+from afford_sim.scenes.example import demo_query_object, demo_training_table
 
 OBJECT_POINTS = 10_000
 SCENE_POINTS = 30_000

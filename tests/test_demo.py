@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from test_cli import assert_one_line_error, run
 
-from afford_sim.pipeline.demo import DEMO_FILES, _choose_checks, _prepare_out
 from afford_sim.descriptors.detection import Detection
+from afford_sim.pipeline.detect import choose_checks
+from afford_sim.pipeline.report import DEMO_FILES, claim_out
 
 
 def test_demo_out_pointing_at_a_file(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
@@ -48,9 +49,9 @@ def test_choose_checks_takes_the_best_of_each_checkable_affordance() -> None:
         _det("Place", "bowl", 0.93), _det("Hang", "mug", 0.90), _det("Fill", "cup", 0.80),
         _det("Place", "mug", 0.75),
     ]  # fmt: skip
-    assert _choose_checks(dets, per_affordance=1, max_checks=10) == [0, 3, 4, 5]
-    assert _choose_checks(dets, per_affordance=2, max_checks=10) == [0, 2, 3, 4, 5]
-    assert _choose_checks(dets, per_affordance=1, max_checks=2) == [0, 3]
+    assert choose_checks(dets, per_affordance=1, max_checks=10) == [0, 3, 4, 5]
+    assert choose_checks(dets, per_affordance=2, max_checks=10) == [0, 2, 3, 4, 5]
+    assert choose_checks(dets, per_affordance=1, max_checks=2) == [0, 3]
 
 
 @pytest.mark.slow
@@ -78,7 +79,7 @@ def test_demo_end_to_end(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> 
     paths = {chunk.entity_path for chunk in RrdReader(out / "demo.rrd").stream()}
     assert "/world/scene" in paths and "/world/test_points" in paths
     assert "what can I do here?" in stdout and "affordance" in stdout
-    _prepare_out(out, force=False)  # the demo's own folder needs no --force
+    claim_out(out, force=False)  # the demo's own folder needs no --force
 
 
 @pytest.mark.slow
@@ -95,9 +96,9 @@ def test_demo_on_kitchen5(
 
 
 def test_without_opengl_the_kitchen_mesh_is_sampled(monkeypatch: pytest.MonkeyPatch) -> None:
-    from afford_sim.pipeline.scene import load_default_kitchen
-    from afford_sim.envs import scan
     from afford_sim.errors import DependencyNotInstalled
+    from afford_sim.pipeline.scene import load_default_kitchen
+    from afford_sim.sensing import scan
 
     def no_gl(*args: object, **kwargs: object) -> None:
         raise DependencyNotInstalled("no OpenGL backend for MuJoCo rendering")
@@ -115,12 +116,12 @@ def test_without_opengl_the_kitchen_mesh_is_sampled(monkeypatch: pytest.MonkeyPa
 def test_a_cloud_scene_is_checked_without_the_recon_extra(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from afford_sim import demo_run
     from afford_sim.errors import DependencyNotInstalled
     from afford_sim.geometry.mesh import PointCloud
     from afford_sim.geometry.primitives import box_mesh
     from afford_sim.geometry.sampling import sample_surface
     from afford_sim.io import write_points
+    from afford_sim.pipeline import demo as demo_run
     from afford_sim.validation import scene_input
 
     table = box_mesh((-0.6, -0.4, 0.70), (0.6, 0.4, 0.74))

@@ -28,12 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
-from afford_sim.scenes.example import demo_query_object, demo_training_table
 from afford_sim.descriptors.detection import DetectionConfig, score_test_points, select_test_points
 from afford_sim.descriptors.tensor import compute_interaction_tensor, place_on_anchor
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.io import read_geometry
+from afford_sim.scenes.example import demo_query_object, demo_training_table
 
 _DEFAULT_KITCHEN = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "kitchen5.ply"
 

@@ -27,13 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from afford_sim.descriptors.catalogue import entry_pose
+from afford_sim.descriptors.catalogue_placement import entry_pose
 from afford_sim.io.atomic import atomic_open
 from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue
+from afford_sim.kinds import kind_of
 from afford_sim.scenes import build_furniture, build_object, object_spec
 from afford_sim.validation import ValidationConfig, build_physics_scene, validate_pose_in
 from afford_sim.validation.criteria import FillOpening
-from afford_sim.validation.mujoco_scene import object_convex_pieces
+from afford_sim.validation.rigid_body import object_convex_pieces
 
 _ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,7 +49,7 @@ def main() -> None:
     scenes: dict[str, dict[str, Any]] = {}
     rows = []
     for entry in read_catalogue(default_catalogue_path()).entries:
-        if entry.affordance not in ("Place", "Hang", "Fill"):
+        if not kind_of(entry.affordance).checkable:
             continue
         if args.only and entry.name not in args.only:
             continue

@@ -124,10 +124,10 @@ def _read_scene_dir(folder: Path) -> tuple[str, dict[str, Any]]:
 
 def _cmd_scan(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from afford_sim.sensing.scan import ScanConfig, obstacles_from_annotations, simulate_scan
     from afford_sim.geometry.mesh import PointCloud
     from afford_sim.io import write_points
     from afford_sim.scenes.depth import DepthNoiseModel
+    from afford_sim.sensing.scan import ScanConfig, obstacles_from_annotations, simulate_scan
 
     output = Path(args.output)
     if output.suffix.lower() != ".ply":

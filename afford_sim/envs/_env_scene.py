@@ -33,6 +33,7 @@ from afford_sim.envs._local_surface import BallSampler, CloudBall
 from afford_sim.errors import ConfigError, InputFileError
 from afford_sim.geometry.mesh import PointCloud, TriangleMesh, triangle_normals
 from afford_sim.geometry.sampling import sample_surface
+from afford_sim.kinds import CHECKABLE_KINDS
 from afford_sim.scenes.rooms.annotations import SceneAnnotations
 from afford_sim.scenes.rooms.generate import (
     ROOM_SIZE_RANGE_M,
@@ -62,8 +63,8 @@ DEFAULT_AFFORDANCES: tuple[str, ...] = (
 )  # fmt: skip
 """Library affordances of the default env: Place, Hang and Fill, all with a physics check."""
 
-PHYSICAL_KINDS: tuple[str, ...] = ("Place", "Hang", "Fill")
-"""Affordance kinds whose commits MuJoCo can check (:mod:`afford_sim.validation.settle`)."""
+PHYSICAL_KINDS: tuple[str, ...] = CHECKABLE_KINDS
+"""Affordance kinds whose commits MuJoCo can check (:data:`afford_sim.kinds.KINDS`)."""
 
 BOUNDS_MARGIN_M = 0.5
 """Margin added around a scene's bounding box for the observation bounds, metres."""
@@ -388,7 +389,7 @@ def load_fixed_scene(scene_path: str | Path, options: Any = None) -> FixedScene:
     mesh = geometry
 
     def mesh_pieces() -> dict[str, Points3]:
-        from afford_sim.validation.mujoco_scene import object_convex_pieces
+        from afford_sim.validation.rigid_body import object_convex_pieces
 
         pieces = object_convex_pieces(mesh, ValidationConfig())
         return {f"scene/{k}": p for k, p in enumerate(pieces)}

@@ -151,7 +151,7 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
     (open3d, the ``recon`` extra; cached).
 
     ```python
-    >>> import afford_sim, gymnasium as gym
+    >>> import afford_sim.envs, gymnasium as gym
     >>> env = gym.make("AffordSim/WhatCanIDoHere-v0", kind="kitchen")
     >>> obs, info = env.reset(seed=0)
     >>> obs, reward, terminated, truncated, info = env.step([0, 0, 0, 0])  # ask at point 0

@@ -34,14 +34,15 @@ from afford_sim.evaluation.scoring import (
 )
 from afford_sim.geometry.bucket_grid import build_bucket_grid
 from afford_sim.geometry.neighbours import SceneIndex
+from afford_sim.kinds import CHECKABLE_KINDS
 from afford_sim.scenes.depth import voxel_downsample
 
 __all__ = ["PHYSICS_KINDS", "DetectorSet", "EvaluationScene", "score_variants", "top_k_verdicts"]
 
 log = logging.getLogger(__name__)
 
-PHYSICS_KINDS = ("Place", "Hang", "Fill")
-"""Affordance kinds with a physical criterion (:mod:`afford_sim.validation.settle`)."""
+PHYSICS_KINDS = CHECKABLE_KINDS  # the one table: afford_sim.kinds
+"""Affordance kinds with a physical criterion (:data:`afford_sim.kinds.KINDS`)."""
 BASELINES = ("single", "icp", "random", "normal_up")
 """Variant names that are not agglomerated descriptors."""
 

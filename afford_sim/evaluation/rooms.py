@@ -65,9 +65,9 @@ def scan_room(kind: str, seed: int, n_views: int) -> ScannedRoom:
         If MuJoCo (or its OpenGL backend) is missing.
     """
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from afford_sim.sensing.scan import ScanConfig, obstacles_from_annotations, simulate_scan
     from afford_sim.scenes.mjcf import scene_to_mjcf
     from afford_sim.scenes.rooms.annotations import annotations_to_dict
+    from afford_sim.sensing.scan import ScanConfig, obstacles_from_annotations, simulate_scan
 
     scene = generate_scene(kind, np.random.default_rng(seed))
     doc = annotations_to_dict(scene, {"seed": seed})

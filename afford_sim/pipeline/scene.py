@@ -1,4 +1,7 @@
-"""Scenes of ``afford-sim demo``: the embedded default kitchen, scanned, or any scan or mesh.
+"""The load_scene stage: the embedded default kitchen, scanned, or any scan or mesh file.
+
+:func:`load_scene` returns an :class:`ObservedScene`: what the detector sees (a cloud, test points
+and their normals, z up) and what physics checks against (:meth:`ObservedScene.collision`).
 
 - **Default**: the generated kitchen in ``envs/default_kitchen/`` (kitchen seed 0). Its MJCF is
   scanned by the simulated RGB-D scanner (:mod:`afford_sim.sensing.scan`, headless MuJoCo); the
@@ -33,15 +36,22 @@ from afford_sim._typing import Points3
 from afford_sim.errors import DependencyNotInstalled, InputFileError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.io.scene_frame import OrientedScene, SceneOptions, read_scene
+from afford_sim.validation.engine import CollisionScene
 
-__all__ = ["DemoScene", "default_kitchen_dir", "load_default_kitchen", "load_scene_file"]
+__all__ = [
+    "ObservedScene",
+    "default_kitchen_dir",
+    "load_default_kitchen",
+    "load_scene",
+    "load_scene_file",
+]
 
 log = logging.getLogger(__name__)
 
 
 @dataclass
-class DemoScene:
-    """What the demo detects in and validates against.
+class ObservedScene:
+    """What the pipeline detects in and validates against.
 
     Attributes
     ----------
@@ -67,6 +77,8 @@ class DemoScene:
         A scan (a point cloud or an open scan mesh): each placement is checked on a
         height-field patch of ``cloud`` fitted around it
         (:mod:`afford_sim.validation.scan_check`) instead of ``pieces``.
+    sources_world : (k, 3) float64, optional
+        Liquid sources (tap outlets) for Fill, z-up frame, metres; ``None``: none known.
     """
 
     label: str
@@ -78,6 +90,52 @@ class DemoScene:
     concave: dict[str, TriangleMesh] | None = None
     frame: OrientedScene | None = None
     scan: bool = False
+    sources_world: Points3 | None = None
+
+    @property
+    def engine_name(self) -> str:
+        """The physics engine this scene needs: PyBullet for concave meshes, else MuJoCo."""
+        return "bullet" if self.concave else "mujoco"
+
+    def collision(self) -> CollisionScene:
+        """Return what physics collides the objects with (may decompose a mesh: call it once).
+
+        A scan is checked on height-field patches of ``cloud``; a concave scan mesh as it is
+        (PyBullet); anything else as static convex ``pieces``.
+        """
+        if self.scan:
+            from afford_sim.validation.scan_check import ScanCloud
+
+            return CollisionScene(scan=ScanCloud(self.cloud), sources_world=self.sources_world)
+        if self.concave:
+            return CollisionScene(concave=self.concave, sources_world=self.sources_world)
+        return CollisionScene(pieces=self.pieces(), sources_world=self.sources_world)
+
+
+def load_scene(
+    source: str | Path | None,
+    rng: np.random.Generator,
+    n_test_points: int,
+    *,
+    options: SceneOptions | None = None,
+) -> ObservedScene:
+    """Load the scene to detect in: the default kitchen (``None``) or a scan or mesh file.
+
+    Parameters
+    ----------
+    source : str or Path, optional
+        A PLY/PCD/OBJ/STL file (:func:`load_scene_file`); ``None``: the default kitchen, seen
+        by the simulated RGB-D scanner (:func:`load_default_kitchen`).
+    rng : numpy.random.Generator
+        Source of every random draw (scan noise, samples, test points).
+    n_test_points : int
+        Number of test points.
+    options : SceneOptions, optional
+        How to read a file: up, thinning voxel, coordinate bound.
+    """
+    if source is None:
+        return load_default_kitchen(rng, n_test_points)
+    return load_scene_file(source, rng, n_test_points, options=options)
 
 
 def default_kitchen_dir() -> Path:
@@ -98,7 +156,7 @@ def _folder_pieces(folder: Path) -> Callable[[], dict[str, Points3]]:
 
 def load_default_kitchen(
     rng: np.random.Generator, n_test_points: int, *, views: int = 8
-) -> DemoScene:
+) -> ObservedScene:
     """Scan the default kitchen (or sample its mesh without OpenGL) and pick test points.
 
     Parameters
@@ -112,7 +170,7 @@ def load_default_kitchen(
 
     Returns
     -------
-    scene : DemoScene
+    scene : ObservedScene
     """
     import json
 
@@ -134,8 +192,10 @@ def load_default_kitchen(
             f"no simulated scan ({str(err).splitlines()[0]}); the kitchen mesh was sampled instead"
         )
         mesh = read_geometry(folder / "scene.ply")
-        return _from_mesh_samples(mesh, rng, n_test_points, "default kitchen (mesh samples)",
-                                  _folder_pieces(folder), notes)  # fmt: skip
+        scene = _from_mesh_samples(mesh, rng, n_test_points, "default kitchen (mesh samples)",
+                                   _folder_pieces(folder), notes)  # fmt: skip
+        scene.sources_world = _tap_outlets(folder)
+        return scene
     from afford_sim.geometry.normals import fit_local_planes
 
     cloud = scan.points_world
@@ -143,7 +203,15 @@ def load_default_kitchen(
     cameras = np.stack([v.T_world_camera[:3, 3] for v in scan.views])
     normals, on_plane = fit_local_planes(cloud, cloud[pick], cameras[scan.view_index[pick]], k=32)
     label = f"default kitchen, simulated scan ({views} views, {len(cloud):,} points)"
-    return DemoScene(label, cloud, on_plane, normals, _folder_pieces(folder), notes)
+    return ObservedScene(label, cloud, on_plane, normals, _folder_pieces(folder), notes,
+                         sources_world=_tap_outlets(folder))  # fmt: skip
+
+
+def _tap_outlets(folder: Path) -> Points3:
+    """Return the Fill sources of a generated scene folder (its annotated tap outlets)."""
+    from afford_sim.validation.scene_input import tap_outlets
+
+    return tap_outlets(folder)
 
 
 def _from_mesh_samples(
@@ -154,7 +222,7 @@ def _from_mesh_samples(
     pieces: Callable[[], dict[str, Points3]],
     notes: list[str],
     dense_points: int = 1_000_000,
-) -> DemoScene:
+) -> ObservedScene:
     from afford_sim.geometry.mesh import TriangleMesh, triangle_normals
     from afford_sim.geometry.sampling import sample_surface
 
@@ -162,7 +230,7 @@ def _from_mesh_samples(
     sample = sample_surface(mesh, dense_points, rng)
     pick = rng.choice(len(sample.points), size=min(n_test_points, dense_points), replace=False)
     normals = triangle_normals(mesh.vertices, mesh.faces)[sample.face_index[pick]]
-    return DemoScene(label, sample.points, sample.points[pick], normals, pieces, notes)
+    return ObservedScene(label, sample.points, sample.points[pick], normals, pieces, notes)
 
 
 def load_scene_file(
@@ -172,7 +240,7 @@ def load_scene_file(
     *,
     dense_points: int = 2_000_000,
     options: SceneOptions | None = None,
-) -> DemoScene:
+) -> ObservedScene:
     """Load a scan or mesh file as a demo scene.
 
     Parameters
@@ -191,7 +259,7 @@ def load_scene_file(
 
     Returns
     -------
-    scene : DemoScene
+    scene : ObservedScene
 
     Raises
     ------
@@ -236,7 +304,7 @@ def load_scene_file(
                           replace=False)  # fmt: skip
         normals = vertex_normals(geometry.vertices, geometry.faces)[pick]
         label = f"{p.name} (mesh, {len(geometry.vertices):,} vertices)"
-        return DemoScene(label, dense, geometry.vertices[pick], normals, mesh_pieces, notes,
+        return ObservedScene(label, dense, geometry.vertices[pick], normals, mesh_pieces, notes,
                          None, frame, scan)  # fmt: skip
     from afford_sim.geometry.normals import fit_local_planes
 
@@ -254,4 +322,5 @@ def load_scene_file(
         return pieces_from_geometry(geometry)  # surface reconstruction (open3d), then CoACD
 
     label = f"{p.name} (point cloud, {len(cloud):,} points)"
-    return DemoScene(label, cloud, on_plane, normals, cloud_pieces, notes, frame=frame, scan=True)
+    return ObservedScene(label, cloud, on_plane, normals, cloud_pieces, notes, frame=frame,
+                         scan=True)  # fmt: skip

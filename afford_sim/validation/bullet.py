@@ -110,7 +110,7 @@ def validate_pose_bullet_in(
 
 
 class _BulletEngine:
-    """:class:`~afford_sim.validation.protocol.Engine` over a PyBullet world."""
+    """:class:`~afford_sim.validation.protocol.Simulation` over a PyBullet world."""
 
     def __init__(self, scene: BulletScene) -> None:
         self.scene = scene

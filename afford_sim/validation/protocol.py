@@ -26,11 +26,12 @@ speeds, penetration and contacts. The judgement, with every threshold of
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Literal, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from afford_sim._typing import Points3, Pose, Vector3
+from afford_sim.kinds import CheckableKind
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.criteria import (
     ContactForce,
@@ -43,11 +44,11 @@ from afford_sim.validation.criteria import (
 )
 from afford_sim.validation.result import PoseValidation
 from afford_sim.validation.support import SceneHulls, infer_support
-from afford_sim.validation.trajectory import RecordingEngine, Trajectory
+from afford_sim.validation.trajectory import RecordingSimulation, Trajectory
 
 __all__ = [
     "AffordanceKind",
-    "Engine",
+    "Simulation",
     "check_pose",
     "motion",
     "release_lift",
@@ -56,14 +57,14 @@ __all__ = [
     "settled_error",
 ]
 
-AffordanceKind = Literal["place", "hang", "fill"]
+AffordanceKind = CheckableKind
 
 _MIN_LIFT_STEP_M = 5e-4
 """Smallest step of the release lift, metres: bounds the loop when ``max_penetration_m`` is 0
 (numerical, not a validation tolerance)."""
 
 
-class Engine(Protocol):
+class Simulation(Protocol):
     """What the protocol needs from a physics engine holding one free object."""
 
     @property
@@ -133,7 +134,7 @@ def settled_error(T_predicted: Pose, T_settled: Pose, lift_m: float) -> tuple[fl
     return float(np.hypot(np.hypot(d[0], d[1]), dz)), _rotation(T_predicted, T_settled)
 
 
-def settle(engine: Engine, config: ValidationConfig) -> tuple[bool, float, str]:
+def settle(engine: Simulation, config: ValidationConfig) -> tuple[bool, float, str]:
     """Step until at rest; return (at rest, simulated time in s, divergence message or '')."""
     n_max = config.steps(config.settle_time_s)
     n_min = config.steps(config.settle_min_time_s)
@@ -176,14 +177,14 @@ def resolve_support(
 
 
 def release_lift(
-    engine: Engine, T_world_object: Pose, config: ValidationConfig
+    engine: Simulation, T_world_object: Pose, config: ValidationConfig
 ) -> tuple[float, float, PoseValidation | None]:
     """Free the predicted pose by lifting it out of scan surfaces (step 1 of the protocol).
 
     Parameters
     ----------
-    engine : Engine
-        The simulation, with the object already at ``T_world_object`` (:meth:`Engine.set_pose`).
+    engine : Simulation
+        The simulation, with the object already at ``T_world_object`` (:meth:`Simulation.set_pose`).
     T_world_object : (4, 4) float64
         The predicted pose.
     config : ValidationConfig
@@ -234,7 +235,7 @@ def release_lift(
 
 
 def check_pose(
-    engine: Engine,
+    engine: Simulation,
     T_world_object: Pose,
     kind: AffordanceKind,
     support: str,
@@ -249,7 +250,7 @@ def check_pose(
 
     Parameters
     ----------
-    engine : Engine
+    engine : Simulation
         The simulation holding the object (its state is overwritten).
     T_world_object : (4, 4) float64
         The predicted pose.
@@ -287,7 +288,7 @@ def check_pose(
 
 
 def _check_pose(
-    engine: Engine,
+    engine: Simulation,
     T: Pose,
     kind: AffordanceKind,
     support: str,
@@ -312,7 +313,7 @@ def _check_pose(
     T_release = T.copy()
     T_release[2, 3] += lift + config.clearance_m
     engine.set_pose(T_release)
-    recorder = RecordingEngine(engine, trajectory, config) if trajectory is not None else None
+    recorder = RecordingSimulation(engine, trajectory, config) if trajectory is not None else None
     result = _settle_and_judge(recorder or engine, T, kind, support, depth, lift, config,
                                inferred, sources, opening)  # fmt: skip
     if recorder is not None:
@@ -321,7 +322,7 @@ def _check_pose(
 
 
 def _settle_and_judge(
-    engine: Engine,
+    engine: Simulation,
     T_world_object: Pose,
     kind: AffordanceKind,
     support: str,

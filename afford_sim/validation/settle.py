@@ -41,8 +41,8 @@ import numpy as np
 
 from afford_sim._checks import check_points, check_pose
 from afford_sim._typing import Points3, Pose, Vector3
-from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import TriangleMesh
+from afford_sim.kinds import CHECKABLE_KINDS, checkable_kind
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.criteria import ContactForce, FillOpening
 from afford_sim.validation.mujoco_scene import PhysicsScene, build_physics_scene, scene_pieces
@@ -65,7 +65,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-AFFORDANCE_KINDS: tuple[str, ...] = ("place", "hang", "fill")
+AFFORDANCE_KINDS: tuple[str, ...] = tuple(k.lower() for k in CHECKABLE_KINDS)
 """Affordances with a physical criterion."""
 
 
@@ -75,19 +75,9 @@ def affordance_kind(affordance: str) -> AffordanceKind:
     Raises
     ------
     ConfigError
-        If the affordance has no physical criterion here.
+        If the affordance has no physical criterion here (:data:`afford_sim.kinds.KINDS`).
     """
-    kind = str(affordance).split("-", 1)[0].strip().lower()
-    if kind == "place":
-        return "place"
-    if kind == "hang":
-        return "hang"
-    if kind == "fill":
-        return "fill"
-    raise ConfigError(
-        f"affordance: expected one of Place, Hang or Fill (optionally '-<object>'), found "
-        f"{affordance!r}; other affordances have no physical check yet"
-    )
+    return checkable_kind(affordance).key
 
 
 def validate_pose(
@@ -235,7 +225,7 @@ def apply_options(model: object, config: ValidationConfig) -> None:
 
 
 class _MujocoEngine:
-    """:class:`~afford_sim.validation.protocol.Engine` over a compiled MuJoCo scene."""
+    """:class:`~afford_sim.validation.protocol.Simulation` over a compiled MuJoCo scene."""
 
     def __init__(self, physics: PhysicsScene) -> None:
         self.physics = physics

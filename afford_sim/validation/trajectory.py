@@ -22,7 +22,7 @@ from afford_sim.validation.config import ValidationConfig
 
 if TYPE_CHECKING:
     from afford_sim.validation.criteria import ContactForce
-    from afford_sim.validation.protocol import Engine
+    from afford_sim.validation.protocol import Simulation
 
 __all__ = ["Trajectory"]
 
@@ -88,15 +88,17 @@ class Trajectory:
         return times, poses
 
 
-class RecordingEngine:
-    """An :class:`~afford_sim.validation.protocol.Engine` wrapper that samples the pose.
+class RecordingSimulation:
+    """An :class:`~afford_sim.validation.protocol.Simulation` wrapper that samples the pose.
 
     It forwards every call to the wrapped engine and splits :meth:`step` at the sample times,
     so the wrapped engine advances by the same timesteps in the same order (both engines step
     one timestep at a time, so the motion, and the verdict, is unchanged).
     """
 
-    def __init__(self, engine: Engine, trajectory: Trajectory, config: ValidationConfig) -> None:
+    def __init__(
+        self, engine: Simulation, trajectory: Trajectory, config: ValidationConfig
+    ) -> None:
         self._engine = engine
         self._trajectory = trajectory
         self._dt = config.timestep_s

@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
-from afford_sim.scenes.example import demo_query_object
 from afford_sim.descriptors.detection import (
     Detection,
     DetectionConfig,
@@ -31,6 +30,7 @@ from afford_sim.geometry.primitives import box_mesh, merge_meshes
 from afford_sim.geometry.rotations import yaw_matrix
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.geometry.transforms import make_pose, random_rigid_transform, transform_points
+from afford_sim.scenes.example import demo_query_object
 
 if TYPE_CHECKING:
     from conftest import SmallRoom, TrainedExample
@@ -509,8 +509,8 @@ def _on_upward_face(mesh: TriangleMesh, points: np.ndarray, tol_m: float = 1e-6)
 def kitchen_run(
     real_data_dir: Path, train_place_example: Callable[..., TrainedExample]
 ) -> KitchenRun:
-    from afford_sim.scenes.example import demo_training_table
     from afford_sim.io import read_geometry
+    from afford_sim.scenes.example import demo_training_table
 
     mesh = read_geometry(real_data_dir / "kitchen5.ply")
     assert isinstance(mesh, TriangleMesh)

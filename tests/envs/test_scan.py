@@ -8,13 +8,6 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from afford_sim.sensing.scan import (
-    ScanConfig,
-    fuse_views,
-    obstacles_from_annotations,
-    place_cameras,
-    render_depth,
-)
 from afford_sim.errors import ConfigError, DependencyNotInstalled, ShapeError
 from afford_sim.scenes.depth import (
     CameraIntrinsics,
@@ -24,6 +17,13 @@ from afford_sim.scenes.depth import (
     look_at,
     opencv_to_opengl,
     voxel_downsample,
+)
+from afford_sim.sensing.scan import (
+    ScanConfig,
+    fuse_views,
+    obstacles_from_annotations,
+    place_cameras,
+    render_depth,
 )
 
 NO_NOISE = DepthNoiseModel(axial_a_m=0.0, axial_b_per_m=0.0, dropout=0.0)

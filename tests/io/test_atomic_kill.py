@@ -306,9 +306,9 @@ def _scene_text(p: Path) -> None:
 
 
 def _demo_json(p: Path) -> None:
-    from afford_sim import demo_run
+    from afford_sim.pipeline import report
 
-    demo_run._write_json(p, {"rows": [1, 2]})
+    report.write_json(p, {"rows": [1, 2]})
 
 
 def _geometry_job(name: str, call: str) -> str:
@@ -379,8 +379,8 @@ def job_scene_text(PATH):
     "demo_json": Writer("summary.json", _demo_json, """
 def job_demo_json(PATH):
     from pathlib import Path
-    from afford_sim import demo_run
-    demo_run._write_json(Path(PATH), {"rows": list(range(200_000))})
+    from afford_sim.pipeline import report
+    report.write_json(Path(PATH), {"rows": list(range(200_000))})
 """),
 }  # fmt: skip
 """Every writer of afford_sim that goes through :mod:`afford_sim.io.atomic`."""

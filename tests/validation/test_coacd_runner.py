@@ -33,7 +33,7 @@ def test_every_attempt_crashing_is_a_simulation_error(monkeypatch: pytest.Monkey
 def test_the_hat_that_aborts_coacd_is_decomposed() -> None:
     from afford_sim.scenes import build_object
     from afford_sim.validation import ValidationConfig
-    from afford_sim.validation.mujoco_scene import _COACD_SETTINGS
+    from afford_sim.validation.rigid_body import _COACD_SETTINGS
 
     hat = build_object("hat")
     kwargs = {"threshold": ValidationConfig().decomposition_threshold, "seed": 0, **_COACD_SETTINGS}

@@ -22,7 +22,7 @@ from afford_sim.validation import (
     validate_pose,
     validate_pose_in,
 )
-from afford_sim.validation.mujoco_scene import mass_properties, object_convex_pieces
+from afford_sim.validation.rigid_body import mass_properties, object_convex_pieces
 
 pytest.importorskip("mujoco")
 

@@ -18,7 +18,8 @@ from afford_sim.validation import (
     validate_pose,
     validate_pose_in,
 )
-from afford_sim.validation.mujoco_scene import build_mjcf, mass_properties
+from afford_sim.validation.mujoco_scene import build_mjcf
+from afford_sim.validation.rigid_body import mass_properties
 from afford_sim.validation.support import SceneHulls, part_of
 
 pytest.importorskip("mujoco")

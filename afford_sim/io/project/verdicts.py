@@ -18,10 +18,14 @@ from afford_sim.io._files import PathLike, require_file
 from afford_sim.io._json import read_json
 from afford_sim.io.atomic import atomic_open
 
-__all__ = ["read_verdicts", "write_verdicts"]
+__all__ = [
+    "SCHEMA","read_verdicts", "write_verdicts"]
 
 _REMEDY = "write it with `afford-sim validate` (or the demo), or fix the JSON by hand"
 
+
+SCHEMA = "afford_sim.verdicts/1"
+"""Schema tag of a verdicts file."""
 
 def write_verdicts(path: PathLike, doc: dict[str, Any]) -> None:
     """Write a verdicts document as indented JSON, atomically.

@@ -1,0 +1,144 @@
+"""The prepare and detect stages: the scene's search index, the descriptor, the detections.
+
+- :func:`prepare` builds what detection needs of an
+  :class:`~afford_sim.pipeline.scene.ObservedScene` once (its nearest-neighbour index), so
+  several detections (chunks of test points, several descriptors) share it;
+- :func:`library_descriptor` agglomerates a folder of single-iT descriptors (the shipped library
+  by default) into one multi-affordance descriptor, as the demo does;
+- :func:`detect` scores every affordance and orientation at the test points in one pass per
+  point and returns the library's :class:`~afford_sim.descriptors.detection.DetectionResult`;
+- :func:`choose_checks` picks the detections worth a physics check (the best of each checkable
+  affordance, :data:`afford_sim.kinds.CHECKABLE_KINDS`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from afford_sim.errors import InputFileError
+from afford_sim.kinds import kind_of
+
+if TYPE_CHECKING:
+    from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
+    from afford_sim.descriptors.detection import Detection, DetectionResult
+    from afford_sim.descriptors.multi_detection import MultiDetectionConfig
+    from afford_sim.geometry.neighbours import SceneIndex
+    from afford_sim.pipeline.scene import ObservedScene
+
+__all__ = ["PreparedScene", "choose_checks", "detect", "library_descriptor", "prepare"]
+
+
+@dataclass
+class PreparedScene:
+    """An observed scene with its search index, ready for any number of detections.
+
+    Attributes
+    ----------
+    scene : ObservedScene
+        The scene (cloud, test points and normals, z up).
+    index : SceneIndex
+        Nearest-neighbour index of ``scene.cloud``.
+    """
+
+    scene: ObservedScene
+    index: SceneIndex
+
+
+def prepare(scene: ObservedScene) -> PreparedScene:
+    """Build the search index of a scene's cloud."""
+    from afford_sim.geometry.neighbours import SceneIndex
+
+    return PreparedScene(scene, SceneIndex(scene.cloud))
+
+
+def library_descriptor(
+    library: str | Path | None = None, *, cell_m: float = 0.01
+) -> AgglomeratedDescriptor:
+    """Agglomerate a folder of single-iT descriptors (``*.npz``) into one, joint grid.
+
+    Parameters
+    ----------
+    library : str or Path, optional
+        The folder; the shipped ``descriptors/library/`` (85 interactions) by default.
+    cell_m : float
+        Grid cell, metres. One grid over all orientations (``agglo_clean.m``'s layout): half
+        the cells of the block layout and the same PR AUC (``validation/RESULTS.md``).
+
+    Raises
+    ------
+    InputFileError
+        A folder without descriptors.
+    """
+    from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
+    from afford_sim.io.project.catalogue import default_library_dir
+    from afford_sim.io.project.tensor import read_tensor
+
+    folder = default_library_dir() if library is None else Path(library)
+    files = sorted(folder.glob("*.npz"))
+    if not files:
+        raise InputFileError(
+            f"{folder}: no descriptors (*.npz); pass a folder of built descriptors, or build "
+            "one with `afford-sim build-descriptors -o FOLDER`",
+            path=str(folder),
+        )
+    config = AgglomerationConfig(cell_m=cell_m, layout="joint")
+    return agglomerate([read_tensor(f) for f in files], config)
+
+
+def detect(
+    prepared: PreparedScene,
+    descriptor: AgglomeratedDescriptor,
+    config: MultiDetectionConfig | None = None,
+    *,
+    points: slice | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> DetectionResult:
+    """Score every affordance and orientation at the scene's test points.
+
+    Parameters
+    ----------
+    prepared : PreparedScene
+        The scene and its index.
+    descriptor : AgglomeratedDescriptor
+        The multi-affordance descriptor.
+    config : MultiDetectionConfig, optional
+        Detection settings; the compiled path (numba, within 4e-4 of the reference) by default.
+    points : slice, optional
+        Only these test points (a chunk of a batch run). Each test point is scored and checked
+        on its own, so chunks give exactly the detections of the whole run.
+    progress : callable, optional
+        Called with the number of test points done since the last call.
+    """
+    from afford_sim.descriptors.multi_detection import MultiDetectionConfig, detect_affordances
+
+    scene = prepared.scene
+    pick = slice(None) if points is None else points
+    config = config or MultiDetectionConfig(method="compiled")
+    return detect_affordances(prepared.index, scene.test_points[pick], descriptor, config,
+                              progress=progress, test_normals=scene.test_normals[pick])  # fmt: skip
+
+
+def choose_checks(
+    detections: Sequence[Detection], per_affordance: int, max_checks: int
+) -> list[int]:
+    """Return the detections to check (indices): the best ``per_affordance`` of each checkable pair.
+
+    ``detections`` are sorted by descending score (as the detectors return them); a pair is
+    an (affordance, object) such as Place-bowl.
+    """
+    taken: dict[str, int] = {}
+    chosen: list[int] = []
+    for i, d in enumerate(detections):
+        if not kind_of(d.affordance).checkable:
+            continue
+        key = f"{d.affordance}-{d.object_name}"
+        if taken.get(key, 0) >= per_affordance:
+            continue
+        taken[key] = taken.get(key, 0) + 1
+        chosen.append(i)
+        if len(chosen) >= max_checks:
+            break
+    return chosen
