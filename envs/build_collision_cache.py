@@ -22,7 +22,7 @@ from pathlib import Path
 from afford_sim.io.atomic import atomic_open
 from afford_sim.scenes import build_object, object_names
 from afford_sim.validation import ValidationConfig
-from afford_sim.validation.mujoco_scene import _cache_key, object_convex_pieces
+from afford_sim.validation.rigid_body import _cache_key, object_convex_pieces
 
 _ROOT = Path(__file__).resolve().parents[1]
 

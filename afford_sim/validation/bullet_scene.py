@@ -19,7 +19,7 @@ from afford_sim.errors import ConfigError, DependencyNotInstalled, SimulationErr
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.rotations import matrix_to_quat, quat_to_matrix
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.mujoco_scene import mass_properties, object_convex_pieces
+from afford_sim.validation.rigid_body import mass_properties, object_convex_pieces
 from afford_sim.validation.support import SceneHulls
 
 __all__ = ["CONTACT_MARGIN_M", "BulletScene", "build_bullet_scene", "require_pybullet"]

@@ -28,12 +28,8 @@ import numpy as np
 from afford_sim.errors import ConfigError, SimulationError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.mujoco_scene import (
-    OBJECT_PREFIX,
-    PhysicsScene,
-    mass_properties,
-    object_convex_pieces,
-)
+from afford_sim.validation.mujoco_scene import OBJECT_PREFIX, PhysicsScene
+from afford_sim.validation.rigid_body import mass_properties, object_convex_pieces
 from afford_sim.validation.scan_patch import HeightPatch, ScanPatchConfig, patch_samples
 
 _MEMORY = "64M"

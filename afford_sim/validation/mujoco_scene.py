@@ -3,18 +3,17 @@
 MuJoCo collides a mesh geom as the convex hull of its vertices, so everything here is convex
 pieces: the scene arrives as named convex pieces (the procedural scenes of
 :mod:`afford_sim.scenes.rooms.generate` are built that way; see :func:`scene_pieces`), and a concave
-query object is split with CoACD (:func:`object_convex_pieces`, cached by content hash). The
-object's mass and inertia come from its own closed mesh (density x volume), not from the
-overlapping hulls. Scene geoms keep their piece names; object geoms are ``"object/<k>"``.
+query object is split with CoACD (:func:`~afford_sim.validation.rigid_body.object_convex_pieces`,
+cached by content hash). The object's mass and inertia come from its own closed mesh
+(:func:`~afford_sim.validation.rigid_body.mass_properties`), not from the overlapping hulls. Scene
+geoms keep their piece names; object geoms are ``"object/<k>"``.
 
-The free body's frame is the object frame, so the body pose *is* ``T_world_object``. mujoco,
-trimesh and coacd are imported inside functions only.
+The free body's frame is the object frame, so the body pose *is* ``T_world_object``. mujoco is
+imported inside functions only.
 """
 
 from __future__ import annotations
 
-import hashlib
-import logging
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,10 +23,11 @@ import numpy as np
 
 from afford_sim._checks import check_points
 from afford_sim._typing import Array, Points3, Pose
-from afford_sim.errors import ConfigError, DependencyNotInstalled, ShapeError, SimulationError
+from afford_sim.errors import ConfigError, SimulationError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.rotations import matrix_to_quat, quat_to_matrix
 from afford_sim.validation.config import ValidationConfig
+from afford_sim.validation.rigid_body import mass_properties, object_convex_pieces
 from afford_sim.validation.support import SceneHulls
 
 if TYPE_CHECKING:
@@ -38,21 +38,11 @@ __all__ = [
     "PhysicsScene",
     "build_mjcf",
     "build_physics_scene",
-    "mass_properties",
-    "object_convex_pieces",
     "scene_pieces",
 ]
 
-log = logging.getLogger(__name__)
-
 OBJECT_PREFIX = "object/"
 """Name prefix of the query object's geoms."""
-
-_COACD_SETTINGS: dict[str, int] = {"resolution": 1000, "mcts_iterations": 60, "mcts_nodes": 10}
-"""CoACD search settings: about 2.5x faster than its defaults (a mug: 2.6 s, 20 pieces) for the
-same number of pieces."""
-_CACHE_VERSION = b"afford_sim.coacd/2 resolution=1000 mcts_iterations=60 mcts_nodes=10 seed=0"
-"""Salt of the decomposition cache key; change it with ``_COACD_SETTINGS``."""
 
 
 def scene_pieces(scene: Scene) -> dict[str, Points3]:
@@ -70,151 +60,6 @@ def scene_pieces(scene: Scene) -> dict[str, Points3]:
     """
     return {f"{part.name}/{k}": np.asarray(piece, dtype=np.float64)
             for part in scene.parts for k, piece in enumerate(part.pieces)}  # fmt: skip
-
-
-def mass_properties(mesh: TriangleMesh, density_kg_m3: float) -> tuple[float, Array, Array]:
-    """Mass, centre of mass and inertia of a closed mesh of uniform density.
-
-    Parameters
-    ----------
-    mesh : TriangleMesh
-        A closed, outward-oriented mesh in the object frame, metres.
-    density_kg_m3 : float
-        Density, kg/m^3.
-
-    Returns
-    -------
-    mass_kg : float
-        Mass, kilograms.
-    com_object : (3,) float64
-        Centre of mass in the object frame, metres.
-    inertia : (3, 3) float64
-        Inertia tensor about the centre of mass, object axes, kg m^2.
-
-    Raises
-    ------
-    ShapeError
-        If the mesh encloses no positive volume (open, flat or inside out).
-    """
-    import trimesh
-
-    volume = _signed_volume(mesh) if len(mesh.faces) else 0.0
-    extent = float(np.ptp(mesh.vertices, axis=0).max()) if len(mesh.vertices) else 0.0
-    if not np.isfinite(volume) or volume <= 0.0 or volume < (extent * 1e-3) ** 3:
-        raise ShapeError(
-            f"object_mesh: expected a closed mesh enclosing a positive volume, found volume "
-            f"{volume:.3g} m^3 over a {extent:.3g} m extent; pass a watertight mesh with "
-            "outward (counter-clockwise) faces",
-            name="object_mesh",
-        )
-    tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
-    tm.density = density_kg_m3
-    return float(tm.mass), np.asarray(tm.center_mass), np.asarray(tm.moment_inertia)
-
-
-def _hull_volume(points: Points3) -> float:
-    from scipy.spatial import ConvexHull
-
-    return float(ConvexHull(points).volume)
-
-
-def _cache_key(mesh: TriangleMesh, threshold: float, preprocess: str = "auto") -> str:
-    h = hashlib.sha256(_CACHE_VERSION)
-    h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
-    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
-    h.update(np.float64(threshold).tobytes())
-    if preprocess != "auto":  # keeps the keys of earlier caches valid
-        h.update(f"preprocess={preprocess}".encode("ascii"))
-    return h.hexdigest()
-
-
-def default_cache_dir() -> Path:
-    """Return the cache of decompositions and reconstructions (``resources.cache_dir``)."""
-    from afford_sim.resources import cache_dir
-
-    return cache_dir()
-
-
-def object_convex_pieces(
-    mesh: TriangleMesh,
-    config: ValidationConfig | None = None,
-    cache_dir: str | Path | None = None,
-    *,
-    preprocess: str = "auto",
-) -> tuple[Points3, ...]:
-    """Convex collision pieces of a query object (or of a closed scene mesh).
-
-    A mesh whose volume is at least ``config.convex_volume_ratio`` of its hull's is one piece (its
-    vertices); others are decomposed with CoACD, and the result is cached as ``<sha256>.npz``
-    (hash of the vertex and face bytes and the threshold) in ``cache_dir``.
-
-    Parameters
-    ----------
-    mesh : TriangleMesh
-        Closed mesh in the object frame, metres.
-    config : ValidationConfig, optional
-        Supplies ``convex_volume_ratio`` and ``decomposition_threshold``.
-    cache_dir : str or Path, optional
-        Folder for cached decompositions; ``<tempdir>/afford_sim_coacd`` by default (never the
-        package folder).
-    preprocess : {"auto", "on", "off"}
-        CoACD's manifold remeshing: ``"auto"`` remeshes a mesh it finds non-manifold (on a
-        voxel grid, which thickens thin parts by about half a voxel on each side); ``"off"``
-        decomposes the mesh as given (for closed meshes built here, such as
-        :func:`~afford_sim.validation.reconstruction.solidify`'s).
-
-    Returns
-    -------
-    pieces : tuple of (n_i, 3) float64
-        Vertices of each convex piece in the object frame, metres.
-
-    Raises
-    ------
-    DependencyNotInstalled
-        If a decomposition is needed and ``coacd`` is missing.
-    """
-    config = config or ValidationConfig()
-    vertices = check_points(mesh.vertices, "object_mesh.vertices", min_count=4)
-    volume = abs(_signed_volume(mesh))
-    if volume >= config.convex_volume_ratio * _hull_volume(vertices):
-        return (vertices,)
-    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    if preprocess not in ("auto", "on", "off"):
-        raise ConfigError(f"preprocess: expected 'auto', 'on' or 'off', found {preprocess!r}")
-    path = folder / f"{_cache_key(mesh, config.decomposition_threshold, preprocess)}.npz"
-    if path.is_file():
-        with np.load(path) as data:
-            return tuple(
-                data[k] for k in sorted(data.files, key=lambda s: int(s.rsplit("_", 1)[1]))
-            )
-    try:
-        import coacd  # noqa: F401  (runs in a child process; imported here for this message)
-    except ImportError as err:
-        raise DependencyNotInstalled(
-            "a concave object needs a convex decomposition, but coacd is not installed; "
-            'run `pip install "coacd>=1.0.14"`'
-        ) from err
-    from afford_sim.validation._coacd_runner import run_coacd_isolated
-
-    # CoACD aborts the process on some meshes (the library's hat): isolate it, retry on a crash
-    pieces = run_coacd_isolated(
-        vertices,
-        mesh.faces,
-        {"threshold": config.decomposition_threshold, "seed": 0, "preprocess_mode": preprocess,
-         **_COACD_SETTINGS},
-        label=f"mesh with {len(mesh.faces)} faces",
-    )
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, *pieces)  # arr_0, arr_1, ...
-    tmp.replace(path)
-    log.debug("decomposed %d faces into %d convex pieces -> %s", len(mesh.faces), len(pieces), path)
-    return pieces
-
-
-def _signed_volume(mesh: TriangleMesh) -> float:
-    a, b, c = (mesh.vertices[mesh.faces[:, i]] for i in range(3))
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
 def _numbers(values: Array) -> str:
@@ -390,7 +235,8 @@ def build_physics_scene(
     density_kg_m3 : float, optional
         Object density; ``config.density_kg_m3`` by default.
     cache_dir : str or Path, optional
-        Cache of convex decompositions (see :func:`object_convex_pieces`).
+        Cache of convex decompositions (see
+        :func:`~afford_sim.validation.rigid_body.object_convex_pieces`).
     surface_pieces : collection of str
         Names of pieces that approximate a scanned surface (no trustworthy inside): a pose
         starting in them is lifted out instead of being ``"penetrating"``.

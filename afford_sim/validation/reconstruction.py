@@ -305,7 +305,7 @@ def point_cloud_scene_pieces(
     ShapeError
         See :func:`reconstruct_surface`.
     """
-    from afford_sim.validation.mujoco_scene import default_cache_dir, object_convex_pieces
+    from afford_sim.validation.rigid_body import default_cache_dir, object_convex_pieces
 
     recon = recon or ReconstructionConfig()
     points = check_points(points, "points", min_count=recon.min_points)

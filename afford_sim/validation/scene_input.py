@@ -147,7 +147,7 @@ def pieces_from_geometry(
     ShapeError
         A cloud from which no surface can be reconstructed.
     """
-    from afford_sim.validation.mujoco_scene import object_convex_pieces
+    from afford_sim.validation.rigid_body import object_convex_pieces
 
     if isinstance(geometry, PointCloud):
         from afford_sim.validation.reconstruction import point_cloud_scene_pieces

@@ -1,0 +1,197 @@
+"""Engine-neutral rigid-body model of a closed mesh: convex collision pieces and mass properties.
+
+Physics engines collide a mesh geom as the convex hull of its vertices, so a concave query
+object (or a closed scene mesh) is split into convex pieces with CoACD
+(:func:`object_convex_pieces`), cached as ``<sha256>.npz`` by content hash (``_cache_key``: the
+shipped collision cache in ``envs/collision_cache`` is named by it, so its hashing must not
+change). The object's mass and inertia come from its own closed mesh (density x volume,
+:func:`mass_properties`), not from the overlapping hulls. The MuJoCo model
+(:mod:`afford_sim.validation.mujoco_scene`), the height-field one
+(:mod:`afford_sim.validation.hfield`) and the PyBullet one
+(:mod:`afford_sim.validation.bullet_scene`) are all built from these.
+
+trimesh, scipy and coacd are imported inside functions only.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from afford_sim._checks import check_points
+from afford_sim._typing import Array, Points3
+from afford_sim.errors import ConfigError, DependencyNotInstalled, ShapeError
+from afford_sim.geometry.mesh import TriangleMesh
+from afford_sim.validation.config import ValidationConfig
+
+__all__ = ["default_cache_dir", "mass_properties", "object_convex_pieces"]
+
+log = logging.getLogger(__name__)
+
+_COACD_SETTINGS: dict[str, int] = {"resolution": 1000, "mcts_iterations": 60, "mcts_nodes": 10}
+"""CoACD search settings: about 2.5x faster than its defaults (a mug: 2.6 s, 20 pieces) for the
+same number of pieces."""
+_CACHE_VERSION = b"afford_sim.coacd/2 resolution=1000 mcts_iterations=60 mcts_nodes=10 seed=0"
+"""Salt of the decomposition cache key; change it with ``_COACD_SETTINGS``."""
+
+
+def _signed_volume(mesh: TriangleMesh) -> float:
+    a, b, c = (mesh.vertices[mesh.faces[:, i]] for i in range(3))
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def _hull_volume(points: Points3) -> float:
+    from scipy.spatial import ConvexHull
+
+    return float(ConvexHull(points).volume)
+
+
+def mass_properties(mesh: TriangleMesh, density_kg_m3: float) -> tuple[float, Array, Array]:
+    """Mass, centre of mass and inertia of a closed mesh of uniform density.
+
+    Parameters
+    ----------
+    mesh : TriangleMesh
+        A closed, outward-oriented mesh in the object frame, metres.
+    density_kg_m3 : float
+        Density, kg/m^3.
+
+    Returns
+    -------
+    mass_kg : float
+        Mass, kilograms.
+    com_object : (3,) float64
+        Centre of mass in the object frame, metres.
+    inertia : (3, 3) float64
+        Inertia tensor about the centre of mass, object axes, kg m^2.
+
+    Raises
+    ------
+    ShapeError
+        If the mesh encloses no positive volume (open, flat or inside out).
+    """
+    import trimesh
+
+    volume = _signed_volume(mesh) if len(mesh.faces) else 0.0
+    extent = float(np.ptp(mesh.vertices, axis=0).max()) if len(mesh.vertices) else 0.0
+    if not np.isfinite(volume) or volume <= 0.0 or volume < (extent * 1e-3) ** 3:
+        raise ShapeError(
+            f"object_mesh: expected a closed mesh enclosing a positive volume, found volume "
+            f"{volume:.3g} m^3 over a {extent:.3g} m extent; pass a watertight mesh with "
+            "outward (counter-clockwise) faces",
+            name="object_mesh",
+        )
+    tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    tm.density = density_kg_m3
+    return float(tm.mass), np.asarray(tm.center_mass), np.asarray(tm.moment_inertia)
+
+
+def _cache_key(mesh: TriangleMesh, threshold: float, preprocess: str = "auto") -> str:
+    h = hashlib.sha256(_CACHE_VERSION)
+    h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    h.update(np.float64(threshold).tobytes())
+    if preprocess != "auto":  # keeps the keys of earlier caches valid
+        h.update(f"preprocess={preprocess}".encode("ascii"))
+    return h.hexdigest()
+
+
+def default_cache_dir() -> Path:
+    """Return the cache of decompositions and reconstructions (``resources.cache_dir``)."""
+    from afford_sim.resources import cache_dir
+
+    return cache_dir()
+
+
+def _read_cached_pieces(path: Path) -> tuple[Points3, ...]:
+    """Pieces of a cached decomposition, in the order they were saved (``arr_0, arr_1, ...``)."""
+    with np.load(path) as data:
+        return tuple(data[k] for k in sorted(data.files, key=lambda s: int(s.rsplit("_", 1)[1])))
+
+
+def _write_cached_pieces(path: Path, pieces: tuple[Points3, ...]) -> None:
+    """Save a decomposition atomically (a temporary file replaced into place)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, *pieces)  # arr_0, arr_1, ...
+    tmp.replace(path)
+
+
+def _decompose(
+    vertices: Points3, mesh: TriangleMesh, threshold: float, preprocess: str
+) -> tuple[Points3, ...]:
+    """Run CoACD on the mesh in a child process; raise if coacd is not installed."""
+    try:
+        import coacd  # noqa: F401  (runs in a child process; imported here for this message)
+    except ImportError as err:
+        raise DependencyNotInstalled(
+            "a concave object needs a convex decomposition, but coacd is not installed; "
+            'run `pip install "coacd>=1.0.14"`'
+        ) from err
+    from afford_sim.validation._coacd_runner import run_coacd_isolated
+
+    # CoACD aborts the process on some meshes (the library's hat): isolate it, retry on a crash
+    return run_coacd_isolated(
+        vertices,
+        mesh.faces,
+        {"threshold": threshold, "seed": 0, "preprocess_mode": preprocess, **_COACD_SETTINGS},
+        label=f"mesh with {len(mesh.faces)} faces",
+    )
+
+
+def object_convex_pieces(
+    mesh: TriangleMesh,
+    config: ValidationConfig | None = None,
+    cache_dir: str | Path | None = None,
+    *,
+    preprocess: str = "auto",
+) -> tuple[Points3, ...]:
+    """Convex collision pieces of a query object (or of a closed scene mesh).
+
+    A mesh whose volume is at least ``config.convex_volume_ratio`` of its hull's is one piece (its
+    vertices); others are decomposed with CoACD, and the result is cached as ``<sha256>.npz``
+    (hash of the vertex and face bytes and the threshold) in ``cache_dir``.
+
+    Parameters
+    ----------
+    mesh : TriangleMesh
+        Closed mesh in the object frame, metres.
+    config : ValidationConfig, optional
+        Supplies ``convex_volume_ratio`` and ``decomposition_threshold``.
+    cache_dir : str or Path, optional
+        Folder for cached decompositions; ``<tempdir>/afford_sim_coacd`` by default (never the
+        package folder).
+    preprocess : {"auto", "on", "off"}
+        CoACD's manifold remeshing: ``"auto"`` remeshes a mesh it finds non-manifold (on a
+        voxel grid, which thickens thin parts by about half a voxel on each side); ``"off"``
+        decomposes the mesh as given (for closed meshes built here, such as
+        :func:`~afford_sim.validation.reconstruction.solidify`'s).
+
+    Returns
+    -------
+    pieces : tuple of (n_i, 3) float64
+        Vertices of each convex piece in the object frame, metres.
+
+    Raises
+    ------
+    DependencyNotInstalled
+        If a decomposition is needed and ``coacd`` is missing.
+    """
+    config = config or ValidationConfig()
+    vertices = check_points(mesh.vertices, "object_mesh.vertices", min_count=4)
+    volume = abs(_signed_volume(mesh))
+    if volume >= config.convex_volume_ratio * _hull_volume(vertices):
+        return (vertices,)
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    if preprocess not in ("auto", "on", "off"):
+        raise ConfigError(f"preprocess: expected 'auto', 'on' or 'off', found {preprocess!r}")
+    path = folder / f"{_cache_key(mesh, config.decomposition_threshold, preprocess)}.npz"
+    if path.is_file():
+        return _read_cached_pieces(path)
+    pieces = _decompose(vertices, mesh, config.decomposition_threshold, preprocess)
+    _write_cached_pieces(path, pieces)
+    log.debug("decomposed %d faces into %d convex pieces -> %s", len(mesh.faces), len(pieces), path)
+    return pieces
