@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from afford_sim._typing import Array, Points3, Poses
+from afford_sim.descriptors.grid_clustering import grid_and_select
 from afford_sim.descriptors.provenance import estimate_anchor_normal
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.errors import ConfigError
@@ -240,62 +241,83 @@ class AgglomeratedDescriptor:
         return np.asarray(T @ self.T_anchor_object[affordance_id])
 
 
-def _grid_nodes(points: Points3, cell_m: float) -> NDArray[np.int64]:
-    """Nearest grid node of each point (per-axis rounding from the per-axis minimum)."""
-    lo = points.min(axis=0)
-    span = np.floor((points.max(axis=0) - lo) / cell_m + 1e-9).astype(np.int64)
-    nodes = np.rint((points - lo) / cell_m).astype(np.int64)
-    return np.asarray(np.minimum(nodes, span), dtype=np.int64)
+def _check_tensors(tensors: Sequence[InteractionTensor]) -> int:
+    """Return the tensors' shared orientation count; raise on a mismatch or a rotated frame."""
+    if not tensors:
+        raise ConfigError("tensors: expected at least one interaction tensor, found none")
+    n_o = tensors[0].n_orientations
+    for t in tensors:
+        if t.n_orientations != n_o:
+            raise ConfigError(
+                f"{t.affordance}-{t.object_name}: has {t.n_orientations} orientations, others "
+                f"{n_o}; retrain with the same n_orientations"
+            )
+        if not np.allclose(t.R_world_descriptor, np.eye(3)):
+            raise ConfigError(
+                f"{t.affordance}-{t.object_name}: descriptor frame is rotated; agglomerate "
+                "z-up descriptors (before InteractionTensor.transformed)"
+            )
+    return n_o
 
 
-def _grid_and_select(
-    x: Points3, a_id: NDArray[np.int64], o_id: NDArray[np.int64], config: AgglomerationConfig
-) -> tuple[Points3, NDArray[np.int64], NDArray[np.int64]]:
-    """Grid keypoints, compute centroids and select the kept entries (Algorithm 1).
+_Keypoints = tuple[Points3, Points3, Array, NDArray[np.int64], NDArray[np.int64]]
+"""Keypoints, vectors, weights, affordance ids and keypoint ids of every tensor, stacked."""
 
-    Parameters
-    ----------
-    x : (k, 3) float64
-        Keypoints, anchor frame, metres.
-    a_id, o_id : (k,) int64
-        Affordance and orientation of each keypoint.
-    config : AgglomerationConfig
-        Cell size, centroid rule and variant.
 
-    Returns
-    -------
-    centroids : (c, 3) float64
-        Cell centroids, metres.
-    keep : (e,) int64
-        Kept keypoint rows, sorted by (cell, affordance, orientation).
-    counts : (c,) int64
-        Kept entries per cell.
-    """
-    nodes = _grid_nodes(x, config.cell_m)
-    _, cell_of, cell_sizes = np.unique(nodes, axis=0, return_inverse=True, return_counts=True)
-    cell_of = cell_of.ravel()
-    n_cells = len(cell_sizes)
-    centroid = np.zeros((n_cells, 3))
-    np.add.at(centroid, cell_of, x)
-    centroid /= cell_sizes[:, None]
-    if config.variant == "all":
-        keep = np.arange(len(x))
-    else:
-        # one member per (cell, affordance, orientation), the closest to the centroid
-        dist = np.linalg.norm(x - centroid[cell_of], axis=1)
-        order = np.lexsort((np.arange(len(x)), dist, o_id, a_id, cell_of))
-        c, a, o = cell_of[order], a_id[order], o_id[order]
-        first = np.ones(len(order), dtype=bool)
-        first[1:] = (c[1:] != c[:-1]) | (a[1:] != a[:-1]) | (o[1:] != o[:-1])
-        keep = order[first]
-    keep = keep[np.lexsort((o_id[keep], a_id[keep], cell_of[keep]))]
-    kept_cells = cell_of[keep]
-    counts = np.bincount(kept_cells, minlength=n_cells).astype(np.int64)
-    if config.centroid == "selected":
-        centroid = np.zeros((n_cells, 3))
-        np.add.at(centroid, kept_cells, x[keep])
-        centroid /= counts[:, None]
-    return centroid, keep.astype(np.int64), counts
+def _stack_keypoints(tensors: Sequence[InteractionTensor], sampler: str) -> _Keypoints:
+    """Stack the ``sampler`` keypoint sets of all tensors, in tensor order (orientation 0)."""
+    pts, vec, wts, aff, kid = [], [], [], [], []
+    for a, t in enumerate(tensors):
+        ks = t.keypoints[sampler]
+        pts.append(ks.points)
+        vec.append(ks.vectors)
+        wts.append(ks.weights)
+        aff.append(np.full(len(ks.weights), a, dtype=np.int64))
+        kid.append(np.arange(len(ks.weights), dtype=np.int64))
+    return (np.concatenate(pts), np.concatenate(vec), np.concatenate(wts),
+            np.concatenate(aff), np.concatenate(kid))  # fmt: skip
+
+
+def _rotated_copies(keypoints: _Keypoints, rot: Array) -> tuple[_Keypoints, NDArray[np.int64]]:
+    """All ``n_o`` rotated copies of every keypoint (``agglo_clean.m``) and their orientations."""
+    x, v, w, a_id, k_id = keypoints
+    n_o = len(rot)
+    copies = (np.concatenate([x @ r.T for r in rot]), np.tile(v, (n_o, 1)), np.tile(w, n_o),
+              np.tile(a_id, n_o), np.tile(k_id, n_o))  # fmt: skip
+    return copies, np.repeat(np.arange(n_o, dtype=np.int64), len(x))
+
+
+def _joint_cells(
+    centroid: Points3,
+    counts: NDArray[np.int64],
+    kept: _Keypoints,
+    orientations: NDArray[np.int64],
+) -> dict[str, Any]:
+    """Cell and entry arrays of the joint layout: the kept entries as they are."""
+    x, v, w, a_id, k_id = kept
+    return {"counts": counts, "centroids": centroid, "points": x, "orientations": orientations,
+            "vectors": v, "weights": w, "affordance_ids": a_id, "keypoint_ids": k_id}  # fmt: skip
+
+
+def _replicated_blocks(
+    centroid: Points3,
+    counts0: NDArray[np.int64],
+    kept: _Keypoints,
+    rot: Array,
+) -> dict[str, Any]:
+    """Cell and entry arrays of the block layout: block ``o`` is ``R_z(theta_o)`` times block 0."""
+    x, v, w, a_id, k_id = kept
+    n_o = len(rot)
+    return {
+        "counts": np.tile(counts0, n_o),
+        "centroids": np.concatenate([centroid @ r.T for r in rot]),
+        "points": np.concatenate([x @ r.T for r in rot]),
+        "orientations": np.repeat(np.arange(n_o, dtype=np.int64), len(x)),
+        "vectors": np.tile(v, (n_o, 1)),
+        "weights": np.tile(w, n_o),
+        "affordance_ids": np.tile(a_id, n_o),
+        "keypoint_ids": np.tile(k_id, n_o),
+    }
 
 
 def agglomerate(
@@ -321,46 +343,24 @@ def agglomerate(
         No tensors, or tensors with different orientation counts or a non-identity frame.
     """
     config = AgglomerationConfig() if config is None else config
-    if not tensors:
-        raise ConfigError("tensors: expected at least one interaction tensor, found none")
-    n_o = tensors[0].n_orientations
-    for t in tensors:
-        if t.n_orientations != n_o:
-            raise ConfigError(
-                f"{t.affordance}-{t.object_name}: has {t.n_orientations} orientations, others "
-                f"{n_o}; retrain with the same n_orientations"
-            )
-        if not np.allclose(t.R_world_descriptor, np.eye(3)):
-            raise ConfigError(
-                f"{t.affordance}-{t.object_name}: descriptor frame is rotated; agglomerate "
-                "z-up descriptors (before InteractionTensor.transformed)"
-            )
-    pts, vec, wts, aff, kid = [], [], [], [], []
-    for a, t in enumerate(tensors):
-        ks = t.keypoints[config.sampler]
-        pts.append(ks.points)
-        vec.append(ks.vectors)
-        wts.append(ks.weights)
-        aff.append(np.full(len(ks.weights), a, dtype=np.int64))
-        kid.append(np.arange(len(ks.weights), dtype=np.int64))
-    x = np.concatenate(pts)
-    v = np.concatenate(vec)
-    w = np.concatenate(wts)
-    a_id = np.concatenate(aff)
-    k_id = np.concatenate(kid)
+    n_o = _check_tensors(tensors)
+    keypoints = _stack_keypoints(tensors, config.sampler)
     rot = yaw_matrices(n_o)
-    n_keypoints = len(x)
+    n_keypoints = len(keypoints[0])
     if config.layout == "joint":
-        # agglo_clean.m: the 8 rotated copies of every keypoint in one grid
-        x = np.concatenate([x @ r.T for r in rot])
-        v = np.tile(v, (n_o, 1))
-        w = np.tile(w, n_o)
-        a_id = np.tile(a_id, n_o)
-        k_id = np.tile(k_id, n_o)
-        o_id = np.repeat(np.arange(n_o, dtype=np.int64), n_keypoints)
+        keypoints, o_id = _rotated_copies(keypoints, rot)
     else:
-        o_id = np.zeros(len(x), dtype=np.int64)
-    centroid, keep, counts0 = _grid_and_select(x, a_id, o_id, config)
+        o_id = np.zeros(n_keypoints, dtype=np.int64)
+    x, v, w, a_id, k_id = keypoints
+    centroid, keep, counts0 = grid_and_select(
+        x, a_id, o_id, cell_m=config.cell_m, centroid_rule=config.centroid, variant=config.variant
+    )
+    kept: _Keypoints = (x[keep], v[keep], w[keep], a_id[keep], k_id[keep])
+    if config.layout == "joint":
+        arrays = _joint_cells(centroid, counts0, kept, o_id[keep])
+    else:
+        arrays = _replicated_blocks(centroid, counts0, kept, rot)
+    counts = arrays["counts"]
     meta = {
         "cell_m": config.cell_m,
         "centroid": config.centroid,
@@ -370,40 +370,18 @@ def agglomerate(
         "n_affordances": len(tensors),
         "n_keypoints_in": n_keypoints * n_o,
         "anchor_normals": [[float(x) for x in t.anchor_normal] for t in tensors],
+        "n_cells": len(counts),
+        "n_entries": len(arrays["weights"]),
+        "reduction": (n_keypoints * n_o) / float(len(counts)),
     }
-    if config.layout == "joint":
-        counts, centroids, points = counts0, centroid, x[keep]
-        orientations = o_id[keep]
-        vectors, weights, affordance_ids, keypoint_ids = v[keep], w[keep], a_id[keep], k_id[keep]
-    else:
-        n_e = len(keep)
-        counts = np.tile(counts0, n_o)
-        centroids = np.concatenate([centroid @ r.T for r in rot])
-        points = np.concatenate([x[keep] @ r.T for r in rot])
-        orientations = np.repeat(np.arange(n_o, dtype=np.int64), n_e)
-        vectors = np.tile(v[keep], (n_o, 1))
-        weights = np.tile(w[keep], n_o)
-        affordance_ids = np.tile(a_id[keep], n_o)
-        keypoint_ids = np.tile(k_id[keep], n_o)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    meta["n_cells"] = len(counts)
-    meta["n_entries"] = len(weights)
-    meta["reduction"] = (n_keypoints * n_o) / float(len(counts))
     return AgglomeratedDescriptor(
         names=[(t.affordance, t.object_name) for t in tensors],
-        centroids=centroids,
-        counts=counts,
-        starts=starts,
-        points=points,
-        vectors=vectors,
-        weights=weights,
-        affordance_ids=affordance_ids,
-        orientations=orientations,
-        keypoint_ids=keypoint_ids,
+        starts=np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64),
         T_anchor_object=np.stack([t.T_anchor_object for t in tensors]),
         query_diagonal_m=np.array([t.query_diagonal_m for t in tensors]),
         blocked_voxels=[t.blocked_voxels for t in tensors],
         voxel_m=np.array([t.voxel_m for t in tensors]),
         n_orientations=n_o,
         meta=meta,
+        **arrays,
     )
