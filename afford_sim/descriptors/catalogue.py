@@ -21,10 +21,8 @@ Placements (all in the scene object's frame, z up, metres):
 
 Validation names the entry and the field: unknown object, affordance, scene object or anchor,
 bad numbers, and a placement whose object interpenetrates the scene object (exact intersection
-volume of the two watertight meshes above ``PlacementTolerance.max_overlap_m3``).
-
-Layering: this module builds meshes with :mod:`afford_sim.scenes`, which depends only on
-``geometry`` (it sits beside it), so the descriptors layer still never imports upward.
+volume of the two watertight meshes above ``PlacementTolerance.max_overlap_m3``). Poses and that
+check live in :mod:`afford_sim.descriptors.catalogue_placement`.
 """
 
 from __future__ import annotations
@@ -34,10 +32,8 @@ import hashlib
 import json
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass
-from functools import cache
 from typing import Any
 
-from afford_sim._typing import Pose, Vector3
 from afford_sim.descriptors.catalogue_fields import (
     AnchorPlacement,
     Placement,
@@ -49,9 +45,9 @@ from afford_sim.descriptors.catalogue_fields import (
     read_string,
     unknown_error,
 )
-from afford_sim.descriptors.tensor import TensorConfig, place_on_anchor
+from afford_sim.descriptors.catalogue_placement import PlacementTolerance, check_entry, scene_anchor
+from afford_sim.descriptors.tensor import TensorConfig
 from afford_sim.errors import ConfigError
-from afford_sim.geometry.mesh import TriangleMesh
 
 __all__ = [
     "AFFORDANCES",
@@ -60,12 +56,8 @@ __all__ = [
     "Catalogue",
     "CatalogueEntry",
     "Placement",
-    "PlacementTolerance",
     "PosePlacement",
-    "check_entry",
-    "entry_pose",
     "parse_catalogue",
-    "placement_overlap_m3",
     "select_entries",
 ]
 
@@ -79,20 +71,6 @@ _ENTRY_KEYS = frozenset(
     | {"n_object_points", "n_scene_points", "clip_scale"}
 )
 _OVERRIDES = ("n_object_points", "n_scene_points", "clip_scale")
-
-
-@dataclass(frozen=True)
-class PlacementTolerance:
-    """How much a catalogue placement may interpenetrate its scene object.
-
-    Attributes
-    ----------
-    max_overlap_m3 : float
-        Largest intersection volume of the placed object and the scene object, cubic metres
-        (1e-7, i.e. 0.1 cm^3: far below any real contact error, far above round-off).
-    """
-
-    max_overlap_m3: float = 1e-7
 
 
 @dataclass(frozen=True)
@@ -223,115 +201,6 @@ def _entry(table: object, index: int, defaults: Mapping[str, Any]) -> CatalogueE
     return CatalogueEntry(name, affordance, object_name, scene, placement, note=note, **overrides)
 
 
-@cache
-def _furniture(name: str) -> tuple[TriangleMesh, dict[str, Vector3]]:
-    """Scene mesh and anchors, built once per process (callers must not modify them)."""
-    from afford_sim.scenes import build_furniture
-
-    mesh, anchors = build_furniture(name)
-    return mesh, anchors.points()
-
-
-def _scene_anchor(entry: CatalogueEntry) -> Vector3:
-    from afford_sim.scenes import furniture_names
-
-    label = repr(entry.name)
-    if entry.scene not in furniture_names():
-        raise unknown_error(label, "scene", "scene object", entry.scene, furniture_names())
-    _, points = _furniture(entry.scene)
-    if entry.placement.anchor not in points:
-        raise unknown_error(
-            label,
-            "placement.anchor",
-            f"anchor of {entry.scene}",
-            entry.placement.anchor,
-            list(points),
-        )
-    return points[entry.placement.anchor].copy()
-
-
-def entry_pose(entry: CatalogueEntry) -> tuple[Pose, Vector3]:
-    """Pose of the example interaction and its anchor.
-
-    Parameters
-    ----------
-    entry : CatalogueEntry
-        The entry (its names must be valid).
-
-    Returns
-    -------
-    T_scene_object : (4, 4) float64
-        Pose of the query object in the scene object's frame (maps object to scene). For an
-        anchor placement, the bottom-mid of the object mesh's bounding box on the anchor,
-        lifted by ``lift_m``.
-    anchor : (3,) float64
-        The anchor in the scene frame, metres.
-
-    Raises
-    ------
-    ConfigError
-        Unknown object, scene object or anchor (naming the entry and the field).
-    """
-    from afford_sim.scenes import build_object, object_names
-
-    anchor = _scene_anchor(entry)
-    if entry.object_name not in object_names():
-        raise unknown_error(repr(entry.name), "object", "object", entry.object_name, object_names())
-    if isinstance(entry.placement, PosePlacement):
-        return entry.placement.T_scene_object(), anchor
-    vertices = build_object(entry.object_name).vertices
-    return place_on_anchor(vertices, anchor, entry.placement.lift_m), anchor
-
-
-def placement_overlap_m3(entry: CatalogueEntry) -> float:
-    """Volume the placed query object shares with the scene object, cubic metres.
-
-    Parameters
-    ----------
-    entry : CatalogueEntry
-        The entry.
-
-    Returns
-    -------
-    volume_m3 : float
-        Intersection volume of the two watertight meshes (0 when they do not interpenetrate).
-    """
-    from afford_sim.scenes import build_object
-    from afford_sim.scenes.modelling.overlap import intersection_volume
-
-    T_scene_object, _ = entry_pose(entry)
-    scene_mesh, _ = _furniture(entry.scene)
-    return intersection_volume(scene_mesh, build_object(entry.object_name), T_scene_object)
-
-
-def check_entry(entry: CatalogueEntry, tolerance: PlacementTolerance | None = None) -> None:
-    """Check an entry's names and that its placement does not interpenetrate the scene.
-
-    Parameters
-    ----------
-    entry : CatalogueEntry
-        The entry.
-    tolerance : PlacementTolerance, optional
-        Allowed intersection volume.
-
-    Raises
-    ------
-    ConfigError
-        Unknown object, scene object or anchor, or an interpenetrating placement; the message
-        names the entry and the field.
-    """
-    tolerance = PlacementTolerance() if tolerance is None else tolerance
-    volume = placement_overlap_m3(entry)
-    if volume > tolerance.max_overlap_m3:
-        raise field_error(
-            repr(entry.name),
-            "placement",
-            f"the {entry.object_name} interpenetrates the {entry.scene} "
-            f"({volume * 1e6:.3g} cm^3 shared, at most {tolerance.max_overlap_m3 * 1e6:.3g} "
-            "cm^3 allowed); raise lift_m or move the object clear of the scene object",
-        )
-
-
 def parse_catalogue(
     doc: Mapping[str, Any],
     *,
@@ -390,7 +259,7 @@ def parse_catalogue(
             raise unknown_error(
                 repr(entry.name), "object", "object", entry.object_name, object_names()
             )
-        _scene_anchor(entry)
+        scene_anchor(entry)
         if check_placements:
             check_entry(entry, tolerance)
         entries.append(entry)

@@ -35,7 +35,8 @@ import numpy as np
 
 from afford_sim._typing import Points3
 from afford_sim._version import __version__
-from afford_sim.descriptors.catalogue import CatalogueEntry, entry_pose
+from afford_sim.descriptors.catalogue import CatalogueEntry
+from afford_sim.descriptors.catalogue_placement import entry_pose
 from afford_sim.descriptors.tensor import (
     FORMAT_VERSION,
     InteractionTensor,

@@ -17,7 +17,8 @@ import numpy as np
 
 from afford_sim._checks import check_points
 from afford_sim._typing import Points3, Vector3
-from afford_sim.descriptors.catalogue import CatalogueEntry, entry_pose
+from afford_sim.descriptors.catalogue import CatalogueEntry
+from afford_sim.descriptors.catalogue_placement import entry_pose
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.geometry.transforms import transform_points
 

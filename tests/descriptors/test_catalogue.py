@@ -13,13 +13,15 @@ from afford_sim.descriptors.catalogue import (
     AFFORDANCES,
     AnchorPlacement,
     Catalogue,
-    PlacementTolerance,
     PosePlacement,
+    parse_catalogue,
+    select_entries,
+)
+from afford_sim.descriptors.catalogue_placement import (
+    PlacementTolerance,
     check_entry,
     entry_pose,
-    parse_catalogue,
     placement_overlap_m3,
-    select_entries,
 )
 from afford_sim.errors import ConfigError
 from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue

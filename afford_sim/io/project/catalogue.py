@@ -12,7 +12,8 @@ import tomllib
 from pathlib import Path
 
 from afford_sim import resources
-from afford_sim.descriptors.catalogue import Catalogue, PlacementTolerance, parse_catalogue
+from afford_sim.descriptors.catalogue import Catalogue, parse_catalogue
+from afford_sim.descriptors.catalogue_placement import PlacementTolerance
 from afford_sim.errors import ConfigError, FileFormatError
 from afford_sim.io._files import PathLike, require_file
 
