@@ -20,9 +20,9 @@ Usage::
     python validation/eval_pr.py [--scenes 10] [--test-points 20] [--views 4]
         [--dense-points 2000000] [--seed 0] [--out validation/results]
 
-Writes ``eval_pr.json`` (all figures + config) and four PNGs to ``--out``; prints a summary and
-ends with one JSON line. Paper (§8 of it-method.md): agglomeration 0.5 cm 0.5467, 1 cm 0.3043,
-iT-All 0.3102.
+Writes ``eval_pr.json`` (all figures + config) and four PNGs (drawn by ``eval_pr_plots.py``) to
+``--out``; prints a summary and ends with one JSON line. Paper (§8 of it-method.md):
+agglomeration 0.5 cm 0.5467, 1 cm 0.3043, iT-All 0.3102.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -46,6 +47,11 @@ from afford_sim.descriptors.detection import DetectionConfig, score_test_points
 from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_multi
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.geometry.neighbours import SceneIndex
+
+# sibling scripts import as plain modules, also when this one is loaded by path (tests)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from eval_pr_plots import plot_all
 
 _ROOT = Path(__file__).resolve().parents[1]
 _KITCHEN = _ROOT.parent / "shared" / "data" / "real" / "kitchen5.ply"
@@ -172,19 +178,10 @@ def _thin(c: dict[str, Any], n_max: int = 300) -> dict[str, list[float]]:
     }
 
 
-def evaluate(
-    scenes: Sequence[tuple[str, np.ndarray]],
-    tensors: Sequence[InteractionTensor],
-    variants: dict[str, AgglomerationConfig],
-    *,
-    n_test_points: int,
-    seed: int = 0,
-    gt_threshold: float = 0.5,
-    precision_threshold: float = 0.7,
-    log: Any = print,
-) -> dict[str, Any]:
-    """Run the whole evaluation on (name, cloud) scenes; returns the JSON-ready result dict."""
-    names = [f"{t.affordance}-{t.object_name}" for t in tensors]
+def _agglomerate_variants(
+    tensors: Sequence[InteractionTensor], variants: dict[str, AgglomerationConfig], log: Any
+) -> tuple[dict[str, AgglomeratedDescriptor], dict[str, dict[str, Any]]]:
+    """Every variant's descriptor and its keypoint reduction (JSON-ready)."""
     descs, reduction = {}, {}
     for name, cfg in variants.items():
         t0 = time.perf_counter()
@@ -198,6 +195,23 @@ def evaluate(
         }  # fmt: skip
         log(f"{name}: {m['n_keypoints_in']:,} keypoints -> {m['n_cells']:,} cells "
             f"({m['reduction']:.2f}x), {m['n_entries']:,} entries")  # fmt: skip
+    return descs, reduction
+
+
+def evaluate(
+    scenes: Sequence[tuple[str, np.ndarray]],
+    tensors: Sequence[InteractionTensor],
+    variants: dict[str, AgglomerationConfig],
+    *,
+    n_test_points: int,
+    seed: int = 0,
+    gt_threshold: float = 0.5,
+    precision_threshold: float = 0.7,
+    log: Any = print,
+) -> dict[str, Any]:
+    """Run the whole evaluation on (name, cloud) scenes; returns the JSON-ready result dict."""
+    names = [f"{t.affordance}-{t.object_name}" for t in tensors]
+    descs, reduction = _agglomerate_variants(tensors, variants, log)
     rng = np.random.default_rng(seed)
     gts, preds = [], {n: [] for n in variants}
     times = {k: 0.0 for k in ["single (all iTs)", *variants]}
@@ -249,10 +263,10 @@ def kitchen5_cloud(path: Path, n_points: int, rng: np.random.Generator) -> np.nd
 def scanned_room(kind: str, seed: int, n_views: int) -> np.ndarray:
     """A generated room scanned like ``afford-sim scene scan`` (default sensor and voxel grid)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from afford_sim.sensing.scan import ScanConfig, obstacles_from_annotations, simulate_scan
     from afford_sim.scenes.mjcf import scene_to_mjcf
     from afford_sim.scenes.rooms.annotations import annotations_to_dict
     from afford_sim.scenes.rooms.generate import generate_scene
+    from afford_sim.sensing.scan import ScanConfig, obstacles_from_annotations, simulate_scan
 
     scene = generate_scene(kind, np.random.default_rng(seed))
     doc = annotations_to_dict(scene, {"seed": seed})
@@ -263,123 +277,8 @@ def scanned_room(kind: str, seed: int, n_views: int) -> np.ndarray:
     return np.asarray(scan.points_world)
 
 
-# ----------------------------------------------------------------------------------------- plots
-def plot_all(res: dict[str, Any], out: Path) -> list[str]:
-    """Write the four PNGs; returns their paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    variants = list(res["variants"])
-    paths = []
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=True)
-    for ax, key, title in zip(
-        axes,
-        ("any_orientation", "orientation_match"),
-        ("TP: ground truth positive", "TP: positive and same orientation"),
-        strict=True,
-    ):
-        for v in variants:
-            d = res["variants"][v][key]
-            c = d["curve"]
-            ax.step(
-                c["recall"],
-                c["precision"],
-                where="post",
-                label=f"{v} (AUC {d['auc']:.3f}"
-                + (f"; paper {PAPER_AUC[v]:.4f})" if v in PAPER_AUC else ")"),
-            )
-        ax.set_xlabel("recall")
-        ax.set_title(title)
-        ax.set_xlim(0, 1)
-        ax.set_ylim(0, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="upper right")
-    axes[0].set_ylabel("precision")
-    fig.suptitle(
-        f"PR vs single-affordance ground truth: {res['n_test_points']} test points, "
-        f"{res['n_scenes']} scenes, {res['n_gt_positive']} positive pairs"
-    )
-    fig.tight_layout()
-    paths.append(str(out / "pr_curves.png"))
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-
-    names = res["affordances"]
-    shown = [i for i, n in enumerate(names)
-             if res["gt_positive_per_affordance"][n] > 0
-             or any(res["variants"][v]["any_orientation"]["per_affordance_predicted"][n]
-                    for v in variants)]  # fmt: skip
-    fig, ax = plt.subplots(figsize=(max(8, 0.32 * len(shown) * len(variants) / 1.5), 5.5))
-    w = 0.8 / len(variants)
-    x = np.arange(len(shown))
-    for j, v in enumerate(variants):
-        pa = res["variants"][v]["any_orientation"]["per_affordance_precision"]
-        vals = [np.nan if pa[names[i]] is None else pa[names[i]] for i in shown]
-        ax.bar(x + (j - (len(variants) - 1) / 2) * w, vals, w, label=v)
-    ax.set_xticks(x, [names[i] for i in shown], rotation=90, fontsize=7)
-    ax.set_ylabel(f"precision at score >= {res['config']['precision_threshold']}")
-    ax.set_ylim(0, 1.05)
-    ax.set_title(
-        "Per-affordance precision (affordances with a GT positive or a prediction; "
-        "missing bar = no prediction)",
-        fontsize=10,
-    )
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    paths.append(str(out / "per_affordance_precision.png"))
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-
-    red = res["keypoint_reduction"]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    n_in = red[variants[0]]["n_keypoints_in"]
-    labels = ["input keypoints", *variants]
-    vals = [n_in, *[red[v]["n_cells"] for v in variants]]
-    bars = ax.bar(labels, vals, color=["grey", *[f"C{i}" for i in range(len(labels) - 1)]])
-    for b, v in zip(bars[1:], variants, strict=True):
-        ax.annotate(f"{red[v]['reduction']:.2f}x\n{red[v]['n_entries']:,} entries",
-                    (b.get_x() + b.get_width() / 2, b.get_height()), ha="center", va="bottom",
-                    fontsize=8)  # fmt: skip
-    ax.annotate(f"{n_in:,}", (bars[0].get_x() + bars[0].get_width() / 2, n_in), ha="center",
-                va="bottom", fontsize=8)  # fmt: skip
-    ax.set_ylabel("cells (all 8 orientations)")
-    ax.tick_params(axis="x", labelsize=8, labelrotation=20)
-    ax.set_title(f"Keypoint reduction, {len(names)} affordances")
-    fig.tight_layout()
-    paths.append(str(out / "keypoint_reduction.png"))
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-
-    tpp = res["time_per_test_point_s"]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    labels = list(tpp)
-    colours = ["grey", *[f"C{i}" for i in range(len(labels) - 1)]]
-    bars = ax.bar(labels, [tpp[k] * 1e3 for k in labels], color=colours)
-    for b, k in zip(bars, labels, strict=True):
-        ax.annotate(
-            f"{tpp[k] * 1e3:.0f} ms",
-            (b.get_x() + b.get_width() / 2, b.get_height()),
-            ha="center",
-            va="bottom",
-            fontsize=8,
-        )
-    ax.set_ylabel("ms per test point (all affordances x 8 orientations)")
-    ax.set_title(f"Time per test point ({res['config'].get('machine', '')})")
-    ax.tick_params(axis="x", labelsize=8, labelrotation=20)
-    fig.tight_layout()
-    paths.append(str(out / "time_per_point.png"))
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-    return paths
-
-
 # ------------------------------------------------------------------------------------------ main
-def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
-    """Command line entry point."""
-    from afford_sim.io.project.tensor import read_tensor
-
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--library", type=Path, default=_ROOT / "descriptors" / "library")
     ap.add_argument("--kitchen", type=Path, default=_KITCHEN)
@@ -394,12 +293,13 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--precision-threshold", type=float, default=0.7)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=_ROOT / "validation" / "results")
-    args = ap.parse_args(argv)
-    files = sorted(args.library.glob("*.npz"))
-    if not files:
-        raise SystemExit(f"{args.library}: no descriptors; run `afford-sim build-descriptors`")
-    config = {
-        "library": str(args.library), "n_affordances": len(files),
+    return ap
+
+
+def _run_config(args: argparse.Namespace, n_files: int) -> dict[str, Any]:
+    """The run's settings as written to ``eval_pr.json``."""
+    return {
+        "library": str(args.library), "n_affordances": n_files,
         "kitchen": None if args.no_kitchen else str(args.kitchen),
         "dense_points": args.dense_points, "scenes": args.scenes, "views": args.views,
         "test_points_per_scene": args.test_points, "gt_threshold": args.gt_threshold,
@@ -412,9 +312,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         },
         "machine": f"{os.cpu_count()} cores, CPU",
     }  # fmt: skip
-    print("config:", json.dumps(config))
-    t_start = time.perf_counter()
-    tensors = [read_tensor(f) for f in files]
+
+
+def _scenes(args: argparse.Namespace) -> list[tuple[str, np.ndarray]]:
+    """Kitchen5 (unless ``--no-kitchen``) and the scanned generated rooms, as (name, cloud)."""
     rng = np.random.default_rng(args.seed)
     scenes: list[tuple[str, np.ndarray]] = []
     if not args.no_kitchen:
@@ -427,16 +328,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         cloud = scanned_room(kind, i, args.views)
         print(f"scanned {kind} seed {i}: {len(cloud):,} points ({time.perf_counter() - t0:.1f} s)")
         scenes.append((f"{kind}-seed{i}", cloud))
-    res = evaluate(
-        scenes, tensors, VARIANTS, n_test_points=args.test_points, seed=args.seed,
-        gt_threshold=args.gt_threshold, precision_threshold=args.precision_threshold,
-    )  # fmt: skip
-    res["config"] = config
-    res["wall_s"] = time.perf_counter() - t_start
-    args.out.mkdir(parents=True, exist_ok=True)
-    res["plots"] = plot_all(res, args.out)
-    (args.out / "eval_pr.json").write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
+    return scenes
 
+
+def _summary(res: dict[str, Any], precision_threshold: float) -> dict[str, Any]:
+    """Print one line per variant; return the summary that ends the output as JSON."""
     print(
         f"\n{res['n_test_points']} test points in {res['n_scenes']} scenes, "
         f"{res['n_pairs']:,} (point, affordance) pairs, {res['n_gt_positive']} GT positive"
@@ -449,7 +345,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         red = res["keypoint_reduction"][v]["reduction"]
         print(
             f"{v:>22}: AUC {a['auc']:.4f} (orientation match {o['auc']:.4f}; paper "
-            f"{PAPER_AUC.get(v, '-')}), precision@{args.precision_threshold} "
+            f"{PAPER_AUC.get(v, '-')}), precision@{precision_threshold} "
             f"{a['precision_at_threshold']}, reduction {red:.2f}x, {t * 1e3:.0f} ms/test point"
         )
         summary["variants"][v] = {"auc": a["auc"], "auc_orientation": o["auc"],
@@ -457,6 +353,32 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
                                   "reduction": red, "s_per_test_point": t}  # fmt: skip
     summary["single_s_per_test_point"] = res["time_per_test_point_s"]["single (all iTs)"]
     summary["wall_s"] = res["wall_s"]
+    return summary
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    """Command line entry point."""
+    from afford_sim.io.project.tensor import read_tensor
+
+    args = _parser().parse_args(argv)
+    files = sorted(args.library.glob("*.npz"))
+    if not files:
+        raise SystemExit(f"{args.library}: no descriptors; run `afford-sim build-descriptors`")
+    config = _run_config(args, len(files))
+    print("config:", json.dumps(config))
+    t_start = time.perf_counter()
+    tensors = [read_tensor(f) for f in files]
+    scenes = _scenes(args)
+    res = evaluate(
+        scenes, tensors, VARIANTS, n_test_points=args.test_points, seed=args.seed,
+        gt_threshold=args.gt_threshold, precision_threshold=args.precision_threshold,
+    )  # fmt: skip
+    res["config"] = config
+    res["wall_s"] = time.perf_counter() - t_start
+    args.out.mkdir(parents=True, exist_ok=True)
+    res["plots"] = plot_all(res, args.out, PAPER_AUC)
+    (args.out / "eval_pr.json").write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
+    summary = _summary(res, args.precision_threshold)
     print(f"wrote {args.out / 'eval_pr.json'} and {len(res['plots'])} plots")
     print(json.dumps(summary))
     return res
