@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from afford_sim.cli import _load_scene
+from afford_sim.commands.detect import _load_scene
 from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
 from afford_sim.descriptors.free_space import (
     FREE_SPACE_MIN_POINTS,

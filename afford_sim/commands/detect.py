@@ -1,0 +1,280 @@
+"""``afford-sim detect``: a trained descriptor's affordances in a scene cloud or mesh.
+
+Reads a single iT or an agglomerated descriptor (:func:`afford_sim.io.project.agglomerated.
+read_any_descriptor`) and a scene (:func:`afford_sim.io.scene_frame.read_scene`, any up axis),
+picks test points, detects (:func:`afford_sim.descriptors.detection.detect_affordance` or
+:func:`afford_sim.descriptors.multi_detection.detect_affordances`) and writes the detections in
+the file's frame (:func:`afford_sim.io.project.detections.write_detections`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from afford_sim._version import __version__
+from afford_sim.commands._output import (
+    add_rerun_options,
+    add_scene_options,
+    check_output_file,
+    fraction,
+    log_run_to_rerun,
+    positive_int,
+    scene_options,
+)
+from afford_sim.errors import InputFileError
+
+__all__ = ["register", "run"]
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``detect`` subcommand to the CLI's subparsers."""
+    de = subparsers.add_parser(
+        "detect",
+        help="detect a trained affordance in a scene",
+        description="Detect the affordance of a single iT, or every affordance of an "
+        "agglomerated descriptor, in a scene cloud or mesh. Mesh scenes: test points are the "
+        "vertices and nearest neighbours are searched in a dense surface sample.",
+    )
+    de.add_argument("scene", metavar="SCENE", help="scene point cloud or mesh")
+    de.add_argument("--descriptor", required=True, metavar="D.npz", help="trained descriptor")
+    amount = de.add_mutually_exclusive_group()
+    amount.add_argument("--sample", type=fraction, default=0.01, metavar="FRACTION",
+                        help="fraction of scene points to test (default 0.01, as the authors)")
+    amount.add_argument("--points", type=positive_int, metavar="N", help="number of test points")
+    de.add_argument("--threshold", type=float, default=None,
+                    help="score threshold (default 0.5 for one iT, 0.7 for an agglomerated one, "
+                    "or the descriptor's own: 0.5 for the saliency descriptor)")
+    de.add_argument("--mode", choices=("best", "all"), default="best",
+                    help="single iT: best orientation per point, or all above threshold")
+    de.add_argument("--score", choices=("code", "paper"), default="code",
+                    help="score formula: the authors' code (default) or the paper's Eq. 1")
+    de.add_argument("--sampler", choices=("uniform", "weighted"), default="uniform",
+                    help="keypoint set (default uniform, as the authors' test)")
+    de.add_argument("--method", choices=("fast", "reference", "compiled", "field"), default=None,
+                    help="nearest-neighbour path: fast (default for one iT) and reference give "
+                    "the same scores; compiled (numba, default for an agglomerated descriptor, "
+                    "about 16x faster) is within 4e-4 of them; field (numba, agglomerated only) "
+                    "looks nearest points up for long vectors (approximate, issue 16)")
+    de.add_argument("--no-free-space", action="store_true",
+                    help="accept by score alone, as the authors (skip the free-space check)")
+    de.add_argument("--no-normal-check", action="store_true",
+                    help="single iT on a mesh: do not require the surface to face like the "
+                    "training anchor's")
+    de.add_argument("--dense-points", type=positive_int, default=2_000_000, metavar="N",
+                    help="surface samples of a mesh scene for nearest neighbours (2000000)")
+    de.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    de.add_argument("-o", "--output", required=True, metavar="DET.json", help="detections file")
+    de.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    add_rerun_options(de)
+    de.add_argument("--test-points", choices=("vertices", "surface"), default="vertices",
+                    help="mesh scenes: test at the vertices (default, as the authors) or at "
+                    "area-uniform surface samples (CAD-like meshes, whose vertices sit at "
+                    "corners and edges)")  # fmt: skip
+    add_scene_options(de)
+    de.set_defaults(func=run)
+
+
+def _progress(
+    total: int, desc: str, quiet: bool
+) -> tuple[Callable[[int], None], Callable[[], None]]:
+    """Return ``(update, close)`` of a tqdm bar on stderr (no-ops when quiet)."""
+    if quiet:
+        return (lambda n: None), (lambda: None)
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="pt", file=sys.stderr, dynamic_ncols=True)
+    return bar.update, bar.close
+
+
+def _load_scene(
+    path: str,
+    dense_points: int,
+    rng: np.random.Generator,
+    options: Any = None,
+    test_points: str = "vertices",
+) -> tuple[Any, Any, Any, str, Any]:
+    """Return (nn_points, test_candidates, candidate_normals or None, kind, frame) for a scene.
+
+    Everything is in the z-up frame of ``frame`` (an
+    :class:`afford_sim.io.scene_frame.OrientedScene`), which maps results back to the file's.
+    Mesh test candidates are its vertices (the authors') or ``test_points="surface"``:
+    ``dense_points`` area-uniform surface samples with their faces' normals.
+    """
+    from afford_sim.geometry.mesh import TriangleMesh, triangle_normals, vertex_normals
+    from afford_sim.geometry.sampling import sample_surface
+    from afford_sim.io.scene_frame import read_scene
+
+    frame = read_scene(path, options, rng)
+    geometry = frame.geometry
+    if isinstance(geometry, TriangleMesh):
+        if len(geometry.faces) == 0:
+            return geometry.vertices, geometry.vertices, None, "points", frame
+        sample = sample_surface(geometry, dense_points, rng)
+        if test_points == "surface":
+            normals = triangle_normals(geometry.vertices, geometry.faces)[sample.face_index]
+            return sample.points, sample.points, normals, "mesh", frame
+        normals = vertex_normals(geometry.vertices, geometry.faces)
+        return sample.points, geometry.vertices, normals, "mesh", frame
+    if len(geometry) < 2:
+        raise InputFileError(
+            f"{path}: expected a scene cloud of at least 2 points, found {len(geometry)}",
+            path=str(path),
+        )
+    return geometry.points, geometry.points, geometry.normals, "points", frame
+
+
+def _threshold(args: argparse.Namespace, descriptor: Any, multi: bool) -> float:
+    """``--threshold``, or the descriptor's own default (0.7 agglomerated, 0.5 single iT)."""
+    # a descriptor may carry its own threshold (the saliency descriptor's is 0.5)
+    default = descriptor.meta.get("detection_threshold", 0.7) if multi else 0.5
+    if isinstance(default, bool) or not isinstance(default, int | float) or not 0 < default <= 1:
+        raise InputFileError(
+            f"{args.descriptor}: meta.detection_threshold must be a number in (0, 1], found "
+            f"{default!r}; pass --threshold or rebuild the descriptor",
+            path=str(args.descriptor),
+        )
+    return args.threshold if args.threshold is not None else float(default)
+
+
+def _detect_multi(
+    args: argparse.Namespace, scene: Any, test_points: Any, test_normals: Any, descriptor: Any,
+    params: dict[str, Any],
+) -> tuple[Any, str]:  # fmt: skip
+    """Detect every affordance of an agglomerated descriptor; fill ``params``."""
+    from afford_sim.descriptors.multi_detection import MultiDetectionConfig, detect_affordances
+
+    mconfig = MultiDetectionConfig(
+        threshold=params["threshold"], score=args.score, method=params["method"],
+        free_space=not args.no_free_space,
+    )  # fmt: skip
+    label = f"{descriptor.n_affordances} affordances"
+    params.update({"descriptor_kind": "agglomerated", "alpha": mconfig.alpha})
+    update, close = _progress(len(test_points), label, args.quiet)
+    try:
+        result = detect_affordances(
+            scene, test_points, descriptor, mconfig, test_normals=test_normals,
+            progress=update,
+        )  # fmt: skip
+    finally:
+        close()
+    return result, label
+
+
+def _detect_single(
+    args: argparse.Namespace, scene: Any, test_points: Any, test_normals: Any, descriptor: Any,
+    params: dict[str, Any],
+) -> tuple[Any, str]:  # fmt: skip
+    """Detect the affordance of a single iT; fill ``params``."""
+    from afford_sim.descriptors.detection import DetectionConfig, detect_affordance
+
+    config = DetectionConfig(
+        threshold=params["threshold"], score=args.score, mode=args.mode, sampler=args.sampler,
+        method=params["method"], free_space=not args.no_free_space,
+    )  # fmt: skip
+    label = f"{descriptor.affordance}-{descriptor.object_name}"
+    params.update(
+        {"descriptor_kind": "single", "alpha": config.alpha, "mode": config.mode,
+         "sampler": config.sampler}
+    )  # fmt: skip
+    update, close = _progress(len(test_points), label, args.quiet)
+    try:
+        result = detect_affordance(
+            scene, test_points, descriptor, config, test_normals=test_normals,
+            progress=update,
+        )  # fmt: skip
+    finally:
+        close()
+    return result, label
+
+
+def _meta(
+    args: argparse.Namespace, kind: str, frame: Any, n_scene_points: int, n_test_points: int,
+    params: dict[str, Any], t_prep: float, stats: dict[str, Any],
+) -> dict[str, Any]:  # fmt: skip
+    """Return the ``meta`` of the detections file: inputs, parameters and timings."""
+    from afford_sim.io import file_sha256
+
+    return {
+        "afford_sim_version": __version__,
+        "scene": {
+            "path": str(args.scene), "sha256": file_sha256(args.scene), "kind": kind,
+            "test_points": args.test_points if kind == "mesh" else "points",
+            **frame.meta(),
+        },
+        "descriptor": {"path": str(args.descriptor), "sha256": file_sha256(args.descriptor)},
+        "n_scene_points": n_scene_points,
+        "n_test_points": n_test_points,
+        "seed": args.seed,
+        "params": params,
+        "timings_s": {
+            "preprocess": t_prep,
+            "detect": stats["score_time_s"],
+            "free_space": stats.get("free_space_time_s", 0.0),
+        },
+        "units": "m",
+        "pose_convention": "T_world_object, 4x4 row-major, column vectors",
+    }  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
+    """Detect and write the detections; return the exit code."""
+    from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
+    from afford_sim.descriptors.detection import select_test_points
+    from afford_sim.geometry.neighbours import SceneIndex
+    from afford_sim.io.project.agglomerated import read_any_descriptor
+    from afford_sim.io.project.detections import write_detections
+
+    check_output_file(args.output, ".json", True)
+    descriptor = read_any_descriptor(args.descriptor)
+    multi = isinstance(descriptor, AgglomeratedDescriptor)
+    threshold = _threshold(args, descriptor, multi)
+    rng = np.random.default_rng(args.seed)
+    t0 = time.perf_counter()
+    nn_points, candidates, cand_normals, kind, frame = _load_scene(
+        args.scene, args.dense_points, rng, scene_options(args), args.test_points
+    )
+    scene = SceneIndex(nn_points)
+    t_prep = time.perf_counter() - t0
+    fraction = None if args.points is not None else args.sample
+    idx = select_test_points(len(candidates), fraction=fraction, count=args.points, rng=rng)
+    test_points = candidates[idx]
+    test_normals = None if cand_normals is None or args.no_normal_check else cand_normals[idx]
+    method = args.method or ("compiled" if multi else "fast")
+    if method in ("compiled", "field") and not multi:
+        raise InputFileError(
+            f"{args.descriptor}: --method {method} is for agglomerated (multi-affordance) "
+            "descriptors; use fast or reference for a single iT",
+            path=str(args.descriptor),
+        )
+    params: dict[str, Any] = {
+        "threshold": threshold,
+        "score": args.score,
+        "method": method,
+        "free_space": not args.no_free_space,
+        "normal_check": test_normals is not None,
+        "crop_radius_m": descriptor.crop_radius_m,
+        "dense_points": args.dense_points if kind == "mesh" else None,
+    }
+    detect = _detect_multi if multi else _detect_single
+    result, label = detect(args, scene, test_points, test_normals, descriptor, params)
+    params["normal_check"] = bool(result.stats["normal_check"])  # what ran, not what was asked
+    meta = _meta(args, kind, frame, len(nn_points), len(test_points), params, t_prep,
+                 result.stats)  # fmt: skip
+    detections = [frame.detection_to_file(d) for d in result.detections]
+    write_detections(args.output, detections, meta)
+    log_run_to_rerun(args, "afford-sim-detect", scene_points=frame.points_to_file(nn_points),
+                     test_points=frame.points_to_file(test_points),
+                     detections=detections)  # fmt: skip
+    rate = result.stats["test_points_per_s"]
+    print(
+        f"wrote {args.output}: {len(result.detections)} detections of {label} at "
+        f"{len(test_points):,} test points ({rate:,.1f} test points/s; scene prepared in "
+        f"{t_prep:.1f} s)"
+    )
+    return 0
