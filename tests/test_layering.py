@@ -3,7 +3,7 @@
 Order (a module may import its own layer and the layers below it)::
 
     errors/_typing/_checks/_version/resources/_data/kinds < geometry < scenes < descriptors
-    < saliency < validation/sensing < pipeline < envs < evaluation/jobs
+    < saliency < validation/sensing < pipeline < envs < evaluation; jobs (generic) at 0
 
 ``io``, ``viz``, ``cli``, ``commands`` and the package facade ``afford_sim/__init__.py`` are
 edges: they may import anything, nothing in the layers may import
@@ -30,7 +30,7 @@ LAYERS: dict[str, int] = {
     "pipeline": 6,  # scan -> detect -> verify -> report: the main job's home
     "envs": 7,  # the gym env asks the pipeline
     "evaluation": 8,  # detection judged by independent truth: scans rooms, drops poses
-    "jobs": 8,  # resumable batch runs (local processes or Ray) of pipeline units
+    "jobs": 0,  # resumable batch runs (local processes or Ray): generic, below the pipeline
 }  # fmt: skip
 """Layer of each top-level module or subpackage of afford_sim."""
 EDGES = frozenset(

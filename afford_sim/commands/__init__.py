@@ -15,6 +15,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "legacy",
     "scene",
     "validate",
+    "batch",
     "saliency",
 )
 """Modules (under ``afford_sim.commands``) whose ``register`` the CLI calls, in help order."""
