@@ -21,7 +21,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from afford_sim.commands._output import positive_int
+from afford_sim.commands._output import add_scene_options, positive_int, scene_options
 
 __all__ = ["register"]
 
@@ -50,11 +50,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--max-checks", type=positive_int, default=24, help="checks per chunk")
     p.add_argument("--dense-points", type=positive_int, default=2_000_000,
                    help="surface samples of a mesh scene for neighbour searches (2,000,000)")
-    p.add_argument("--up", nargs=3, type=float, default=None, metavar=("X", "Y", "Z"),
-                   help="up direction of the scene files (default: z up)")
     p.add_argument("--runner", choices=("local", "ray"), default="local")
     p.add_argument("--workers", type=positive_int, default=1, help="worker processes or CPUs")
     p.add_argument("--address", default=None, help="Ray cluster address (ray://host:10001)")
+    add_scene_options(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_batch)
 
@@ -74,10 +73,12 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     scenes = find_scenes(args.scenes)
+    options = scene_options(args)
     settings = BatchSettings(n_points=args.points, chunk=args.chunk, seed=args.seed,
                              validate=args.validate, engine=args.engine,
                              max_checks=args.max_checks, dense_points=args.dense_points,
-                             up=None if args.up is None else tuple(args.up))  # fmt: skip
+                             up=options.up, voxel_m=options.voxel_m or 0.0,
+                             allow_huge=options.allow_huge)  # fmt: skip
     descriptor, descriptor_sha = load_descriptor(args.descriptor)
     units = batch_units(scenes, descriptor_sha, settings)
     out = Path(args.out)
@@ -124,6 +125,7 @@ def _merge(out: Path, store: Any, scenes: list[Any], units: list[Any], settings:
                      "n_detections": len(detections),
                      "n_verdicts": 0 if verdicts is None else len(verdicts)})  # fmt: skip
     index = {"schema": "afford_sim.batch/1", "settings": asdict(settings),
-             "descriptor": descriptor, "descriptor_sha256": descriptor_sha, "scenes": rows}  # fmt: skip
+             "descriptor": descriptor, "descriptor_sha256": descriptor_sha,
+             "scenes": rows}  # fmt: skip
     write_json(out / "index.json", index)
     return index

@@ -58,8 +58,11 @@ class BatchSettings:
     validate: bool = False
     engine: str = "mujoco"
     max_checks: int = 24
-    up: tuple[float, float, float] | None = None
+    up: str | tuple[float, float, float] | None = None
+    """Up of the scene files: ``None`` (z up), a vector in file coordinates, or ``"auto"``."""
     voxel_m: float | None = None
+    """Thinning voxel of point clouds, m (``None``: the reader's default; 0: keep every point)."""
+    allow_huge: bool = False
     dense_points: int = 2_000_000
     """Surface samples of a mesh scene for nearest-neighbour searches."""
 
@@ -174,7 +177,7 @@ def _scene_settings(settings: BatchSettings) -> dict[str, Any]:
     return {"n_points": settings.n_points, "seed": settings.seed, "up": settings.up,
             "voxel_m": settings.voxel_m, "validate": settings.validate,
             "engine": settings.engine, "max_checks": settings.max_checks,
-            "dense_points": settings.dense_points}  # fmt: skip
+            "dense_points": settings.dense_points, "allow_huge": settings.allow_huge}  # fmt: skip
 
 
 def _scene_rng(params: Mapping[str, Any]) -> np.random.Generator:
@@ -184,7 +187,6 @@ def _scene_rng(params: Mapping[str, Any]) -> np.random.Generator:
 
 def prepare_scene(params: Mapping[str, Any], shared: Any) -> Any:
     """Load and index one scene (``prepare_group`` of a batch)."""
-    from afford_sim.io.scene_frame import SceneOptions
     from afford_sim.pipeline.detect import prepare
     from afford_sim.pipeline.scene import load_scene_file
 
@@ -195,15 +197,22 @@ def prepare_scene(params: Mapping[str, Any], shared: Any) -> Any:
                                 dense_points=int(params["dense_points"]))  # fmt: skip
         _use_generated_physics(scene, path)
     else:
-        up = params.get("up")
-        voxel = params.get("voxel_m")
-        axis = None if up is None else (float(up[0]), float(up[1]), float(up[2]))
-        options = SceneOptions(up=axis)
-        if voxel is not None:
-            options = replace(options, voxel_m=float(voxel))
+        options = _scene_options(params)
         scene = load_scene_file(path, rng, int(params["n_points"]), options=options,
                                 dense_points=int(params["dense_points"]))  # fmt: skip
     return _Prepared(prepare(scene))
+
+
+def _scene_options(params: Mapping[str, Any]) -> Any:
+    from afford_sim.io.scene_frame import SceneOptions
+
+    up = params.get("up")
+    axis: Any = up if up is None or up == "auto" else (float(up[0]), float(up[1]), float(up[2]))
+    options = SceneOptions(up=axis, allow_huge=bool(params.get("allow_huge", False)))
+    voxel = params.get("voxel_m")
+    if voxel is not None:
+        options = replace(options, voxel_m=float(voxel) or None)
+    return options
 
 
 def _use_generated_physics(scene: Any, folder: Path) -> None:

@@ -175,3 +175,21 @@ def test_ray_gives_the_bytes_of_the_local_runner(
     pytest.importorskip("ray", reason="the ray extra is not installed")
     assert main([*_batch(inputs, tmp_path), "--runner", "ray", "--workers", "2"]) == 0
     _same(reference, tmp_path)
+
+
+@pytest.mark.slow
+@pytest.mark.real_data
+def test_a_real_capture_as_it_comes(real_data_dir: Path, tmp_path: Path) -> None:
+    """An organized Kinect PCD (NaN pixels, camera frame): up found, chunks = one unit."""
+    capture = real_data_dir / "sensor" / "learn3.pcd"
+    lib = str(LIBRARY)
+    runs = []
+    for chunk in ("20", "40"):
+        out = tmp_path / chunk
+        argv = ["batch", str(capture), "--descriptor", lib, "--up", "auto", "--points", "40",
+                "--chunk", chunk, "--out", str(out), "-q"]  # fmt: skip
+        assert main(argv) == 0
+        runs.append(json.loads((out / "learn3.detections.json").read_text())["detections"])
+    assert runs[0] == runs[1] and len(runs[0]) > 0
+    # reported in the capture's own frame (camera: y down, z forward): the table lies ahead
+    assert all(d["point"][2] > 0.3 for d in runs[0])
