@@ -46,9 +46,18 @@ Hang and Fill: each dropped in MuJoCo at its pose (``validate_poses_in``, defaul
 ``ValidationConfig``, support inferred; rooms: their convex pieces; captures: the table slab and
 the objects' hulls), stable / validated.
 
+Every scene is one unit of a resumable job (:mod:`afford_sim.jobs`, work in
+:func:`afford_sim.evaluation.runs.evaluate_scene`): its files land in ``--units`` (default
+``OUT/eval_detection_units[_quick]/``) as soon as it is done, a rerun of the same command skips
+finished scenes (an interrupted full run loses at most the scenes in flight), and ``--runner
+ray`` (``--address`` for a cluster) or ``--workers K`` spread the scenes. Each scene draws its
+test points and random baseline from its own stream (run seed, scene seed), so its figures do
+not depend on the other scenes or on where it ran.
+
 Usage::
 
     python validation/eval_detection.py [--quick] [--seed S] [--out validation/results]
+        [--runner local|ray] [--workers K] [--address ray://...] [--units DIR]
 
 Writes ``eval_detection[_quick].json`` and three PNGs to ``--out``; the last stdout line is one
 JSON object ``{"variants": {...}, "scenes": {...}, "held_out": {...}}``.
@@ -60,7 +69,7 @@ import argparse
 import importlib.util
 import json
 import os
-import struct
+import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -74,17 +83,21 @@ from afford_sim.descriptors.agglomeration import agglomerate
 from afford_sim.descriptors.icp_baseline import IcpConfig
 from afford_sim.evaluation import TruthConfig
 from afford_sim.evaluation.detectors import (
-    PHYSICS_KINDS,
     DetectorSet,
     EvaluationScene,
     score_variants,
     top_k_verdicts,
 )
-from afford_sim.evaluation.scenes import capture_scene, room_scene
 from afford_sim.io.project.agglomerated import read_agglomerated
 
 _ROOT = Path(__file__).resolve().parents[1]
 _SENSOR = _ROOT.parent / "shared" / "data" / "real" / "sensor"
+
+# sibling scripts import as plain modules, also when this one is loaded by path (tests)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from eval_detection_figures import plot_all, summarise  # noqa: E402
+from eval_detection_jobs import ROOM_POINTS, SENSOR_POINTS, run_scenes, unit_specs  # noqa: E402
 
 
 def _script(name: str) -> ModuleType:
@@ -109,7 +122,6 @@ AFFORDANCES = (
     "Sit-human-sitting",
 )
 KINDS = ("Place", "Hang", "Fill", "Sit")
-ROOM_KINDS = ("kitchen", "living", "office")
 AGGLOMERATED = {
     "agglomeration_0.5cm": ep.VARIANTS["agglomeration 0.5 cm"],
     "agglomeration_1cm": ep.VARIANTS["agglomeration 1 cm"],
@@ -129,129 +141,10 @@ THRESHOLDS = {
     "normal_up": 0.9,
 }
 ICP = IcpConfig(max_points=200, max_iterations=10)
-ROOM_POINTS = {
-    "quick": {"uniform": 14, "support": 10, "hook": 6, "tap": 5, "seat": 5},
-    "full": {"uniform": 60, "support": 30, "hook": 16, "tap": 12, "seat": 12},
-}
-SENSOR_POINTS = {
-    "quick": {"uniform": 10, "table": 8, "top": 6},
-    "full": {"uniform": 40, "table": 24, "top": 16},
-}
+
 
 
 # ---------------------------------------------------------------------------------------- scenes
-def read_labelled_pcd(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    """Points and ``label`` field of a PCD capture, NaN pixels dropped.
-
-    A small workaround, removable once :func:`afford_sim.io.read_pcd` returns extra fields:
-    the reader keeps only ``x y z`` (and refused NaN pixels before the change that drops them),
-    so the label field is decoded here from the same header parser and LZF decoder.
-    """
-    from afford_sim.io.formats._pcd_header import parse_header
-    from afford_sim.io.formats.lzf import lzf_decompress
-
-    data = path.read_bytes()
-    h = parse_header(data, path)
-    if h.data == "binary_compressed":
-        size, raw_size = struct.unpack_from("<II", data, h.body_offset)
-        raw = lzf_decompress(data[h.body_offset + 8 : h.body_offset + 8 + size], raw_size)
-        starts = np.cumsum([0] + [h.points * s * c for s, c in zip(h.sizes, h.counts, strict=True)])
-        col = {
-            f: np.frombuffer(raw, h.dtype(i), h.points, int(starts[i]))
-            for i, f in enumerate(h.fields)
-            if h.counts[i] == 1
-        }
-    elif h.data == "binary":
-        dtype = np.dtype([(f"f{i}", h.dtype(i), (c,)) for i, c in enumerate(h.counts)])
-        rec = np.frombuffer(data, dtype, h.points, h.body_offset)
-        col = {f: rec[f"f{i}"][:, 0] for i, f in enumerate(h.fields)}
-    else:
-        raise SystemExit(f"{path}: DATA {h.data} captures are not supported here")
-    xyz = np.stack([col[a] for a in "xyz"], axis=1).astype(np.float64)
-    ok = np.isfinite(xyz).all(axis=1)
-    labels = col["label"][ok].astype(np.int64) if "label" in col else None
-    return xyz[ok], labels
-
-
-# --------------------------------------------------------------------------------------- figures
-def _nan_none(x: float) -> float | None:
-    return None if x is None or not np.isfinite(x) else float(x)
-
-
-def summarise(
-    scenes: Sequence[EvaluationScene],
-    scores: Sequence[dict[str, np.ndarray]],
-    verdicts: Sequence[dict[str, dict[str, list[str]]]],
-    names: Sequence[str],
-    variants: Sequence[str],
-) -> dict[str, Any]:
-    """Figures of every variant over a set of scenes (see the module docstring)."""
-    out: dict[str, Any] = {"variants": {}, "per_affordance": {}, "curves": {}}
-    for v in variants:
-        fig: dict[str, Any] = {"threshold": THRESHOLDS[v]}
-        per_aff: dict[str, Any] = {}
-        curves: dict[str, Any] = {}
-        for kind in KINDS:
-            pooled_s, pooled_l, aps, sources = [], [], [], {"generated": [], "real": []}
-            for j, name in enumerate(names):
-                if not name.startswith(kind + "-"):
-                    continue
-                rows = [
-                    (sc[v][:, j].max(axis=1), scene.labels[name], scene.kind == "sensor")
-                    for scene, sc in zip(scenes, scores, strict=True)
-                    if name in scene.labels
-                ]
-                if not rows:
-                    continue
-                s = np.concatenate([r[0] for r in rows])
-                lab = np.concatenate([r[1] for r in rows])
-                ap = ep.pr_curve(s, lab, int(lab.sum()))["ap"]
-                per_aff[name] = {"ap": _nan_none(ap), "n_pos": int(lab.sum()), "n": len(lab)}
-                if lab.any():
-                    aps.append(ap)
-                for src, real in (("generated", False), ("real", True)):
-                    sel = [r for r in rows if r[2] == real]
-                    ls = np.concatenate([r[1] for r in sel]) if sel else np.zeros(0, bool)
-                    if ls.any():
-                        ss = np.concatenate([r[0] for r in sel])
-                        sources[src].append(ep.pr_curve(ss, ls, int(ls.sum()))["ap"])
-                pooled_s.append(s)
-                pooled_l.append(lab)
-            key = kind.lower()
-            if not pooled_s:
-                fig[f"{key}_ap"] = None
-                continue
-            s, lab = np.concatenate(pooled_s), np.concatenate(pooled_l)
-            c = ep.pr_curve(s, lab, int(lab.sum()))
-            sel = s >= THRESHOLDS[v]
-            tp = int((sel & lab).sum())
-            fig[f"{key}_ap"] = _nan_none(float(np.mean(aps))) if aps else None
-            fig[f"{key}_ap_pooled"] = _nan_none(c["ap"])
-            fig[f"{key}_precision"] = tp / int(sel.sum()) if sel.any() else None
-            fig[f"{key}_recall"] = tp / int(lab.sum()) if lab.any() else None
-            fig[f"{key}_positives"] = int(lab.sum())
-            fig[f"{key}_pairs"] = len(lab)
-            if kind == "Place":
-                for src, vals in sources.items():
-                    fig[f"place_ap_{src}"] = float(np.mean(vals)) if vals else None
-            curves[kind] = ep._thin(c, 200)
-        stable = {kind: [0, 0] for kind in PHYSICS_KINDS}
-        for ver in verdicts:
-            for name, vs in ver.get(v, {}).items():
-                cell = stable[name.split("-", 1)[0]]
-                cell[0] += sum(x == "stable" for x in vs)
-                cell[1] += len(vs)
-        n_ok, n_all = sum(c[0] for c in stable.values()), sum(c[1] for c in stable.values())
-        fig["physics_precision_at_8"] = n_ok / n_all if n_all else None
-        fig["physics_checks"] = n_all
-        for kind, (a, b) in stable.items():
-            fig[f"physics_precision_at_8_{kind.lower()}"] = a / b if b else None
-        out["variants"][v] = fig
-        out["per_affordance"][v] = per_aff
-        out["curves"][v] = curves
-    return out
-
-
 def evaluate(
     scenes: Sequence[EvaluationScene],
     detectors: DetectorSet,
@@ -261,137 +154,59 @@ def evaluate(
     rng: np.random.Generator,
     log: Callable[..., None] = print,
 ) -> dict[str, Any]:
-    """Score, validate and summarise; the dev and held-out splits are summarised apart."""
-    all_scores, all_verdicts = [], []
-    times = {v: 0.0 for v in variants}
-    rows = []
+    """Score, validate and summarise scenes in this process (the job path: :func:`report`)."""
+    all_scores, all_verdicts, rows = [], [], []
     for scene in scenes:
         t0 = time.perf_counter()
         sc, dt = score_variants(scene, detectors, variants, rng)
         t1 = time.perf_counter()
-        ver = top_k_verdicts(scene, sc, detectors, physics_k)
+        all_verdicts.append(top_k_verdicts(scene, sc, detectors, physics_k))
         all_scores.append(sc)
-        all_verdicts.append(ver)
-        for v in variants:
-            times[v] += dt[v]
-        pos = {n: int(lab.sum()) for n, lab in scene.labels.items()}
-        rows.append(
-            {
-                "scene": scene.name,
-                "kind": scene.kind,
-                "split": scene.split,
-                "n_points": len(scene.cloud),
-                "n_test_points": len(scene.test_points),
-                "positives": pos,
-                "score_s": t1 - t0,
-                "physics_s": time.perf_counter() - t1,
-            }
-        )
-        log(
-            f"  {scene.name} ({scene.split}): {len(scene.test_points)} test points, positives "
-            + " ".join(f"{n}={c}" for n, c in pos.items() if c)
-            + f"; scores {t1 - t0:.0f} s ("
-            + ", ".join(f"{v} {dt[v]:.0f}" for v in variants)
-            + f"), physics {time.perf_counter() - t1:.0f} s"
-        )
-    res: dict[str, Any] = {"scenes": rows, "affordances": list(detectors.names)}
-    n_tp = sum(len(s.test_points) for s in scenes)
-    res["s_per_test_point"] = {v: t / max(n_tp, 1) for v, t in times.items()}
+        rows.append({"scene": scene.name, "kind": scene.kind, "split": scene.split,
+                     "n_points": len(scene.cloud), "n_test_points": len(scene.test_points),
+                     "positives": {n: int(lab.sum()) for n, lab in scene.labels.items()},
+                     "score_s": t1 - t0, "physics_s": time.perf_counter() - t1,
+                     "variant_s": dt})  # fmt: skip
+        _log_row(rows[-1], variants, log)
+    return report(scenes, all_scores, all_verdicts, rows, detectors.names, variants)
+
+
+def _log_row(row: dict[str, Any], variants: Sequence[str], log: Callable[..., None]) -> None:
+    log(
+        f"  {row['scene']} ({row['split']}): {row['n_test_points']} test points, positives "
+        + " ".join(f"{n}={c}" for n, c in row["positives"].items() if c)
+        + f"; scores {row['score_s']:.0f} s ("
+        + ", ".join(f"{v} {row['variant_s'][v]:.0f}" for v in variants)
+        + f"), physics {row['physics_s']:.0f} s"
+    )
+
+
+def report(
+    scenes: Sequence[Any],
+    all_scores: Sequence[dict[str, np.ndarray]],
+    all_verdicts: Sequence[dict[str, dict[str, list[str]]]],
+    rows: list[dict[str, Any]],
+    names: Sequence[str],
+    variants: Sequence[str],
+) -> dict[str, Any]:
+    """Figures of every variant per split, from per-scene scores, verdicts and rows."""
+    res: dict[str, Any] = {"scenes": rows, "affordances": list(names)}
+    n_tp = sum(r["n_test_points"] for r in rows)
+    res["s_per_test_point"] = {
+        v: sum(r["variant_s"][v] for r in rows) / max(n_tp, 1) for v in variants
+    }
     for split in ("dev", "held_out"):
         sel = [i for i, s in enumerate(scenes) if s.split == split]
         if sel:
             res[split] = summarise(
+                THRESHOLDS,
                 [scenes[i] for i in sel],
                 [all_scores[i] for i in sel],
                 [all_verdicts[i] for i in sel],
-                detectors.names,
+                names,
                 variants,
             )
     return res
-
-
-# ----------------------------------------------------------------------------------------- plots
-def plot_all(res: dict[str, Any], out: Path, suffix: str) -> list[str]:
-    """PR curves per kind, per-affordance AP and physics precision bars (dev split)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    dev = res["dev"]
-    variants = list(dev["variants"])
-    paths = []
-    fig, axes = plt.subplots(1, len(KINDS), figsize=(5 * len(KINDS), 4.5), sharey=True)
-    for ax, kind in zip(axes, KINDS, strict=True):
-        for v in variants:
-            c = dev["curves"][v].get(kind)
-            if c:
-                ap = dev["variants"][v].get(f"{kind.lower()}_ap")
-                ax.step(
-                    c["recall"],
-                    c["precision"],
-                    where="post",
-                    label=f"{v} ({'-' if ap is None else f'{ap:.2f}'})",
-                )
-        ax.set_title(f"{kind} (pooled pairs; legend: mean AP)")
-        ax.set_xlabel("recall")
-        ax.set_xlim(0, 1)
-        ax.set_ylim(0, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    axes[0].set_ylabel("precision")
-    fig.tight_layout()
-    paths.append(str(out / f"eval_detection_pr{suffix}.png"))
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
-
-    names = res["affordances"]
-    fig, ax = plt.subplots(figsize=(12, 4.5))
-    w = 0.8 / len(variants)
-    x = np.arange(len(names))
-    for k, v in enumerate(variants):
-        vals = [dev["per_affordance"][v].get(n, {}).get("ap") for n in names]
-        ax.bar(
-            x + (k - (len(variants) - 1) / 2) * w,
-            [np.nan if a is None else a for a in vals],
-            w,
-            label=v,
-        )
-    ax.set_xticks(x, names, rotation=30, fontsize=8)
-    ax.set_ylabel("average precision")
-    ax.set_ylim(0, 1.05)
-    ax.legend(fontsize=7, ncol=4)
-    ax.set_title("AP per affordance against independent ground truth (dev split)")
-    fig.tight_layout()
-    paths.append(str(out / f"eval_detection_ap{suffix}.png"))
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
-
-    fig, ax = plt.subplots(figsize=(10, 4))
-    keys = [
-        "physics_precision_at_8",
-        *(f"physics_precision_at_8_{k.lower()}" for k in PHYSICS_KINDS),
-    ]
-    w = 0.8 / len(keys)
-    x = np.arange(len(variants))
-    for k, key in enumerate(keys):
-        vals = [dev["variants"][v].get(key) for v in variants]
-        ax.bar(
-            x + (k - (len(keys) - 1) / 2) * w,
-            [np.nan if a is None else a for a in vals],
-            w,
-            label="all" if key == keys[0] else key.rsplit("_", 1)[-1],
-        )
-    ax.set_xticks(x, variants, rotation=20, fontsize=8)
-    ax.set_ylabel("stable / validated, top 8")
-    ax.set_ylim(0, 1.05)
-    ax.legend(fontsize=8)
-    ax.set_title("Physics-validated precision of the top-8 detections (MuJoCo, dev split)")
-    fig.tight_layout()
-    paths.append(str(out / f"eval_detection_physics{suffix}.png"))
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
-    return paths
 
 
 # ------------------------------------------------------------------------------------------ main
@@ -446,6 +261,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--no-sensor", action="store_true", help="skip the real captures")
     ap.add_argument("--library", type=Path, default=_ROOT / "descriptors" / "library")
     ap.add_argument("--out", type=Path, default=_ROOT / "validation" / "results")
+    ap.add_argument("--units", type=Path, default=None,
+                    help="resumable per-scene results (default OUT/eval_detection_units[_quick])")
+    ap.add_argument("--runner", choices=("local", "ray"), default="local")
+    ap.add_argument("--workers", type=int, default=1, help="worker processes (local) or CPUs")
+    ap.add_argument("--address", default=None, help="Ray cluster address (ray://host:10001)")
     args = ap.parse_args(argv)
     mode = "quick" if args.quick else "full"
     n_dev = args.rooms if args.rooms is not None else (3 if args.quick else 30)
@@ -453,52 +273,12 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     t_start = time.perf_counter()
     config = TruthConfig()
     detectors = load_models(args.library, AFFORDANCES, args.variants)
-    rng = np.random.default_rng(args.seed)
-    scenes: list[EvaluationScene] = []
-    base = 10_000 * args.seed
-    for split, n, offset in (("dev", n_dev, 0), ("held_out", n_held, 2000)):
-        for i in range(n):
-            kind = ROOM_KINDS[i % len(ROOM_KINDS)]
-            t0 = time.perf_counter()
-            scenes.append(
-                room_scene(
-                    kind,
-                    base + offset + i,
-                    split,
-                    args.views,
-                    ROOM_POINTS[mode],
-                    detectors,
-                    rng,
-                    config,
-                )
-            )
-            print(
-                f"{scenes[-1].name} ({split}): {len(scenes[-1].cloud):,} points, "
-                f"{time.perf_counter() - t0:.1f} s",
-                flush=True,
-            )
-    skipped = []
-    if not args.no_sensor and _SENSOR.is_dir():
-        for path in sorted(_SENSOR.glob("*.pcd")):
-            points, labels = read_labelled_pcd(path)
-            if labels is None:
-                skipped.append(f"{path.name}: no label field")
-                continue
-            scenes.append(
-                capture_scene(
-                    path.stem, points, labels, SENSOR_POINTS[mode], detectors, rng, config
-                )
-            )
-    elif not args.no_sensor:
-        skipped.append(f"{_SENSOR}: absent")
-    res = evaluate(
-        scenes,
-        detectors,
-        args.variants,
-        physics_k=args.physics_k,
-        rng=rng,
-        log=lambda *a: print(*a, flush=True),
-    )
+    skipped: list[str] = []
+    suffix = "_quick" if args.quick else ""
+    specs = unit_specs(args, mode, n_dev, n_held, skipped)
+    results = run_scenes(args, specs, detectors, config, suffix)
+    res = report(results, [r.scores for r in results], [r.verdicts for r in results],
+                 [r.row for r in results], detectors.names, args.variants)  # fmt: skip
     res["config"] = {
         "mode": mode,
         "seed": args.seed,
@@ -516,7 +296,6 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     }
     res["wall_s"] = time.perf_counter() - t_start
     args.out.mkdir(parents=True, exist_ok=True)
-    suffix = "_quick" if args.quick else ""
     res["plots"] = plot_all(res, args.out, suffix)
     (args.out / f"eval_detection{suffix}.json").write_text(json.dumps(res) + "\n", encoding="utf-8")
     print(

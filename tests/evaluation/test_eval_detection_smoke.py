@@ -14,6 +14,7 @@ import pytest
 from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
 from afford_sim.descriptors.tensor import TensorConfig, compute_interaction_tensor, place_on_anchor
 from afford_sim.evaluation import TruthScene, affordance_labels, footprint_from_points
+from afford_sim.evaluation.runs import read_labelled_pcd
 from afford_sim.evaluation.solids import ConvexSolids
 from afford_sim.geometry.primitives import bowl_mesh, box_mesh
 from afford_sim.geometry.sampling import sample_surface
@@ -68,7 +69,7 @@ def test_read_labelled_pcd_drops_nan_pixels(ev, tmp_path: Path) -> None:
     body = b"".join(struct.pack("<I3f", int(k), *p) for k, p in zip(labels, xyz, strict=True))
     path = tmp_path / "c.pcd"
     path.write_bytes(header.encode("ascii") + body)
-    pts, lab = ev.read_labelled_pcd(path)
+    pts, lab = read_labelled_pcd(path)
     assert pts.shape == (2, 3) and lab.tolist() == [1, 20]
     assert pts[1] == pytest.approx([0.3, -0.1, 1.2])
 
@@ -169,7 +170,7 @@ def test_real_capture_truth(ev, real_data_dir: Path) -> None:
     path = real_data_dir / "sensor" / "learn3.pcd"
     if not path.exists():
         pytest.skip(f"{path} is absent (the labelled Kinect captures of shared/data/real/sensor)")
-    points, labels = ev.read_labelled_pcd(path)
+    points, labels = read_labelled_pcd(path)
     assert labels is not None and len(points) == len(labels) > 100_000
     assert np.isfinite(points).all()  # the NaN pixels are gone
     keep = np.random.default_rng(0).choice(len(points), 40_000, replace=False)
@@ -185,3 +186,17 @@ def test_real_capture_truth(ev, real_data_dir: Path) -> None:
     )
     got = real_place_labels(scan, table, mug)
     assert 0.3 < got.mean() < 1.0  # most of the table affords it, not next to the boxes
+
+
+def test_a_scene_unit_round_trips_and_its_bytes_are_stable() -> None:
+    from afford_sim.evaluation.runs import _npz_bytes, scene_result
+
+    arrays = {"score/single": np.arange(12.0).reshape(4, 3, 1),
+              "label/Place-bowl": np.array([True, False, True, True])}  # fmt: skip
+    first = _npz_bytes(arrays)
+    assert _npz_bytes(dict(reversed(list(arrays.items())))) == first  # no clock, no order
+    row = {"scene": "s", "kind": "kitchen", "split": "dev", "n_test_points": 4}
+    doc = json.dumps({"row": row, "verdicts": {"single": {"Place-bowl": ["stable"]}}})
+    r = scene_result(first, doc.encode())
+    assert r.scores["single"].shape == (4, 3, 1) and r.labels["Place-bowl"].sum() == 3
+    assert r.verdicts["single"]["Place-bowl"] == ["stable"] and len(r.test_points) == 4
