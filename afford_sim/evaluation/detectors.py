@@ -218,12 +218,13 @@ def top_k_verdicts(
         affordances whose physics model cannot be built are left out (logged).
     """
     from afford_sim.scenes import build_object
-    from afford_sim.validation import ValidationConfig, build_physics_scene, validate_poses_in
+    from afford_sim.validation.engine import CollisionScene, make_engine
 
     out: dict[str, dict[str, list[str]]] = {v: {} for v in scores}
     if k <= 0:
         return out
-    vconfig = ValidationConfig()
+    engine = make_engine("mujoco")
+    collision = CollisionScene(pieces=scene.pieces)
     index = detectors.icp_index(scene.cloud) if "icp" in scores else None
     for j, name in enumerate(detectors.names):
         if name.split("-", 1)[0] not in PHYSICS_KINDS or name not in scene.labels:
@@ -247,9 +248,8 @@ def top_k_verdicts(
                 keys.append(key)
             picks[v] = keys
         try:
-            physics = build_physics_scene(scene.pieces, build_object(tensor.object_name), vconfig)
-            results = validate_poses_in(physics, list(jobs.values()), name, vconfig,
-                                        threads=threads)  # fmt: skip
+            checker = engine.checker(collision, build_object(tensor.object_name))
+            results = checker.check_many(list(jobs.values()), name, threads=threads)
         except SimulationError as err:
             log.warning("%s %s: physics model failed (%s); no verdicts", scene.name, name, err)
             continue

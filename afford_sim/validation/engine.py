@@ -18,7 +18,7 @@ both engines (:func:`afford_sim.validation.protocol.check_pose`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
@@ -89,6 +89,17 @@ class PoseChecker(Protocol):
         """Release the object at ``T_world_object`` (world frame), settle, hold and judge it."""
         ...
 
+    def check_many(
+        self,
+        poses: Sequence[Pose],
+        affordance: str,
+        *,
+        sources_world: Points3 | None = None,
+        threads: int = 1,
+    ) -> list[PoseValidation]:
+        """Check many poses of the object, in order (MuJoCo spreads them over ``threads``)."""
+        ...
+
     def close(self) -> None:
         """Free the engine's resources (idempotent)."""
         ...
@@ -114,7 +125,17 @@ class Engine(Protocol):
 
 
 class _Closing:
-    """Context-manager support shared by the checkers."""
+    """Context-manager support and the serial ``check_many`` shared by the checkers."""
+
+    def check(self, T_world_object: Pose, affordance: str, *, sources_world: Points3 | None = None,
+              fill_opening: FillOpening | None = None,
+              trajectory: Trajectory | None = None) -> PoseValidation:  # fmt: skip
+        raise NotImplementedError
+
+    def check_many(self, poses: Sequence[Pose], affordance: str, *,
+                   sources_world: Points3 | None = None,
+                   threads: int = 1) -> list[PoseValidation]:  # fmt: skip
+        return [self.check(T, affordance, sources_world=sources_world) for T in poses]
 
     def close(self) -> None:
         """Free nothing (the MuJoCo model is garbage-collected)."""
@@ -161,6 +182,14 @@ class _MujocoPoseChecker(_Closing):
         return validate_pose_in(self._physics, T_world_object, affordance, self._config,
                                 sources_world=sources_world, fill_opening=fill_opening,
                                 trajectory=trajectory)  # fmt: skip
+
+    def check_many(self, poses: Sequence[Pose], affordance: str, *,
+                   sources_world: Points3 | None = None,
+                   threads: int = 1) -> list[PoseValidation]:  # fmt: skip
+        from afford_sim.validation.batch import validate_poses_in
+
+        return validate_poses_in(self._physics, list(poses), affordance, self._config,
+                                 sources_world=sources_world, threads=threads)  # fmt: skip
 
 
 class _BulletPoseChecker(_Closing):

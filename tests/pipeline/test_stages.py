@@ -1,0 +1,99 @@
+"""The pipeline's stages on a tiny scene: a table-top file, Place-bowl, MuJoCo.
+
+Independent expectations: the table's top face (z = 0.74 m) is where a bowl can be placed, its
+sides are not; a bowl released on the top face settles; summaries count what they are given.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
+from afford_sim.geometry.mesh import PointCloud
+from afford_sim.geometry.primitives import box_mesh
+from afford_sim.geometry.sampling import sample_surface
+from afford_sim.io import write_mesh, write_points
+from afford_sim.pipeline import (
+    CheckRequest,
+    Verdict,
+    choose_checks,
+    detect,
+    load_scene,
+    prepare,
+    summarise,
+    verify,
+)
+from afford_sim.validation.engine import make_engine
+
+TOP = 0.74
+TABLE = box_mesh((-0.6, -0.4, 0.70), (0.6, 0.4, TOP))
+
+
+@pytest.fixture(scope="module")
+def descriptor(place_bowl_tensor):  # type: ignore[no-untyped-def]
+    return agglomerate([place_bowl_tensor], AgglomerationConfig(cell_m=0.01, layout="joint"))
+
+
+@pytest.fixture(scope="module")
+def table_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("stages") / "table.ply"
+    write_mesh(path, TABLE)
+    return path
+
+
+def test_load_scene_reads_a_mesh_file(table_file: Path) -> None:
+    scene = load_scene(table_file, np.random.default_rng(0), 6)
+    assert scene.test_points.shape == scene.test_normals.shape == (6, 3)
+    assert not scene.scan and scene.engine_name == "mujoco"
+    assert np.allclose(np.linalg.norm(scene.test_normals, axis=1), 1.0)
+    assert set(scene.collision().pieces)  # a closed box: one convex piece at least
+
+
+def test_detect_finds_the_top_face_and_not_the_sides(table_file: Path, descriptor) -> None:  # type: ignore[no-untyped-def]
+    scene = load_scene(table_file, np.random.default_rng(0), 8, )
+    prepared = prepare(scene)
+    top = sample_surface(box_mesh((-0.3, -0.2, TOP - 1e-3), (0.3, 0.2, TOP)), 30,
+                         np.random.default_rng(1)).points  # fmt: skip
+    top[:, 2] = TOP
+    side = np.column_stack([np.full(10, 0.6), np.linspace(-0.3, 0.3, 10), np.full(10, 0.72)])
+    scene.test_points = np.vstack([top, side])
+    scene.test_normals = np.vstack([np.tile([0, 0, 1.0], (30, 1)), np.tile([1.0, 0, 0], (10, 1))])
+    result = detect(prepared, descriptor)
+    on_top = [d for d in result.detections if d.point[2] > TOP - 1e-6]
+    assert len(on_top) >= 15 and all(d.point[0] < 0.59 for d in result.detections)
+    half = detect(prepared, descriptor, points=slice(0, 20)).detections
+    assert [d.to_dict() for d in half] == [d.to_dict() for d in result.detections
+                                           if any(np.array_equal(d.point, p) for p in top[:20])]
+    chosen = choose_checks(result.detections, per_affordance=1, max_checks=4)
+    assert chosen == [0]  # one checkable pair (Place-bowl): its best detection
+
+
+def test_verify_settles_the_best_detection(table_file: Path, descriptor) -> None:  # type: ignore[no-untyped-def]
+    scene = load_scene(table_file, np.random.default_rng(0), 8)
+    scene.test_points = np.array([[0.0, 0.0, TOP], [0.1, 0.1, TOP]])
+    scene.test_normals = np.tile([0, 0, 1.0], (2, 1))
+    result = detect(prepare(scene), descriptor)
+    assert result.detections, "the bowl should be placeable at the table's centre"
+    seen: list[Verdict] = []
+    verdicts = verify(result.detections[:1], scene.collision(), make_engine("mujoco"),
+                      on_verdict=seen.append)  # fmt: skip
+    assert seen == verdicts and verdicts[0].verdict == "stable", verdicts[0].validation.reason
+    assert verdicts[0].to_dict()["object"] == "bowl"
+    off = result.detections[0].T_world_object.copy()
+    off[0, 3] = 0.62  # beyond the edge
+    request = CheckRequest("Place", "bowl", off)
+    more = verify([request], scene.collision(), make_engine("mujoco"))
+    assert more[0].verdict == "unstable"
+    counts = summarise([*verdicts, *more])
+    assert counts["n"] == 2 and counts["by_verdict"]["stable"] == 1
+    assert counts["by_affordance"]["Place"]["unstable"] == 1
+
+
+def test_a_cloud_scene_is_a_scan(tmp_path: Path) -> None:
+    cloud = sample_surface(TABLE, 50_000, np.random.default_rng(0)).points
+    write_points(tmp_path / "t.ply", PointCloud(cloud))
+    scene = load_scene(tmp_path / "t.ply", np.random.default_rng(0), 5)
+    assert scene.scan and scene.collision().scan is not None
