@@ -18,6 +18,7 @@ __all__ = [
     "InputFileError",
     "ShapeError",
     "SimulationError",
+    "UnitFailedError",
 ]
 
 
@@ -88,3 +89,25 @@ class InputFileError(AffordSimError, OSError):
 
 class FileFormatError(InputFileError):
     """A file's header or body is corrupt, truncated or lacks required fields."""
+
+
+class UnitFailedError(AffordSimError, RuntimeError):
+    """A batch unit could not be run: its worker died on every attempt (:mod:`afford_sim.jobs`).
+
+    Parameters
+    ----------
+    message : str
+        Full message naming the unit and the remedy.
+    label : str
+        Label of the unit.
+    key : str
+        Content key of the unit.
+    attempts : int
+        How many times it was started.
+    """
+
+    def __init__(self, message: str, *, label: str = "", key: str = "", attempts: int = 0):
+        super().__init__(message)
+        self.label = label
+        self.key = key
+        self.attempts = attempts

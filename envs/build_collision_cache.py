@@ -4,7 +4,7 @@ MuJoCo collides a mesh as its convex hull, so concave query objects (bowls, mugs
 decomposed with CoACD before a physics check: 2-5 s per object. The demo validates up to a few
 dozen objects and must stay under two minutes, so the decompositions of the 68 library objects
 ship with the checkout, named by the content hash that
-:func:`afford_sim.validation.mujoco_scene.object_convex_pieces` computes (vertex and face bytes and
+:func:`afford_sim.validation.rigid_body.object_convex_pieces` computes (vertex and face bytes and
 the decomposition threshold of the default :class:`~afford_sim.validation.ValidationConfig`). A
 changed object builder changes the hash: the stale file is then simply not used (and this script
 should be re-run). Usage::

@@ -171,3 +171,15 @@ def test_bad_flags_exit_2(tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as info:
         main(["build-descriptors", "-o", str(tmp_path), "--seed", "-3"])
     assert info.value.code == 2
+
+
+@pytest.mark.slow
+def test_a_ray_build_equals_a_local_one(tmp_path: Path) -> None:
+    pytest.importorskip("ray", reason="the ray extra is not installed")
+    assert _build(tmp_path / "local", "--jobs", "1", names=["Place-bowl"]) == 0
+    assert _build(tmp_path / "ray", "--runner", "ray", "--jobs", "2", names=["Place-bowl"]) == 0
+    a = read_tensor(tmp_path / "local" / "Place-bowl.npz")
+    b = read_tensor(tmp_path / "ray" / "Place-bowl.npz")
+    np.testing.assert_array_equal(a.field_points, b.field_points)
+    np.testing.assert_array_equal(a.keypoints["uniform"].points, b.keypoints["uniform"].points)
+    assert not (tmp_path / "ray" / ".build-units").exists()  # published, then cleaned up

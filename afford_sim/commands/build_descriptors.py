@@ -1,7 +1,9 @@
 """``afford-sim build-descriptors``: train the catalogue into the descriptor library.
 
-Entries are trained in parallel worker processes; each finished descriptor is written atomically
-to ``DIR/<name>.npz`` at once, so an interrupted build keeps everything it finished. A rerun
+Entries are trained as units of a resumable :mod:`afford_sim.jobs` job, in local worker processes
+(``--jobs N``) or on Ray (``--runner ray``, ``--address`` for a cluster); each finished unit is
+stored at once (``DIR/.build-units/``) and published to ``DIR/<name>.npz`` atomically when the
+run ends, so an interrupted build keeps everything it finished. A rerun
 skips every file whose stored library key (entry hash, seed, build and format versions; see
 :func:`afford_sim.descriptors.library_build.library_key`) matches, and rebuilds stale or unreadable
 ones; ``--force`` rebuilds all. Each entry's randomness comes from ``(seed, name)`` only, so the
@@ -13,11 +15,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
-import multiprocessing
 import os
 import sys
 import time
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -59,6 +60,10 @@ def register(subparsers: Any) -> None:
         help=f"worker processes (default: the {os.cpu_count() or 1} cores)",
     )
     p.add_argument("--seed", type=_seed, default=0, help="build seed (default 0)")
+    p.add_argument("--runner", choices=("local", "ray"), default="local",
+                   help="where entries are built: local processes (--jobs) or Ray")
+    p.add_argument("--address", default=None, metavar="ray://HOST:PORT",
+                   help="Ray cluster to run on (default: a local Ray)")
     p.add_argument("--force", action="store_true", help="rebuild files that are up to date")
     p.add_argument(
         "--object-points",
@@ -153,49 +158,73 @@ def _output_dir(args: argparse.Namespace) -> Path:
     return out
 
 
+def build_unit(params: Mapping[str, Any], shared: Any, group: Any) -> dict[str, bytes]:
+    """Train one entry in a job unit; return ``result.json`` and, when it worked, its ``.npz``.
+
+    The descriptor comes back as bytes (a Ray worker on another machine cannot write the
+    driver's library folder); the driver publishes it atomically.
+    """
+    import json
+    import tempfile
+
+    entry = shared["entries"][params["name"]]
+    with tempfile.TemporaryDirectory(prefix="afford-sim-build-") as tmp:
+        result = build_one(entry, int(params["seed"]), tmp, int(params["field_subsample"]))
+        files = {"result.json": json.dumps(result).encode("utf-8")}
+        if result["ok"]:
+            files["descriptor.npz"] = (Path(tmp) / f"{entry.name}.npz").read_bytes()
+    return files
+
+
 def _run_jobs(
     todo: list[CatalogueEntry], args: argparse.Namespace, out: Path
 ) -> list[dict[str, Any]]:
+    """Build the entries as units of a resumable job (local processes or Ray), then publish."""
+    import json
+    import shutil
+
     from tqdm import tqdm
 
-    results: list[dict[str, Any]] = []
-    bar = tqdm(
-        total=len(todo),
-        desc="build-descriptors",
-        unit="entry",
-        file=sys.stderr,
-        disable=args.quiet,
-        dynamic_ncols=True,
-    )
+    from afford_sim.descriptors.library_build import library_key
+    from afford_sim.jobs import ResultStore, Unit, content_key, make_runner, run_units
 
-    def done(result: dict[str, Any]) -> None:
-        results.append(result)
-        bar.set_postfix_str(f"{result['name']} {result['time_s']:.0f} s", refresh=False)
-        bar.update(1)
-        if not result["ok"]:
-            bar.write(f"afford-sim: {result['name']} failed: {result['error']}", file=sys.stderr)
-
+    params = {"seed": args.seed, "field_subsample": args.field_subsample}
+    units = [Unit(content_key({**library_key(e, args.seed), **params}), e.name,
+                  {"name": e.name, **params}) for e in todo]  # fmt: skip
+    store = ResultStore(out / _UNITS, "build-descriptors", {"library": str(out)})
+    workers = min(args.jobs, len(todo))
+    bar = tqdm(total=len(todo), desc="build-descriptors", unit="entry", file=sys.stderr,
+               disable=args.quiet, dynamic_ncols=True)  # fmt: skip
     try:
-        if args.jobs == 1 or len(todo) == 1:
-            for entry in todo:
-                done(build_one(entry, args.seed, str(out), args.field_subsample))
-        else:
-            context = multiprocessing.get_context("spawn")
-            jobs = min(args.jobs, len(todo))
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-                futures: list[Future[dict[str, Any]]] = [
-                    pool.submit(build_one, e, args.seed, str(out), args.field_subsample)
-                    for e in todo
-                ]
-                try:
-                    for future in as_completed(futures):
-                        done(future.result())
-                except BaseException:
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
+        run_units(units, build_unit, store, runner=make_runner(args.runner, workers, args.address),
+                  shared={"entries": {e.name: e for e in todo}}, progress=bar.update)  # fmt: skip
     finally:
         bar.close()
+    results = []
+    for unit in units:
+        result = json.loads(store.read(unit, "result.json"))
+        if result["ok"]:
+            _publish(out / f"{unit.label}.npz", store.read(unit, "descriptor.npz"))
+        else:
+            bar.write(f"afford-sim: {unit.label} failed: {result['error']}", file=sys.stderr)
+        results.append(result)
+    shutil.rmtree(out / _UNITS)  # every result is published (failures are retried next run)
     return results
+
+
+def _publish(path: Path, data: bytes) -> None:
+    from typing import BinaryIO
+
+    from afford_sim.io.atomic import atomic_write
+
+    def write(fh: BinaryIO) -> None:
+        fh.write(data)
+
+    atomic_write(path, write)
+
+
+_UNITS = ".build-units"
+"""Resumable per-entry results under the library folder, removed once published."""
 
 
 def run(args: argparse.Namespace) -> int:

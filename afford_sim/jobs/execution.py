@@ -12,7 +12,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from afford_sim.errors import AffordSimError, ConfigError
+from afford_sim.errors import ConfigError, UnitFailedError
 from afford_sim.jobs.units import Unit
 
 __all__ = [
@@ -35,28 +35,6 @@ PrepareFn = Callable[[Mapping[str, Any], Any], Any]
 
 GROUP_CACHE_SIZE = 2
 """Prepared group objects a worker keeps (least recently used is dropped first)."""
-
-
-class UnitFailedError(AffordSimError, RuntimeError):
-    """A unit could not be run: its worker died on every attempt.
-
-    Parameters
-    ----------
-    message : str
-        Full message naming the unit and the remedy.
-    label : str
-        Label of the unit.
-    key : str
-        Content key of the unit.
-    attempts : int
-        How many times it was started.
-    """
-
-    def __init__(self, message: str, *, label: str = "", key: str = "", attempts: int = 0):
-        super().__init__(message)
-        self.label = label
-        self.key = key
-        self.attempts = attempts
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ the units of the group it last ran when there are any.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing
 import os
@@ -19,7 +20,7 @@ import threading
 import time
 import traceback
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any
@@ -223,7 +224,8 @@ class _Pool:
         # not a daemon, so that a work function may start processes of its own
         process = self.context.Process(target=serve, args=(child, *self.payload), daemon=False)
         try:
-            process.start()
+            with _thread_share(self.size):
+                process.start()
         except (pickle.PicklingError, AttributeError, TypeError) as err:
             raise ConfigError(
                 "LocalRunner(workers>1): the work function, prepare_group and shared must be "
@@ -306,6 +308,29 @@ class _Pool:
             return worker
         queue.push(unit, front=True)
         return self._start()
+
+
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                     "NUMBA_NUM_THREADS")  # fmt: skip
+"""Thread pools a spawned worker sizes from its environment when it starts."""
+
+
+@contextlib.contextmanager
+def _thread_share(n_workers: int) -> Iterator[None]:
+    """Give each spawned worker its share of the cores (variables the user set are kept).
+
+    Without this, K workers each start one BLAS/numba thread per core: K x cores threads
+    fighting over the cores.
+    """
+    share = str(max(1, (os.cpu_count() or 1) // max(1, n_workers)))
+    added = [v for v in _THREAD_VARIABLES if v not in os.environ]
+    for v in added:
+        os.environ[v] = share
+    try:
+        yield
+    finally:
+        for v in added:
+            os.environ.pop(v, None)
 
 
 def _stop(workers: list[_Worker]) -> None:

@@ -22,7 +22,7 @@ A scan has no faces, and MuJoCo needs convex solids. :func:`reconstruct_surface`
    sheet by half a voxel on both sides and lift a floor by ~5 mm, is not used).
 
 :func:`point_cloud_scene_pieces` chains this with
-:func:`~afford_sim.validation.mujoco_scene.object_convex_pieces`: the reconstruction is cached by
+:func:`~afford_sim.validation.rigid_body.object_convex_pieces`: the reconstruction is cached by
 the hash of the cloud (and normals and settings), the decomposition by the hash of the mesh.
 """
 
@@ -288,7 +288,7 @@ def point_cloud_scene_pieces(
         Supplies the CoACD settings.
     cache_dir : str or Path, optional
         Cache folder: ``recon-<sha256>.npz`` (the reconstruction, keyed by the cloud) and the
-        decompositions of :func:`~afford_sim.validation.mujoco_scene.object_convex_pieces`;
+        decompositions of :func:`~afford_sim.validation.rigid_body.object_convex_pieces`;
         ``<tempdir>/afford_sim_coacd`` by default.
     recon : ReconstructionConfig, optional
         Reconstruction settings.
