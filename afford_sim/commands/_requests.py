@@ -90,15 +90,6 @@ def entry_fields(
     return affordance, label, pose, mesh_path, None if density is None else float(density)
 
 
-def _object_mesh(label: str, mesh_path: Path | None) -> tuple[TriangleMesh, float | None]:
-    """Mesh and catalogue density (None for a file) of a detection's object."""
-    if mesh_path is not None:
-        return _read_mesh(mesh_path, "object_mesh"), None
-    from afford_sim.scenes import build_object, object_spec
-
-    return build_object(label), object_spec(label).density_kg_m3
-
-
 def check_requests(entries: list[Any], base: Path) -> Iterator[CheckRequest]:
     """Yield one check request per entry, in order, reading each object mesh file once.
 

@@ -19,7 +19,6 @@ import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -30,7 +29,7 @@ from afford_sim.descriptors.agglomeration import (
     agglomerate,
 )
 from afford_sim.envs._local_surface import BallSampler, CloudBall
-from afford_sim.errors import ConfigError, InputFileError
+from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import PointCloud, TriangleMesh, triangle_normals
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.kinds import CHECKABLE_KINDS
@@ -53,7 +52,6 @@ __all__ = [
     "generated_bounds",
     "generated_env_scene",
     "load_descriptor",
-    "load_fixed_scene",
 ]
 
 log = logging.getLogger(__name__)
@@ -304,97 +302,6 @@ class FixedScene:
             assert isinstance(self.sampler, CloudBall)
             points, normals = self.sampler.observe(n_points, rng)
         return EnvScene(self.label, self.mesh, points, normals, self.sampler, None, self.pieces_fn)
-
-
-def _read_mesh(path: Path) -> TriangleMesh:
-    geometry = _read_geometry(path)
-    if not isinstance(geometry, TriangleMesh):
-        raise InputFileError(
-            f"{path}: expected the scene folder's triangle mesh, found a point cloud; "
-            "regenerate the folder with `afford-sim scene generate`",
-            path=str(path),
-        )
-    return geometry
-
-
-def _read_geometry(path: Path) -> TriangleMesh | PointCloud:
-    from afford_sim.io import read_geometry
-
-    return read_geometry(path)
-
-
-def load_fixed_scene(scene_path: str | Path, options: Any = None) -> FixedScene:
-    """Read a generated scene folder, a closed mesh file or a point-cloud scan.
-
-    Parameters
-    ----------
-    scene_path : str or Path
-        A folder written by ``afford-sim scene generate`` (``scene.ply``, ``scene.xml``,
-        ``annotations.json``; the pieces are its MJCF geoms), a closed mesh file (pieces by
-        CoACD, cached by content hash) or a point cloud (pieces of its reconstructed surface).
-    options : afford_sim.io.scene_frame.SceneOptions, optional
-        For a file: where up is (a camera-frame capture is turned z-up; the env then works in
-        that frame), thinning voxel, coordinate bound. Every point is kept by default.
-
-    Returns
-    -------
-    scene : FixedScene
-        The mesh and a lazy source of its convex pieces.
-
-    Raises
-    ------
-    InputFileError
-        A missing or unreadable file.
-    """
-    from afford_sim.validation.config import ValidationConfig
-
-    path = Path(scene_path)
-    if path.is_dir():
-        for name in ("scene.ply", "scene.xml", "annotations.json"):
-            if not (path / name).is_file():
-                raise InputFileError(
-                    f"{path / name}: missing; scene_path takes a folder written by "
-                    "`afford-sim scene generate`, a mesh or a point-cloud scan",
-                    path=str(path / name),
-                )
-        mesh = _read_mesh(path / "scene.ply")
-
-        def folder_pieces() -> dict[str, Points3]:
-            from afford_sim.validation.scene_input import pieces_from_mjcf
-
-            return pieces_from_mjcf(path / "scene.xml")
-
-        from afford_sim.validation.scene_input import tap_outlets
-
-        return FixedScene(str(path), mesh, functools.cache(folder_pieces),
-                          sources=tap_outlets(path))  # fmt: skip
-    if not path.is_file():
-        raise InputFileError(
-            f"{path}: no such file or folder; scene_path takes a folder written by "
-            "`afford-sim scene generate`, a mesh or a point-cloud scan (.ply, .pcd, .obj, "
-            ".stl, .npz)",
-            path=str(path),
-        )
-    from afford_sim.io.scene_frame import SceneOptions, read_scene
-
-    geometry = read_scene(path, options or SceneOptions(voxel_m=None)).geometry
-    if isinstance(geometry, PointCloud):
-
-        def cloud_pieces() -> dict[str, Points3]:
-            from afford_sim.validation.scene_input import pieces_from_geometry
-
-            return pieces_from_geometry(geometry)  # surface reconstruction (open3d), then CoACD
-
-        return FixedScene(str(path), None, functools.cache(cloud_pieces), geometry)
-    mesh = geometry
-
-    def mesh_pieces() -> dict[str, Points3]:
-        from afford_sim.validation.rigid_body import object_convex_pieces
-
-        pieces = object_convex_pieces(mesh, ValidationConfig())
-        return {f"scene/{k}": p for k, p in enumerate(pieces)}
-
-    return FixedScene(str(path), mesh, functools.cache(mesh_pieces))
 
 
 def check_kind(kind: str | None) -> str | None:

@@ -3,8 +3,8 @@
 The env holds only the RL glue (dm_control's Physics/Task split): the scores come from
 :func:`afford_sim.descriptors.multi_detection.score_multi`, the verdicts of commits from
 :mod:`afford_sim.validation` (through :mod:`afford_sim.envs._env_physics`), the scenes and the
-descriptor from :mod:`afford_sim.envs._env_scene`. Making the env never imports MuJoCo; the first
-commit (or render) does.
+descriptor from :mod:`afford_sim.envs._env_scene` and :mod:`afford_sim.envs._env_files`. Making
+the env never imports MuJoCo; the first commit (or render) does.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from afford_sim._typing import Array, Points3
 from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_multi
+from afford_sim.envs._env_files import load_fixed_scene, scene_options
 from afford_sim.envs._env_physics import CommitPhysics, OverviewCamera
 from afford_sim.envs._env_scene import (
     DEFAULT_AFFORDANCES,
@@ -29,7 +30,6 @@ from afford_sim.envs._env_scene import (
     generated_bounds,
     generated_env_scene,
     load_descriptor,
-    load_fixed_scene,
 )
 from afford_sim.envs._env_settings import EnvSettings
 from afford_sim.errors import ConfigError
@@ -207,13 +207,7 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
         self._objects = [affordance_object(a)[1] for a in self.affordances]
         self._fixed = None
         if scene_path is not None:
-            from afford_sim.io.scene_frame import SceneOptions, parse_up
-
-            up = None if scene_up is None else parse_up(
-                [scene_up] if isinstance(scene_up, str) else [str(v) for v in scene_up]
-            )  # fmt: skip
-            options = SceneOptions(up=up, voxel_m=scene_voxel_m)
-            self._fixed = load_fixed_scene(scene_path, options)
+            self._fixed = load_fixed_scene(scene_path, scene_options(scene_up, scene_voxel_m))
         lo, hi = self._fixed.bounds() if self._fixed is not None else generated_bounds()
         self._centre = ((lo + hi) / 2).astype(np.float32)
         self.detection_config = MultiDetectionConfig()
