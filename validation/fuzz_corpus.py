@@ -282,7 +282,8 @@ def _pose(x: float, y: float, z: float) -> list[list[float]]:
 
 
 def _json_seeds(d: Path, corpus: Corpus) -> None:
-    from afford_sim.commands.validate import SCHEMA, summarise
+    from afford_sim.io.project.verdicts import SCHEMA
+    from afford_sim.pipeline.verify import summarise
     from afford_sim.descriptors.detection import Detection
     from afford_sim.io.atomic import atomic_open
     from afford_sim.io.project.detections import write_detections
@@ -314,7 +315,7 @@ def _json_seeds(d: Path, corpus: Corpus) -> None:
     doc = {"schema": SCHEMA, "complete": True, "engine": "mujoco", "detections": "det.json",
            "scene": "slab.ply", "seed": 0, "n_detections": 2, "verdicts": verdicts,
            "summary": summarise(verdicts), "timings_s": {"scene": 0.0, "total": 0.0}}  # fmt: skip
-    with atomic_open(d / "verdicts.json") as fh:  # as afford_sim.commands.validate writes it
+    with atomic_open(d / "verdicts.json") as fh:  # as afford-sim validate writes it
         fh.write((json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8"))
     corpus.seeds["verdicts"] = [
         _one("verdicts", "validate-output", (d / "verdicts.json").read_bytes(), "json", ".json")

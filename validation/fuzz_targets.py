@@ -91,21 +91,18 @@ def _load_points(d: Path, main: str) -> Any:
 
 def _read_detections(d: Path, main: str) -> Any:
     """``read_detections``, then the per-entry parsing ``afford-sim validate`` applies."""
-    from afford_sim.commands import validate
+    from afford_sim.commands._requests import entry_fields
     from afford_sim.io.project.detections import read_detections
 
     doc = read_detections(d / main)
-    entry_fields = getattr(validate, "_entry_fields", None)
-    if entry_fields is not None:
-        for entry in list(doc["detections"])[:1000]:
-            entry_fields(entry, d)
+    for entry in list(doc["detections"])[:1000]:
+        entry_fields(entry, d)
     return doc
 
 
 VERDICT_READERS = (
     "afford_sim.io.project.verdicts.read_verdicts",
     "afford_sim.io.project.detections.read_verdicts",
-    "afford_sim.commands.validate.read_verdicts",
 )
 """Where a verdicts-file reader may live; the first that imports is fuzzed."""
 

@@ -92,43 +92,6 @@ def _progress(
     return bar.update, bar.close
 
 
-def _load_scene(
-    path: str,
-    dense_points: int,
-    rng: np.random.Generator,
-    options: Any = None,
-    test_points: str = "vertices",
-) -> tuple[Any, Any, Any, str, Any]:
-    """Return (nn_points, test_candidates, candidate_normals or None, kind, frame) for a scene.
-
-    Everything is in the z-up frame of ``frame`` (an
-    :class:`afford_sim.io.scene_frame.OrientedScene`), which maps results back to the file's.
-    Mesh test candidates are its vertices (the authors') or ``test_points="surface"``:
-    ``dense_points`` area-uniform surface samples with their faces' normals.
-    """
-    from afford_sim.geometry.mesh import TriangleMesh, triangle_normals, vertex_normals
-    from afford_sim.geometry.sampling import sample_surface
-    from afford_sim.io.scene_frame import read_scene
-
-    frame = read_scene(path, options, rng)
-    geometry = frame.geometry
-    if isinstance(geometry, TriangleMesh):
-        if len(geometry.faces) == 0:
-            return geometry.vertices, geometry.vertices, None, "points", frame
-        sample = sample_surface(geometry, dense_points, rng)
-        if test_points == "surface":
-            normals = triangle_normals(geometry.vertices, geometry.faces)[sample.face_index]
-            return sample.points, sample.points, normals, "mesh", frame
-        normals = vertex_normals(geometry.vertices, geometry.faces)
-        return sample.points, geometry.vertices, normals, "mesh", frame
-    if len(geometry) < 2:
-        raise InputFileError(
-            f"{path}: expected a scene cloud of at least 2 points, found {len(geometry)}",
-            path=str(path),
-        )
-    return geometry.points, geometry.points, geometry.normals, "points", frame
-
-
 def _threshold(args: argparse.Namespace, descriptor: Any, multi: bool) -> float:
     """``--threshold``, or the descriptor's own default (0.7 agglomerated, 0.5 single iT)."""
     # a descriptor may carry its own threshold (the saliency descriptor's is 0.5)
@@ -140,57 +103,6 @@ def _threshold(args: argparse.Namespace, descriptor: Any, multi: bool) -> float:
             path=str(args.descriptor),
         )
     return args.threshold if args.threshold is not None else float(default)
-
-
-def _detect_multi(
-    args: argparse.Namespace, scene: Any, test_points: Any, test_normals: Any, descriptor: Any,
-    params: dict[str, Any],
-) -> tuple[Any, str]:  # fmt: skip
-    """Detect every affordance of an agglomerated descriptor; fill ``params``."""
-    from afford_sim.descriptors.multi_detection import MultiDetectionConfig, detect_affordances
-
-    mconfig = MultiDetectionConfig(
-        threshold=params["threshold"], score=args.score, method=params["method"],
-        free_space=not args.no_free_space,
-    )  # fmt: skip
-    label = f"{descriptor.n_affordances} affordances"
-    params.update({"descriptor_kind": "agglomerated", "alpha": mconfig.alpha})
-    update, close = _progress(len(test_points), label, args.quiet)
-    try:
-        result = detect_affordances(
-            scene, test_points, descriptor, mconfig, test_normals=test_normals,
-            progress=update,
-        )  # fmt: skip
-    finally:
-        close()
-    return result, label
-
-
-def _detect_single(
-    args: argparse.Namespace, scene: Any, test_points: Any, test_normals: Any, descriptor: Any,
-    params: dict[str, Any],
-) -> tuple[Any, str]:  # fmt: skip
-    """Detect the affordance of a single iT; fill ``params``."""
-    from afford_sim.descriptors.detection import DetectionConfig, detect_affordance
-
-    config = DetectionConfig(
-        threshold=params["threshold"], score=args.score, mode=args.mode, sampler=args.sampler,
-        method=params["method"], free_space=not args.no_free_space,
-    )  # fmt: skip
-    label = f"{descriptor.affordance}-{descriptor.object_name}"
-    params.update(
-        {"descriptor_kind": "single", "alpha": config.alpha, "mode": config.mode,
-         "sampler": config.sampler}
-    )  # fmt: skip
-    update, close = _progress(len(test_points), label, args.quiet)
-    try:
-        result = detect_affordance(
-            scene, test_points, descriptor, config, test_normals=test_normals,
-            progress=update,
-        )  # fmt: skip
-    finally:
-        close()
-    return result, label
 
 
 def _meta(
@@ -229,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
     from afford_sim.geometry.neighbours import SceneIndex
     from afford_sim.io.project.agglomerated import read_any_descriptor
     from afford_sim.io.project.detections import write_detections
+    from afford_sim.pipeline.detect_file import DetectSettings, detect_any, scene_candidates
 
     check_output_file(args.output, ".json", True)
     descriptor = read_any_descriptor(args.descriptor)
@@ -236,9 +149,10 @@ def run(args: argparse.Namespace) -> int:
     threshold = _threshold(args, descriptor, multi)
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
-    nn_points, candidates, cand_normals, kind, frame = _load_scene(
-        args.scene, args.dense_points, rng, scene_options(args), args.test_points
-    )
+    sc = scene_candidates(args.scene, args.dense_points, rng, scene_options(args),
+                          args.test_points)  # fmt: skip
+    nn_points, candidates, cand_normals, kind, frame = (sc.nn_points, sc.candidates, sc.normals,
+                                                         sc.kind, sc.frame)  # fmt: skip
     scene = SceneIndex(nn_points)
     t_prep = time.perf_counter() - t0
     fraction = None if args.points is not None else args.sample
@@ -261,8 +175,12 @@ def run(args: argparse.Namespace) -> int:
         "crop_radius_m": descriptor.crop_radius_m,
         "dense_points": args.dense_points if kind == "mesh" else None,
     }
-    detect = _detect_multi if multi else _detect_single
-    result, label = detect(args, scene, test_points, test_normals, descriptor, params)
+    settings = DetectSettings(threshold=threshold, score=args.score, method=method,
+                              free_space=not args.no_free_space, mode=args.mode,
+                              sampler=args.sampler)  # fmt: skip
+    result, label, ran = detect_any(scene, test_points, test_normals, descriptor, settings,
+                                    lambda n, desc: _progress(n, desc, args.quiet))  # fmt: skip
+    params.update(ran)
     params["normal_check"] = bool(result.stats["normal_check"])  # what ran, not what was asked
     meta = _meta(args, kind, frame, len(nn_points), len(test_points), params, t_prep,
                  result.stats)  # fmt: skip

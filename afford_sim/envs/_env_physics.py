@@ -1,8 +1,9 @@
 """Commits and pictures of :class:`~afford_sim.envs.what_can_i_do.WhatCanIDoHereEnv`.
 
-A commit drops a library object at a pose in MuJoCo through :mod:`afford_sim.validation`: one
-compiled model per (scene, object), built on the object's first commit and reused for every
-later one (:func:`~afford_sim.validation.settle.validate_pose_in` resets the state each time).
+A commit drops a library object at a pose in MuJoCo through the one engine interface
+(:func:`afford_sim.validation.engine.make_engine`): one checker, i.e. one compiled model, per
+(scene, object), built on the object's first commit and reused for every later one (each check
+starts from a reset state).
 The last committed model keeps its settled state for :meth:`CommitPhysics.render`, which draws it
 with ``mujoco.Renderer`` from a fixed overview camera. mujoco is imported inside methods only, so
 making an env never loads it.
@@ -101,27 +102,31 @@ class CommitPhysics:
         self.sources_world: Points3 | None = None
         """Tap outlets of the scene, (k, 3) world frame, metres: what a Fill commit is judged
         under (``None``: none known, every Fill commit is "not_checkable")."""
-        self._models: dict[str, PhysicsScene] = {}
+        self._checkers: dict[str, Any] = {}
         self._renderers: dict[str, Any] = {}
         self.last_object: str | None = None
 
+    def _checker(self, object_name: str) -> Any:
+        """Return the MuJoCo pose checker of ``object_name`` in this scene (compiled once)."""
+        if object_name not in self._checkers:
+            from afford_sim.validation.engine import CollisionScene, make_engine
+
+            scene = CollisionScene(pieces=self._pieces_fn())
+            self._checkers[object_name] = make_engine("mujoco", self.config).checker(
+                scene, self._object_mesh_fn(object_name)
+            )
+        return self._checkers[object_name]
+
     def model(self, object_name: str) -> PhysicsScene:
         """Return the compiled scene with ``object_name`` as its free body (built once)."""
-        if object_name not in self._models:
-            from afford_sim.validation.mujoco_scene import build_physics_scene
-
-            self._models[object_name] = build_physics_scene(
-                self._pieces_fn(), self._object_mesh_fn(object_name), self.config
-            )
-        return self._models[object_name]
+        physics: PhysicsScene = self._checker(object_name).physics
+        return physics
 
     def commit(self, object_name: str, T_world_object: Pose, affordance: str) -> PoseValidation:
         """Drop ``object_name`` at ``T_world_object`` (4, 4) and judge it for ``affordance``."""
-        from afford_sim.validation.settle import validate_pose_in
-
-        physics = self.model(object_name)
-        verdict = validate_pose_in(physics, T_world_object, affordance, self.config,
-                                   sources_world=self.sources_world)  # fmt: skip
+        checker = self._checker(object_name)
+        verdict: PoseValidation = checker.check(T_world_object, affordance,
+                                                sources_world=self.sources_world)  # fmt: skip
         self.last_object = object_name
         return verdict
 
@@ -196,5 +201,7 @@ class CommitPhysics:
         for renderer in self._renderers.values():
             renderer.close()
         self._renderers.clear()
-        self._models.clear()
+        for checker in self._checkers.values():
+            checker.close()
+        self._checkers.clear()
         self.last_object = None

@@ -174,6 +174,11 @@ class _MujocoPoseChecker(_Closing):
         self._physics = physics
         self._config = config
 
+    @property
+    def physics(self) -> Any:
+        """The compiled :class:`~afford_sim.validation.mujoco_scene.PhysicsScene` (to render it)."""
+        return self._physics
+
     def check(self, T_world_object: Pose, affordance: str, *, sources_world: Points3 | None = None,
               fill_opening: FillOpening | None = None,
               trajectory: Trajectory | None = None) -> PoseValidation:  # fmt: skip
