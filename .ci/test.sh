@@ -12,7 +12,7 @@ python -m pip install -q --upgrade "pip<27"
 # `pip install torch` downloads a multi-GB CUDA build, which segfaults beside EGL rendering).
 # Every package at the version CI tested: constraints.txt.
 python -m pip install -q -c constraints.txt torch==2.13.0
-python -m pip install -q -c constraints.txt -e '.[dev,bullet,eval,recon,rl]'
+python -m pip install -q -c constraints.txt -e '.[dev,bullet,eval,recon,rl,ray]'
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 ruff check afford_sim tests validation descriptors envs
 mypy afford_sim
