@@ -193,3 +193,22 @@ def test_cli_module_imports_no_heavy_dependency() -> None:
     ).stdout
     heavy = sorted(m for m in json.loads(out) if m.split(".")[0] in IMPORT_TIME_FORBIDDEN)
     assert heavy == [], heavy
+
+
+def test_the_pipeline_may_not_reach_the_command_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # The edges (commands, cli) import the pipeline, never the other way round; and nothing
+    # below the pipeline imports it.
+    root = tmp_path / "afford_sim"
+    for unit, body in (("pipeline", "from afford_sim.commands._output import scene_options\n"),
+                       ("validation", "from afford_sim.pipeline.verify import verify\n"),
+                       ("jobs", "import afford_sim.pipeline.batch\n"),
+                       ("commands", "from afford_sim.pipeline import detect\n")):  # fmt: skip
+        (root / unit).mkdir(parents=True)
+        (root / unit / "m.py").write_text(body, encoding="utf-8")
+    monkeypatch.setattr(sys.modules[__name__], "PACKAGE_ROOT", root)
+    assert any("edge afford_sim.commands" in b for b in _violations(root / "pipeline" / "m.py"))
+    assert any("higher layer" in b for b in _violations(root / "validation" / "m.py"))
+    assert any("higher layer" in b for b in _violations(root / "jobs" / "m.py"))
+    assert _violations(root / "commands" / "m.py") == []
