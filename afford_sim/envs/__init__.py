@@ -1,4 +1,4 @@
-"""Environments and simulators: gymnasium envs and simulated RGB-D scans (MuJoCo).
+"""The gymnasium env for agents (the simulated RGB-D scanner lives in :mod:`afford_sim.sensing`).
 
 This layer may import MuJoCo (lazily, inside the functions that need them); the core layers
 (geometry, scenes, descriptors) never do.
