@@ -282,11 +282,11 @@ def _pose(x: float, y: float, z: float) -> list[list[float]]:
 
 
 def _json_seeds(d: Path, corpus: Corpus) -> None:
-    from afford_sim.io.project.verdicts import SCHEMA
-    from afford_sim.pipeline.verify import summarise
     from afford_sim.descriptors.detection import Detection
     from afford_sim.io.atomic import atomic_open
     from afford_sim.io.project.detections import write_detections
+    from afford_sim.io.project.verdicts import SCHEMA
+    from afford_sim.pipeline.verify import summarise
 
     dets = [
         Detection("Place", "brick", np.array([0.0, 0.0, 0.0]), 0, 0.0, 0.93,
