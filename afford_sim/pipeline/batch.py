@@ -136,7 +136,7 @@ def load_descriptor(path: str | Path) -> tuple[Any, str]:
     ``path`` is an agglomerated descriptor file (``afford-sim agglomerate``) or a folder of
     single-iT descriptors (agglomerated at 1 cm, joint grid, as the demo does).
     """
-    from afford_sim.io.project.agglomerated import read_agglomerated
+    from afford_sim.io.project.agglomerated import descriptor_kind, read_agglomerated
     from afford_sim.pipeline.detect import library_descriptor
 
     p = Path(path)
@@ -146,6 +146,12 @@ def load_descriptor(path: str | Path) -> tuple[Any, str]:
     if not p.is_file():
         raise InputFileError(
             f"{p}: no such descriptor; pass an agglomerated .npz or a library folder",
+            path=str(p),
+        )
+    if descriptor_kind(p) != "agglomerated":
+        raise InputFileError(
+            f"{p}: a single-iT descriptor; batch runs take an agglomerated one: make it with "
+            f"`afford-sim agglomerate {p.name} -o multi.npz`, or pass a folder of descriptors",
             path=str(p),
         )
     return read_agglomerated(p), _sha256([p])

@@ -148,6 +148,10 @@ def test_bad_scene_arguments_are_typed_errors(
         argv = ["batch", *scenes, "--descriptor", desc, "--out", str(tmp_path / "o")]
         assert main(argv) == 2
         assert text in capsys.readouterr().err
+    single = str(LIBRARY / "Place-bowl.npz")
+    argv = ["batch", inputs[0][0], "--descriptor", single, "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    assert "afford-sim agglomerate" in capsys.readouterr().err
 
 
 @pytest.mark.slow
