@@ -13,13 +13,16 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from afford_sim.errors import InputFileError
+from afford_sim.errors import AffordSimError, InputFileError
 from afford_sim.kinds import kind_of
+
+log = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
@@ -67,12 +70,17 @@ def library_descriptor(
         Grid cell, metres. One grid over all orientations (``agglo_clean.m``'s layout): half
         the cells of the block layout and the same PR AUC (``validation/RESULTS.md``).
 
+    The result is cached in :func:`afford_sim.resources.cache_dir` (``agglomerated/``), keyed
+    by the descriptor files' bytes, the configuration and the agglomeration code: a rerun reads
+    it in ~0.2 s instead of agglomerating again (~2 s for the 85 shipped interactions).
+
     Raises
     ------
     InputFileError
         A folder without descriptors.
     """
     from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
+    from afford_sim.io.project.agglomerated import read_agglomerated, write_agglomerated
     from afford_sim.io.project.catalogue import default_library_dir
     from afford_sim.io.project.tensor import read_tensor
 
@@ -85,7 +93,41 @@ def library_descriptor(
             path=str(folder),
         )
     config = AgglomerationConfig(cell_m=cell_m, layout="joint")
-    return agglomerate([read_tensor(f) for f in files], config)
+    cached = _agglomeration_cache(files, config)
+    if cached.is_file():
+        try:
+            return read_agglomerated(cached)
+        except AffordSimError as err:  # a damaged cache file is rebuilt, never trusted
+            log.warning("%s: unreadable cached descriptor, rebuilding (%s)", cached, err)
+    desc = agglomerate([read_tensor(f) for f in files], config)
+    try:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        write_agglomerated(cached, desc)
+    except OSError as err:  # a read-only cache costs time, not correctness
+        log.info("cannot cache the agglomerated library in %s: %s", cached.parent, err)
+    return desc
+
+
+def _agglomeration_cache(files: list[Path], config: object) -> Path:
+    """Where the agglomerated library is cached: keyed by every input byte and the code.
+
+    The key hashes the descriptor files, the configuration, the afford-sim version and the
+    source of the agglomeration modules, so a changed library or algorithm never reads a
+    stale descriptor.
+    """
+    import hashlib
+    from importlib import resources as importlib_resources
+
+    from afford_sim._version import __version__
+    from afford_sim.resources import cache_dir
+
+    h = hashlib.sha256(f"{config!r}|{__version__}".encode())
+    for name in ("agglomeration.py", "grid_clustering.py"):
+        h.update(importlib_resources.files("afford_sim.descriptors").joinpath(name).read_bytes())
+    for f in files:
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return cache_dir() / "agglomerated" / f"{h.hexdigest()[:32]}.npz"
 
 
 def detect(

@@ -151,14 +151,16 @@ def render_snapshot(
     for u, v, d, colours, radius in projected:
         shade = 1.0 - 0.45 * (d - near) / max(far - near, 1e-9)
         rgb = colours * shade[:, None] if radius == 1 else colours * (0.55 + 0.45 * shade[:, None])
+        # far first, so that the nearest write wins; sorted once per layer: a pass's subset of a
+        # stably sorted sequence is the stable sort of that subset
+        order = np.argsort(-d, kind="stable")
+        u0, v0 = np.floor(u[order]).astype(np.int64), np.floor(v[order]).astype(np.int64)
+        d, rgb = d[order], rgb[order]
         for du in range(-radius + 1, radius + 1):
             for dv in range(-radius + 1, radius + 1):
-                iu = np.floor(u).astype(np.int64) + du
-                iv = np.floor(v).astype(np.int64) + dv
+                iu, iv = u0 + du, v0 + dv
                 ok = (iu >= 0) & (iu < width) & (iv >= 0) & (iv < height)
                 iu, iv, dd, cc = iu[ok], iv[ok], d[ok], rgb[ok]
-                order = np.argsort(-dd, kind="stable")  # far first: the nearest write wins
-                iu, iv, dd, cc = iu[order], iv[order], dd[order], cc[order]
                 flat = iv * width + iu
                 # last occurrence of each pixel = nearest point of this pass
                 _, last = np.unique(flat[::-1], return_index=True)
@@ -172,7 +174,12 @@ def render_snapshot(
         if c[2] <= 1e-3:
             continue
         cu, cv = focal * c[0] / c[2] + 0.5 * width, focal * c[1] / c[2] + 0.5 * height
-        yy, xx = np.mgrid[0:height, 0:width]
+        # the ring (radius 16 +- 1.6 px) lies inside an 18 px box around its centre
+        x0, x1 = max(0, int(np.floor(cu - 18))), min(width, int(np.ceil(cu + 18)) + 1)
+        y0, y1 = max(0, int(np.floor(cv - 18))), min(height, int(np.ceil(cv + 18)) + 1)
+        if x0 >= x1 or y0 >= y1:
+            continue
+        yy, xx = np.mgrid[y0:y1, x0:x1]
         ring = np.abs(np.hypot(xx - cu, yy - cv) - 16.0) < 1.6
-        image[ring] = obj.colour
+        image[y0:y1, x0:x1][ring] = obj.colour
     return np.clip(image, 0, 255).astype(np.uint8)

@@ -97,3 +97,37 @@ def test_a_cloud_scene_is_a_scan(tmp_path: Path) -> None:
     write_points(tmp_path / "t.ply", PointCloud(cloud))
     scene = load_scene(tmp_path / "t.ply", np.random.default_rng(0), 5)
     assert scene.scan and scene.collision().scan is not None
+
+
+def test_the_agglomerated_library_is_cached_by_content(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import shutil
+
+    import afford_sim.descriptors.agglomeration as agglomeration
+    from afford_sim.pipeline import library_descriptor
+    from afford_sim.resources import CACHE_ENV
+
+    shipped = Path(__file__).resolve().parents[2] / "descriptors" / "library"
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    for name in ("Place-bowl", "Place-mug"):
+        shutil.copyfile(shipped / f"{name}.npz", lib / f"{name}.npz")
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
+    first = library_descriptor(lib)
+    cached = list((tmp_path / "cache" / "agglomerated").glob("*.npz"))
+    assert len(cached) == 1
+
+    def no_agglomeration(*args: object, **kwargs: object) -> None:
+        raise AssertionError("agglomerated again instead of reading the cache")
+
+    monkeypatch.setattr(agglomeration, "agglomerate", no_agglomeration)
+    again = library_descriptor(lib)
+    assert again.n_cells == first.n_cells and np.array_equal(again.weights, first.weights)
+    monkeypatch.undo()
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
+    cached[0].write_bytes(b"not a zip")  # a damaged cache file is rebuilt, not trusted
+    assert np.array_equal(library_descriptor(lib).weights, first.weights)
+    (lib / "Place-mug.npz").unlink()  # another library: another key
+    assert library_descriptor(lib).n_affordances == 1
+    assert len(list((tmp_path / "cache" / "agglomerated").glob("*.npz"))) == 2
