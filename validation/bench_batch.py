@@ -8,9 +8,14 @@ line, one JSON object: wall seconds per variant, the speed-up over one worker, t
 (seconds of one chunk in the serial run) and the driver's per-run fixed cost (descriptor and
 hashing, from a rerun with every unit done).
 
+``--sizes`` prints instead what a cluster run ships (the paper plan in RESULTS): the pickled
+size of the descriptor and, per scene, the time to prepare it and the size of the prepared
+scene Ray moves between nodes (cloudpickle, as Ray does).
+
 Usage::
 
     python validation/bench_batch.py [--points 400] [--chunk 100] [--no-ray]
+    python validation/bench_batch.py --sizes
 """
 
 from __future__ import annotations
@@ -39,12 +44,45 @@ def _merged(out: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted(out.glob("*.json")) if p.name != "manifest.json"}
 
 
+def sizes(points: int) -> None:
+    """Print the descriptor's and each prepared scene's shipped size and preparation time."""
+    from ray import cloudpickle
+
+    from afford_sim.pipeline.batch import (
+        BatchSettings,
+        batch_units,
+        find_scenes,
+        load_descriptor,
+        prepare_scene,
+    )
+
+    descriptor, sha = load_descriptor(_ROOT / "descriptors" / "library")
+    out = {"descriptor_mb": len(cloudpickle.dumps(descriptor)) / 1e6, "scenes": {}}
+    print(f"descriptor (library at 1 cm, joint grid): {out['descriptor_mb']:.1f} MB pickled")
+    kitchen = _SENSOR.parent / "kitchen5.ply"
+    for path in [*sorted(_SENSOR.glob("*.pcd")), *([kitchen] if kitchen.is_file() else [])]:
+        up = "auto" if path.suffix == ".pcd" else None
+        unit = batch_units(find_scenes([path]), sha, BatchSettings(n_points=points, up=up))[0]
+        t0 = time.perf_counter()
+        group = prepare_scene(unit.group_params, None)
+        dt = time.perf_counter() - t0
+        mb = len(cloudpickle.dumps(group)) / 1e6
+        n = len(group.prepared.scene.cloud)
+        out["scenes"][path.name] = {"prepare_s": dt, "prepared_mb": mb, "cloud_points": n}
+        print(f"{path.name}: prepared in {dt:.1f} s, {mb:.1f} MB pickled, {n:,} cloud points")
+    print(json.dumps(out))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=400)
     ap.add_argument("--chunk", type=int, default=100)
     ap.add_argument("--no-ray", action="store_true")
+    ap.add_argument("--sizes", action="store_true", help="what a cluster run ships, then stop")
     args = ap.parse_args()
+    if args.sizes:
+        sizes(args.points)
+        return
     scenes = sorted(str(p) for p in _SENSOR.glob("*.pcd"))
     if not scenes:
         raise SystemExit(f"{_SENSOR}: no captures (the real data is absent)")
