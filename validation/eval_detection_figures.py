@@ -9,7 +9,7 @@ from typing import Any
 import eval_pr as ep
 import numpy as np
 
-from afford_sim.evaluation.detectors import PHYSICS_KINDS
+from afford_sim.kinds import CHECKABLE_KINDS
 
 KINDS = ("Place", "Hang", "Fill", "Sit")
 
@@ -76,7 +76,7 @@ def summarise(
                 for src, vals in sources.items():
                     fig[f"place_ap_{src}"] = float(np.mean(vals)) if vals else None
             curves[kind] = ep._thin(c, 200)
-        stable = {kind: [0, 0] for kind in PHYSICS_KINDS}
+        stable = {kind: [0, 0] for kind in CHECKABLE_KINDS}
         for ver in verdicts:
             for name, vs in ver.get(v, {}).items():
                 cell = stable[name.split("-", 1)[0]]
@@ -152,7 +152,7 @@ def plot_all(res: dict[str, Any], out: Path, suffix: str) -> list[str]:
     fig, ax = plt.subplots(figsize=(10, 4))
     keys = [
         "physics_precision_at_8",
-        *(f"physics_precision_at_8_{k.lower()}" for k in PHYSICS_KINDS),
+        *(f"physics_precision_at_8_{k.lower()}" for k in CHECKABLE_KINDS),
     ]
     w = 0.8 / len(keys)
     x = np.arange(len(variants))

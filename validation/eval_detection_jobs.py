@@ -8,14 +8,13 @@ tolerances, the library's content and the code version.
 from __future__ import annotations
 
 import argparse
-import hashlib
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from afford_sim.evaluation import TruthConfig
 from afford_sim.evaluation.detectors import DetectorSet
 from afford_sim.evaluation.runs import EvalShared, evaluate_scene, read_labelled_pcd, scene_result
+from afford_sim.io import file_sha256, files_sha256
 
 ROOM_KINDS = ("kitchen", "living", "office")
 _SENSOR = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "sensor"
@@ -47,15 +46,10 @@ def unit_specs(args: argparse.Namespace, mode: str, n_dev: int, n_held: int,
                 continue
             specs.append({"type": "capture", "name": path.stem, "path": str(path),
                           "split": "dev", "counts": SENSOR_POINTS[mode],
-                          "sha256": _sha256(path), "rng": [args.seed, 1, k]})  # fmt: skip
+                          "sha256": file_sha256(path), "rng": [args.seed, 1, k]})  # fmt: skip
     elif not args.no_sensor:
         skipped.append(f"{_SENSOR}: absent")
     return specs
-
-
-def _sha256(path: Path) -> str:
-
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def run_scenes(args: argparse.Namespace, specs: list[dict[str, Any]], detectors: DetectorSet,
@@ -66,7 +60,7 @@ def run_scenes(args: argparse.Namespace, specs: list[dict[str, Any]], detectors:
     from afford_sim._version import __version__
     from afford_sim.jobs import ResultStore, Unit, content_key, make_runner, run_units
 
-    library = _sha256_all(sorted(args.library.glob("*.npz")))
+    library = files_sha256(sorted(args.library.glob("*.npz")))
     common = {"variants": list(args.variants), "physics_k": args.physics_k,
               "truth": str(config), "library": library, "afford_sim": __version__}  # fmt: skip
     units = []
@@ -90,13 +84,3 @@ def run_scenes(args: argparse.Namespace, specs: list[dict[str, Any]], detectors:
         print(f"  {r.name} ({r.split}): {r.n_test_points} test points, scores "
               f"{r.row['score_s']:.0f} s, physics {r.row['physics_s']:.0f} s")
     return results
-
-
-def _sha256_all(paths: Sequence[Path]) -> str:
-
-    h = hashlib.sha256()
-    for p in paths:
-        h.update(p.read_bytes())
-    return h.hexdigest()
-
-

@@ -43,7 +43,6 @@ from afford_sim.scenes.rooms.generate import (
 
 __all__ = [
     "DEFAULT_AFFORDANCES",
-    "PHYSICAL_KINDS",
     "EnvScene",
     "FixedScene",
     "affordance_object",
@@ -61,7 +60,6 @@ DEFAULT_AFFORDANCES: tuple[str, ...] = (
 )  # fmt: skip
 """Library affordances of the default env: Place, Hang and Fill, all with a physics check."""
 
-PHYSICAL_KINDS: tuple[str, ...] = CHECKABLE_KINDS
 """Affordance kinds whose commits MuJoCo can check (:data:`afford_sim.kinds.KINDS`)."""
 
 BOUNDS_MARGIN_M = 0.5
@@ -84,9 +82,9 @@ def affordance_object(name: str) -> tuple[str, str]:
         If the name has no ``"<Kind>-<object>"`` form or its kind has no physics check.
     """
     kind, _, obj = str(name).partition("-")
-    if not obj or kind not in PHYSICAL_KINDS:
+    if not obj or kind not in CHECKABLE_KINDS:
         raise ConfigError(
-            f"affordances: expected '<Kind>-<object>' names with Kind one of {PHYSICAL_KINDS} "
+            f"affordances: expected '<Kind>-<object>' names with Kind one of {CHECKABLE_KINDS} "
             f"(e.g. 'Place-bowl'), found {name!r}; other kinds have no physics check for a commit"
         )
     return kind, obj

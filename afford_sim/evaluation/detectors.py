@@ -37,11 +37,10 @@ from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.kinds import CHECKABLE_KINDS
 from afford_sim.scenes.depth import voxel_downsample
 
-__all__ = ["PHYSICS_KINDS", "DetectorSet", "EvaluationScene", "score_variants", "top_k_verdicts"]
+__all__ = ["DetectorSet", "EvaluationScene", "score_variants", "top_k_verdicts"]
 
 log = logging.getLogger(__name__)
 
-PHYSICS_KINDS = CHECKABLE_KINDS  # the one table: afford_sim.kinds
 """Affordance kinds with a physical criterion (:data:`afford_sim.kinds.KINDS`)."""
 BASELINES = ("single", "icp", "random", "normal_up")
 """Variant names that are not agglomerated descriptors."""
@@ -227,7 +226,7 @@ def top_k_verdicts(
     collision = CollisionScene(pieces=scene.pieces)
     index = detectors.icp_index(scene.cloud) if "icp" in scores else None
     for j, name in enumerate(detectors.names):
-        if name.split("-", 1)[0] not in PHYSICS_KINDS or name not in scene.labels:
+        if name.split("-", 1)[0] not in CHECKABLE_KINDS or name not in scene.labels:
             continue
         tensor = detectors.tensors[j]
         jobs: dict[tuple[str, int, int], Array] = {}

@@ -15,7 +15,7 @@ import json
 import struct
 import time
 import zipfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -156,7 +156,3 @@ def scene_result(scores_npz: bytes, scene_json: bytes) -> SceneResult:
     return SceneResult(row["scene"], row["kind"], row["split"], int(row["n_test_points"]), labels,
                        scores, doc["verdicts"], row)  # fmt: skip
 
-
-def label_names(results: Sequence[SceneResult]) -> list[str]:
-    """Every affordance that has labels in some scene, sorted."""
-    return sorted({n for r in results for n in r.labels})

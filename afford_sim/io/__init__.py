@@ -10,6 +10,7 @@ Readers return :class:`~afford_sim.geometry.PointCloud` or
 # front door
 from afford_sim.io.formats.load import SUPPORTED_EXTENSIONS
 from afford_sim.io.formats.load import file_sha256
+from afford_sim.io.formats.load import files_sha256
 from afford_sim.io.formats.load import load_points
 from afford_sim.io.formats.load import read_geometry
 from afford_sim.io.formats.load import write_mesh
@@ -38,6 +39,7 @@ __all__ = [
     "atomic_open",
     "atomic_write",
     "file_sha256",
+    "files_sha256",
     "load_points",
     "lzf_compress",
     "lzf_decompress",

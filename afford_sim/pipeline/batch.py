@@ -21,7 +21,6 @@ how often the run was interrupted and resumed.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
@@ -32,6 +31,7 @@ import numpy as np
 
 from afford_sim._version import __version__
 from afford_sim.errors import InputFileError
+from afford_sim.io import files_sha256
 
 __all__ = [
     "BatchScene",
@@ -81,15 +81,6 @@ class BatchScene:
         return self.path.name if self.generated else self.path.stem
 
 
-def _sha256(paths: Sequence[Path]) -> str:
-    h = hashlib.sha256()
-    for p in paths:
-        with p.open("rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
-    return h.hexdigest()
-
-
 def find_scenes(args: Sequence[str | Path]) -> list[BatchScene]:
     """Expand scene arguments: files, generated scene folders, folders of scene files.
 
@@ -102,7 +93,7 @@ def find_scenes(args: Sequence[str | Path]) -> list[BatchScene]:
     for raw in args:
         p = Path(raw)
         if (p / "annotations.json").is_file() and (p / "scene.ply").is_file():
-            found.append(BatchScene(p, _sha256([p / n for n in _GENERATED_FILES]), True))
+            found.append(BatchScene(p, files_sha256([p / n for n in _GENERATED_FILES]), True))
         elif p.is_dir():
             files = sorted(f for f in p.iterdir() if f.suffix.lower() in SCENE_FILE_SUFFIXES)
             if not files:
@@ -112,9 +103,9 @@ def find_scenes(args: Sequence[str | Path]) -> list[BatchScene]:
                     "folders written by `afford-sim scene generate`",
                     path=str(p),
                 )
-            found.extend(BatchScene(f, _sha256([f]), False) for f in files)
+            found.extend(BatchScene(f, files_sha256([f]), False) for f in files)
         elif p.is_file():
-            found.append(BatchScene(p, _sha256([p]), False))
+            found.append(BatchScene(p, files_sha256([p]), False))
         else:
             raise InputFileError(f"{p}: no such file or folder; check the path", path=str(p))
     names = [s.name for s in found]
@@ -142,7 +133,7 @@ def load_descriptor(path: str | Path) -> tuple[Any, str]:
     p = Path(path)
     if p.is_dir():
         files = sorted(p.glob("*.npz"))
-        return library_descriptor(p), _sha256(files) + ":library-1cm-joint"
+        return library_descriptor(p), files_sha256(files) + ":library-1cm-joint"
     if not p.is_file():
         raise InputFileError(
             f"{p}: no such descriptor; pass an agglomerated .npz or a library folder",
@@ -154,7 +145,7 @@ def load_descriptor(path: str | Path) -> tuple[Any, str]:
             f"`afford-sim agglomerate {p.name} -o multi.npz`, or pass a folder of descriptors",
             path=str(p),
         )
-    return read_agglomerated(p), _sha256([p])
+    return read_agglomerated(p), files_sha256([p])
 
 
 def batch_units(

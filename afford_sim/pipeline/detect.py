@@ -119,14 +119,13 @@ def _agglomeration_cache(files: list[Path], config: object) -> Path:
     from importlib import resources as importlib_resources
 
     from afford_sim._version import __version__
+    from afford_sim.io import files_sha256
     from afford_sim.resources import cache_dir
 
-    h = hashlib.sha256(f"{config!r}|{__version__}".encode())
+    names = ",".join(f.name for f in files)
+    h = hashlib.sha256(f"{config!r}|{__version__}|{names}|{files_sha256(files)}".encode())
     for name in ("agglomeration.py", "grid_clustering.py"):
         h.update(importlib_resources.files("afford_sim.descriptors").joinpath(name).read_bytes())
-    for f in files:
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
     return cache_dir() / "agglomerated" / f"{h.hexdigest()[:32]}.npz"
 
 

@@ -53,7 +53,7 @@ def test_load_scene_reads_a_mesh_file(table_file: Path) -> None:
 
 
 def test_detect_finds_the_top_face_and_not_the_sides(table_file: Path, descriptor) -> None:  # type: ignore[no-untyped-def]
-    scene = load_scene(table_file, np.random.default_rng(0), 8, )
+    scene = load_scene(table_file, np.random.default_rng(0), 8)
     prepared = prepare(scene)
     top = sample_surface(box_mesh((-0.3, -0.2, TOP - 1e-3), (0.3, 0.2, TOP)), 30,
                          np.random.default_rng(1)).points  # fmt: skip

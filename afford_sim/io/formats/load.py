@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +40,7 @@ __all__ = [
     "MAX_COORDINATE_M",
     "SUPPORTED_EXTENSIONS",
     "file_sha256",
+    "files_sha256",
     "load_points",
     "read_geometry",
     "write_mesh",
@@ -261,9 +262,23 @@ def file_sha256(path: PathLike) -> str:
     InputFileError
         If the file is missing.
     """
-    p = require_file(path)
+    return files_sha256([path])
+
+
+def files_sha256(paths: Sequence[PathLike]) -> str:
+    """Return the SHA-256 digest of several files' bytes, concatenated in the given order.
+
+    One file gives :func:`file_sha256`'s digest. Used as the content key of inputs made of
+    several files (a generated scene folder, a descriptor library).
+
+    Raises
+    ------
+    InputFileError
+        If a file is missing.
+    """
     digest = hashlib.sha256()
-    with p.open("rb") as handle:
-        for chunk in iter(lambda: handle.read(_HASH_CHUNK), b""):
-            digest.update(chunk)
+    for path in paths:
+        with require_file(path).open("rb") as handle:
+            for chunk in iter(lambda: handle.read(_HASH_CHUNK), b""):
+                digest.update(chunk)
     return digest.hexdigest()
