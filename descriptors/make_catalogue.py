@@ -11,7 +11,14 @@ How the poses are found (all in the scene object's frame, metres):
   stand on the table; kitchen things on the counter; small boxed and paper things on the shelf.
 - Fill: the container stands on the basin floor (3 mm clearance) with the centre of its
   opening straight under the tap outlet; the saucepan is turned -45 degrees so its handle points
-  into the basin's corner instead of into its wall. Anchor: the tap outlet.
+  into the basin's corner instead of into its wall. Anchor: the basin floor under the outlet,
+  where the container rests; source: the tap outlet. The crop reaches the outlet
+  (``crop_radius_m`` = anchor-to-outlet distance + 5 cm) and the bisector is clipped at the
+  distance from the container's centre to the outlet (``clip_scale``), so that half of the
+  keypoints face the tap (docs/method-notes.md, "Fill sees its source"). Until 2026-12 the
+  anchor was the tap outlet with the authors' crop (half the container's diagonal): the
+  keypoints then lay 0.3 m from the anchor, their vectors pointed at nothing in the test crop,
+  and Fill scored >= 0.94 everywhere.
 - Hang (loops: mug, pitcher, headphones, handbag, coat-hanger, umbrella, saucepan): the loop's
   inner top (first surface straight above the centre of its opening part) 3 mm above the top of
   the hook or rail, the loop's axis along the hook's arm or the rail; the saucepan's handle
@@ -36,6 +43,8 @@ from afford_sim.scenes.modelling.solids import transform
 
 OUT = Path(__file__).resolve().parents[1] / "descriptors" / "catalogue.toml"
 LIFT = 0.003
+FILL_CROP_MARGIN_M = 0.05
+"""The Fill crop reaches this far beyond the tap outlet, metres (the nozzle's end is in it)."""
 
 PLACE = {
     "kitchen_counter": (
@@ -157,7 +166,7 @@ def _rpy(rotation: np.ndarray) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
-def _pose_entry(aff, obj, scene, anchor, pose, note) -> tuple[str, float]:
+def _pose_entry(aff, obj, scene, anchor, pose, note, extra="") -> tuple[str, float]:
     roll, pitch, yaw = _rpy(pose[:3, :3])
     t = pose[:3, 3]
     scene_mesh, _ = build_furniture(scene)
@@ -171,9 +180,20 @@ def _pose_entry(aff, obj, scene, anchor, pose, note) -> tuple[str, float]:
         f'[[entry]]\nname = "{aff}-{obj}"\naffordance = "{aff}"\nobject = "{obj}"\n'
         f'scene = "{scene}"\nnote = "{note} ({gap * 1000:.1f} mm clear)"\n'
         f'placement = {{ anchor = "{anchor}", translation_m = [{", ".join(_fmt(v) for v in t)}]'
-        f"{angles} }}\n"
+        f"{angles} }}\n{extra}"
     )
     return text, gap
+
+
+def _fill_reach(obj: str, pose: np.ndarray, sink) -> str:
+    """Catalogue lines that make a Fill example see its tap: source, crop and clipping radius."""
+    vertices = build_object(obj).vertices
+    placed = vertices @ pose[:3, :3].T + pose[:3, 3]
+    diag = float(np.linalg.norm(placed.max(axis=0) - placed.min(axis=0)))
+    crop = float(np.linalg.norm(sink.tap_outlet - sink.basin_bottom)) + FILL_CROP_MARGIN_M
+    to_outlet = float(np.linalg.norm(sink.tap_outlet - placed.mean(axis=0)))
+    clip = max(2.0, 2.0 * to_outlet / diag)  # bisector radius 0.5 * clip * diag reaches the outlet
+    return f'source = "tap_outlet"\ncrop_radius_m = {_fmt(crop)}\nclip_scale = {_fmt(clip)}\n'
 
 
 def main() -> None:
@@ -198,8 +218,10 @@ def main() -> None:
         note = "stands on the basin floor, opening under the tap outlet"
         if obj in FILL_YAW:
             note += "; turned so the handle points into the basin's corner"
+        pose = make_pose(rotation, t)
+        extra = _fill_reach(obj, pose, sink)
         texts[f"Fill-{obj}"], gaps[f"Fill-{obj}"] = _pose_entry(
-            "Fill", obj, "sink_with_tap", "tap_outlet", make_pose(rotation, t), note
+            "Fill", obj, "sink_with_tap", "basin_bottom", pose, note, extra
         )
     # Hang: loops over hooks and rails.
     for obj, (scene, anchor, rpy, part, shift, note) in HANG_LOOPS.items():

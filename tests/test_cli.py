@@ -152,6 +152,32 @@ def test_train_with_pose_alone_anchors_under_the_object(
     )
 
 
+def test_train_with_a_source_faces_it(
+    capsys: pytest.CaptureFixture[str], files: Path, tmp_path: Path
+) -> None:
+    # a Fill example: the bowl on the table under a 4 cm "tap" block whose bottom is 25 cm up
+    tap = box_mesh([-0.02, -0.02, 0.25], [0.02, 0.02, 0.3])
+    write_mesh(tmp_path / "sink.ply", merge_meshes(demo_training_table(), tap))
+    out = tmp_path / "fill.npz"
+    argv = [
+        "train", "--affordance", "Fill", "--object", files / "bowl.ply",
+        "--scene", tmp_path / "sink.ply", "-o", out, "--anchor", "0", "0", "0",
+        "--object-points", str(OBJECT_POINTS), "--scene-points", str(SCENE_POINTS), "-q",
+        "--source", "0", "0", "0.25", "--crop-radius", "0.3", "--clip-scale", "4",
+    ]  # fmt: skip
+    code, _, err = run(capsys, *argv)
+    assert code == 0, err
+    tensor = read_tensor(out)
+    assert tensor.crop_radius_m == 0.3
+    ks = tensor.keypoints["weighted"]
+    on_tap = (ks.points + ks.vectors)[:, 2] > 0.2  # vectors ending on the tap, not the table
+    assert on_tap.sum() == 256
+    assert ks.weights[on_tap].sum() / ks.weights.sum() == pytest.approx(0.5)
+    # the authors' crop (half the bowl's 0.2 m diagonal) cannot see a source 25 cm up
+    code, _, err = run(capsys, *argv[:-4], "--clip-scale", "4", "--force")
+    assert_one_line_error(code, err, "near the source", "crop_radius_m")
+
+
 def test_train_refuses_to_overwrite(
     capsys: pytest.CaptureFixture[str], files: Path, descriptor: Path
 ) -> None:

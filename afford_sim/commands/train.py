@@ -61,6 +61,13 @@ def register(subparsers: Any) -> None:
     tr.add_argument("--clip-scale", type=float, default=2.0,
                     help="bisector clipping radius factor s (default 2.0)")
     tr.add_argument("--lift", type=float, default=0.003, help="lift above the anchor, m (0.003)")
+    tr.add_argument("--source", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                    help="where the interaction's source is, scene frame, m (Fill: the tap "
+                         "outlet): half the keypoints then face it; give --crop-radius and "
+                         "--clip-scale that reach it")
+    tr.add_argument("--crop-radius", type=float, metavar="M",
+                    help="scene crop radius about the anchor, m (default: half the query "
+                         "diagonal, the authors')")
     tr.add_argument("--force", action="store_true", help="overwrite an existing output file")
     tr.add_argument("-q", "--quiet", action="store_true", help="no progress output")
     add_allow_huge_option(tr)
@@ -137,7 +144,9 @@ def run(args: argparse.Namespace) -> int:
                         allow_huge=huge)  # fmt: skip
     scene = load_points(args.scene, n_samples=args.scene_points, rng=rng, min_points=4,
                         allow_huge=huge)  # fmt: skip
-    config = TensorConfig(clip_scale=args.clip_scale, lift_m=args.lift)
+    config = TensorConfig(
+        clip_scale=args.clip_scale, lift_m=args.lift, crop_radius_m=args.crop_radius
+    )
     T_scene_object, anchor = _placement(args, query.points, config.lift_m)
     name = args.name or Path(args.object).stem
     if not args.quiet:
@@ -155,6 +164,7 @@ def run(args: argparse.Namespace) -> int:
         object_name=name,
         config=config,
         rng=rng,
+        source=None if args.source is None else np.array(args.source, dtype=np.float64),
     )
     tensor.meta.update(_provenance(args, anchor, T_scene_object))
     tensor.meta["params"].update(

@@ -212,9 +212,22 @@ class AgglomeratedDescriptor:
         return out
 
     @property
+    def crop_radii_m(self) -> Array:
+        """(n_aff,) float64 each affordance's crop radius, metres.
+
+        The iTs' :attr:`InteractionTensor.crop_radius_m`, kept by :func:`agglomerate` in
+        ``meta["crop_radii_m"]``; without it (older files, the legacy format) half the query
+        diagonals, the authors' rule.
+        """
+        stored = np.asarray(self.meta.get("crop_radii_m", ()), dtype=np.float64)
+        if stored.shape == (self.n_affordances,) and np.all(np.isfinite(stored) & (stored > 0)):
+            return stored
+        return 0.5 * np.asarray(self.query_diagonal_m, dtype=np.float64)
+
+    @property
     def crop_radius_m(self) -> float:
-        """Test crop radius: half the largest query diagonal, metres."""
-        return 0.5 * float(self.query_diagonal_m.max())
+        """Test crop radius: the largest affordance's (half the largest query diagonal), metres."""
+        return float(self.crop_radii_m.max())
 
     @property
     def entry_cells(self) -> NDArray[np.int64]:
@@ -370,6 +383,7 @@ def agglomerate(
         "n_affordances": len(tensors),
         "n_keypoints_in": n_keypoints * n_o,
         "anchor_normals": [[float(x) for x in t.anchor_normal] for t in tensors],
+        "crop_radii_m": [float(t.crop_radius_m) for t in tensors],
         "n_cells": len(counts),
         "n_entries": len(arrays["weights"]),
         "reduction": (n_keypoints * n_o) / float(len(counts)),

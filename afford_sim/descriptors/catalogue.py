@@ -68,7 +68,7 @@ CATALOGUE_FORMAT = 1
 
 _ENTRY_KEYS = frozenset(
     {"name", "affordance", "object", "scene", "placement", "note"}
-    | {"n_object_points", "n_scene_points", "clip_scale"}
+    | {"n_object_points", "n_scene_points", "clip_scale", "crop_radius_m", "source"}
 )
 _OVERRIDES = ("n_object_points", "n_scene_points", "clip_scale")
 
@@ -95,6 +95,15 @@ class CatalogueEntry:
         Points sampled on the scene object's surface (300 000, the authors').
     clip_scale : float
         Clipping sphere factor of the bisector (2.0).
+    crop_radius_m : float or None
+        Scene crop radius about the anchor, metres (:attr:`TensorConfig.crop_radius_m`);
+        ``None``, the default, is the authors' half query diagonal. The Fill entries set it so
+        that the crop reaches the tap outlet.
+    source : str or None
+        Anchor of the scene object where the interaction's source is (``"tap_outlet"`` for
+        Fill): half the keypoints and their weight then face it (the ``source`` of
+        :func:`~afford_sim.descriptors.tensor.compute_interaction_tensor`); ``None`` for the
+        other affordances.
     note : str
         Free text: why the placement is what it is.
     """
@@ -108,12 +117,18 @@ class CatalogueEntry:
     n_scene_points: int = 300_000
     clip_scale: float = 2.0
     note: str = ""
+    crop_radius_m: float | None = None
+    source: str | None = None
 
     def tensor_config(self) -> TensorConfig:
         """Training parameters of this entry."""
         if isinstance(self.placement, AnchorPlacement):
-            return TensorConfig(clip_scale=self.clip_scale, lift_m=self.placement.lift_m)
-        return TensorConfig(clip_scale=self.clip_scale)
+            return TensorConfig(
+                clip_scale=self.clip_scale,
+                lift_m=self.placement.lift_m,
+                crop_radius_m=self.crop_radius_m,
+            )
+        return TensorConfig(clip_scale=self.clip_scale, crop_radius_m=self.crop_radius_m)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict of every field (``placement`` as a dict with its ``kind``)."""
@@ -127,6 +142,9 @@ class CatalogueEntry:
         """SHA-256 (hex) of every field but ``note``: equal hashes train equal descriptors."""
         doc = self.to_dict()
         doc.pop("note")
+        for key in ("crop_radius_m", "source"):  # keeps the hashes of entries from before them
+            if doc[key] is None:
+                doc.pop(key)
         text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
@@ -194,6 +212,12 @@ def _entry(table: object, index: int, defaults: Mapping[str, Any]) -> CatalogueE
     if merged["clip_scale"] is not None:
         overrides["clip_scale"] = read_number(
             merged["clip_scale"], label, "clip_scale", positive=True
+        )
+    if table.get("source") is not None:
+        overrides["source"] = read_string(table, "source", label)
+    if table.get("crop_radius_m") is not None:
+        overrides["crop_radius_m"] = read_number(
+            table["crop_radius_m"], label, "crop_radius_m", positive=True
         )
     note = table.get("note", "")
     if not isinstance(note, str):

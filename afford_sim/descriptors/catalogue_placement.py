@@ -30,6 +30,7 @@ __all__ = [
     "entry_pose",
     "placement_overlap_m3",
     "scene_anchor",
+    "scene_source",
 ]
 
 
@@ -89,6 +90,35 @@ def scene_anchor(entry: CatalogueEntry) -> Vector3:
             list(points),
         )
     return points[entry.placement.anchor].copy()
+
+
+def scene_source(entry: CatalogueEntry) -> Vector3 | None:
+    """Return the point an entry's ``source`` anchor names, or ``None`` when it has none.
+
+    Parameters
+    ----------
+    entry : CatalogueEntry
+        The entry.
+
+    Returns
+    -------
+    source : (3,) float64 or None
+        The source in the scene object's frame, metres (a copy).
+
+    Raises
+    ------
+    ConfigError
+        Unknown scene object or anchor (naming the entry and the ``source`` field).
+    """
+    if entry.source is None:
+        return None
+    scene_anchor(entry)  # checks the scene object's name
+    _, points = _furniture(entry.scene)
+    if entry.source not in points:
+        raise unknown_error(
+            repr(entry.name), "source", f"anchor of {entry.scene}", entry.source, list(points)
+        )
+    return points[entry.source].copy()
 
 
 def entry_pose(entry: CatalogueEntry) -> tuple[Pose, Vector3]:
@@ -162,6 +192,7 @@ def check_entry(entry: CatalogueEntry, tolerance: PlacementTolerance | None = No
         names the entry and the field.
     """
     tolerance = PlacementTolerance() if tolerance is None else tolerance
+    scene_source(entry)
     volume = placement_overlap_m3(entry)
     if volume > tolerance.max_overlap_m3:
         raise field_error(

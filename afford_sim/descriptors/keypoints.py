@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from afford_sim._typing import Array, Indices
 from afford_sim.errors import ConfigError
 
-__all__ = ["SAMPLERS", "keypoint_weights", "sample_keypoints"]
+__all__ = ["SAMPLERS", "keypoint_weights", "sample_keypoints", "sample_source_keypoints"]
 
 SAMPLERS = ("weighted", "uniform")
 """Names of the keypoint samplers."""
@@ -96,3 +96,83 @@ def sample_keypoints(
         order = np.lexsort((np.arange(k), m, -counts))
         chosen = order[:n_keypoints].astype(np.intp)
     return chosen[np.argsort(m[chosen], kind="stable")]
+
+
+def sample_source_keypoints(
+    magnitudes: Array,
+    linked: NDArray[np.bool_],
+    n_keypoints: int,
+    sampler: str,
+    share: float,
+    rng: np.random.Generator | None = None,
+) -> tuple[Indices, Array]:
+    """Keypoints and weights of an example with a source (Fill): a fixed share on the source.
+
+    Our addition (``docs/method-notes.md``, "Fill sees its source"). The bisector field is split
+    into the points whose provenance vectors end on the scene near the source (``linked``: the
+    tap outlet above a container) and the rest (the support under it, the basin's walls). Each
+    part is sampled by ``sampler`` and weighted by the usual formula over its own magnitudes;
+    ``round(share * n_keypoints)`` keypoints come from the source part and the weights of one
+    part are scaled down so that the source part holds ``share`` of the total weight. Without
+    this, the weighted sampler keeps only the millimetre vectors under the container's base, and
+    a Fill descriptor scores ~0.85 on a bare table.
+
+    Parameters
+    ----------
+    magnitudes : (k,) float64
+        Provenance vector lengths of the (filtered) field, metres.
+    linked : (k,) bool
+        Field points whose vectors end near the source.
+    n_keypoints : int
+        Keypoints to keep.
+    sampler : {"weighted", "uniform"}
+        Sampler run within each part.
+    share : float
+        Fraction of keypoints and of weight on the source part, in (0, 1).
+    rng : numpy.random.Generator, optional
+        Source of randomness.
+
+    Returns
+    -------
+    indices : (n_keypoints,) intp
+        Field indices sorted by ascending magnitude.
+    weights : (n_keypoints,) float64
+        Their weights in [0, 1], in the same order.
+
+    Raises
+    ------
+    ConfigError
+        ``share`` outside (0, 1), or a part with fewer points than its keypoints (the source is
+        not seen: enlarge the crop radius and the clipping radius until the bisector reaches it).
+    """
+    if not 0.0 < share < 1.0:
+        raise ConfigError(f"source_share: expected a fraction in (0, 1), found {share}")
+    rng = np.random.default_rng() if rng is None else rng
+    m = np.asarray(magnitudes, dtype=np.float64)
+    mask = np.asarray(linked, dtype=bool)
+    n_src = round(share * n_keypoints)
+    parts = []
+    for part, n_part, what in ((mask, n_src, "near the source"), (~mask, n_keypoints - n_src, "")):
+        rows = np.flatnonzero(part)
+        if len(rows) < n_part:
+            where = what or "away from the source"
+            raise ConfigError(
+                f"the example has {len(rows)} bisector points {where} but {n_part} keypoints "
+                "are needed there; enlarge the crop radius (crop_radius_m, train --crop-radius) "
+                "and the clipping radius (clip_scale, --clip-scale) until the bisector reaches "
+                "the source, or check that the source lies on the scene object"
+            )
+        pm = m[rows]
+        chosen = rows[sample_keypoints(pm, n_part, sampler, rng)]
+        parts.append((chosen, keypoint_weights(m[chosen], float(pm.min()), float(pm.max()))))
+    (i_s, w_s), (i_r, w_r) = parts
+    total_s, total_r = float(w_s.sum()), float(w_r.sum())
+    if total_s > 0 and total_r > 0:
+        if total_s / (total_s + total_r) > share:
+            w_s = w_s * (share * total_r / ((1.0 - share) * total_s))
+        else:
+            w_r = w_r * ((1.0 - share) * total_s / (share * total_r))
+    idx = np.concatenate([i_s, i_r])
+    w = np.concatenate([w_s, w_r])
+    order = np.argsort(m[idx], kind="stable")
+    return idx[order].astype(np.intp), w[order]

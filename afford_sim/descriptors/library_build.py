@@ -36,7 +36,7 @@ import numpy as np
 from afford_sim._typing import Points3
 from afford_sim._version import __version__
 from afford_sim.descriptors.catalogue import CatalogueEntry
-from afford_sim.descriptors.catalogue_placement import entry_pose
+from afford_sim.descriptors.catalogue_placement import entry_pose, scene_source
 from afford_sim.descriptors.tensor import (
     FORMAT_VERSION,
     InteractionTensor,
@@ -270,6 +270,7 @@ def train_entry(
         object_name=entry.object_name,
         config=entry.tensor_config(),
         rng=streams.keypoints,
+        source=scene_source(entry),
     )
     tensor = slim_tensor(full, field_subsample, streams.slim)
     meta = tensor.meta

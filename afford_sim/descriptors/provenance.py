@@ -90,7 +90,7 @@ def estimate_anchor_normal(points_anchor: Points3, vectors: Points3) -> Vector3:
 
     The provenance vectors of the keypoints nearest the anchor point from the bisector onto the
     scene surface next to the contact, so their negated mean direction is the surface normal,
-    oriented towards the query object (``+z`` for Place on a table, down for Fill under a tap).
+    oriented towards the query object (``+z`` for Place on a table and Fill on a basin floor).
 
     Parameters
     ----------

@@ -27,7 +27,12 @@ from afford_sim._checks import check_points, check_pose, check_shape
 from afford_sim._typing import Array, Indices, Points3, Pose, Rotation, Vector3
 from afford_sim.descriptors.bisector import compute_bisector
 from afford_sim.descriptors.free_space import FreeSpaceConfig, blocked_reach_m, blocked_voxels
-from afford_sim.descriptors.keypoints import SAMPLERS, keypoint_weights, sample_keypoints
+from afford_sim.descriptors.keypoints import (
+    SAMPLERS,
+    keypoint_weights,
+    sample_keypoints,
+    sample_source_keypoints,
+)
 from afford_sim.descriptors.provenance import (
     compute_provenance_vectors,
     estimate_anchor_normal,
@@ -70,6 +75,17 @@ class TensorConfig:
         metres (0.003).
     free_space : FreeSpaceConfig
         Voxels of the free-space check (our addition, :mod:`afford_sim.descriptors.free_space`).
+    crop_radius_m : float or None
+        Radius of the scene crop about the anchor, for the provenance vectors and at test time,
+        metres. ``None`` (default) is the authors' half query diagonal. Our addition: a Fill
+        example sets it so that the crop reaches the tap outlet above the container
+        (``docs/method-notes.md``, "Fill sees its source").
+    source_share : float
+        With a ``source`` (Fill): share of keypoints and of weight on the bisector points whose
+        provenance vectors end within ``source_radius_m`` of it (0.5; our addition, see
+        :func:`~afford_sim.descriptors.keypoints.sample_source_keypoints`).
+    source_radius_m : float
+        Radius about the source of the scene points that count as the source, metres (0.05).
     """
 
     n_keypoints: int = 512
@@ -78,8 +94,26 @@ class TensorConfig:
     place_filter: bool | None = None
     lift_m: float = 0.003
     free_space: FreeSpaceConfig = field(default_factory=FreeSpaceConfig)
+    crop_radius_m: float | None = None
+    source_share: float = 0.5
+    source_radius_m: float = 0.05
 
     def __post_init__(self) -> None:
+        if not 0.0 < self.source_share < 1.0:
+            raise ConfigError(
+                f"source_share: expected a fraction in (0, 1), found {self.source_share}"
+            )
+        if not self.source_radius_m > 0:
+            raise ConfigError(
+                f"source_radius_m: expected > 0 metres, found {self.source_radius_m}"
+            )
+        if self.crop_radius_m is not None and not (
+            np.isfinite(self.crop_radius_m) and self.crop_radius_m > 0
+        ):
+            raise ConfigError(
+                f"crop_radius_m: expected a positive radius in metres or None (the authors' "
+                f"half query diagonal), found {self.crop_radius_m}"
+            )
         if self.n_keypoints < 1:
             raise ConfigError(f"n_keypoints: expected >= 1, found {self.n_keypoints}")
         if self.n_orientations < 1:
@@ -145,6 +179,9 @@ class InteractionTensor:
     R_world_descriptor : (3, 3) float64
         Orientation of the descriptor frame in the world it is used in; identity for z-up scenes.
         :meth:`transformed` changes it so that a descriptor can follow a moved scene.
+    crop_override_m : float or None
+        Crop radius set at training (:attr:`TensorConfig.crop_radius_m`), metres; ``None``: the
+        authors' half query diagonal.
     meta : dict
         JSON-serialisable metadata (parameters, seed, source hashes, timings).
     """
@@ -161,11 +198,18 @@ class InteractionTensor:
     voxel_m: float = 0.005
     n_orientations: int = 8
     R_world_descriptor: Rotation = field(default_factory=lambda: np.eye(3))
+    crop_override_m: float | None = None
     meta: dict[str, Any] = field(default_factory=dict)
 
     @property
     def crop_radius_m(self) -> float:
-        """Radius of the scene crop about a test point, metres (half the query diagonal)."""
+        """Radius of the scene crop about a test point, metres.
+
+        Half the query diagonal (the authors'), unless the example set its own
+        (:attr:`crop_override_m`, e.g. a Fill example whose crop reaches the tap).
+        """
+        if self.crop_override_m is not None:
+            return float(self.crop_override_m)
         return 0.5 * self.query_diagonal_m
 
     @property
@@ -174,8 +218,8 @@ class InteractionTensor:
 
         Oriented towards the query object: the negated mean direction of the provenance
         vectors of the keypoints nearest the anchor (they point from the bisector onto the
-        scene surface next to the contact). ``+z`` for Place on a table, down for Fill under a
-        tap outlet. Derived from stored arrays, so every descriptor file has it.
+        scene surface next to the contact). ``+z`` for Place on a table and for Fill on a
+        basin floor. Derived from stored arrays, so every descriptor file has it.
         """
         pts = np.concatenate([ks.points for ks in self.keypoints.values()])
         vec = np.concatenate([ks.vectors for ks in self.keypoints.values()])
@@ -258,6 +302,7 @@ def compute_interaction_tensor(
     object_name: str,
     config: TensorConfig | None = None,
     rng: np.random.Generator | None = None,
+    source: Vector3 | None = None,
 ) -> InteractionTensor:
     """Train an interaction tensor from one example interaction.
 
@@ -280,6 +325,10 @@ def compute_interaction_tensor(
         Training parameters; defaults are the authors'.
     rng : numpy.random.Generator, optional
         Randomness of the keypoint samplers; ``None`` means ``default_rng()``.
+    source : (3,) float64, optional
+        Where the interaction's source is in the scene frame (a Fill example's tap outlet),
+        metres. With it, ``config.source_share`` of the keypoints and their weight lie on the
+        bisector facing the source (our addition).
 
     Returns
     -------
@@ -308,7 +357,8 @@ def compute_interaction_tensor(
     bis = compute_bisector(q, scene, clip_scale=config.clip_scale)
     t_bisector = time.perf_counter() - t0
 
-    vectors = compute_provenance_vectors(bis.points, scene, a, 0.5 * diag)
+    crop_radius = 0.5 * diag if config.crop_radius_m is None else float(config.crop_radius_m)
+    vectors = compute_provenance_vectors(bis.points, scene, a, crop_radius)
     use_filter = affordance == "Place" if config.place_filter is None else config.place_filter
     n_before = len(vectors)
     keep = place_filter_mask(vectors) if use_filter else np.ones(len(vectors), dtype=bool)
@@ -323,9 +373,19 @@ def compute_interaction_tensor(
     weights = keypoint_weights(mags, float(mags.min()), float(mags.max()))
     points_anchor = points - a
     samples: dict[str, KeypointSet] = {}
+    linked = None
+    if source is not None:
+        src = check_shape(source, (3,), "source")
+        linked = np.linalg.norm(points + vectors - src, axis=1) <= config.source_radius_m
     for name in SAMPLERS:
-        idx = sample_keypoints(mags, config.n_keypoints, name, rng)
-        samples[name] = KeypointSet(points_anchor[idx], vectors[idx], weights[idx], idx)
+        if linked is None:
+            idx = sample_keypoints(mags, config.n_keypoints, name, rng)
+            w = weights[idx]
+        else:
+            idx, w = sample_source_keypoints(
+                mags, linked, config.n_keypoints, name, config.source_share, rng
+            )
+        samples[name] = KeypointSet(points_anchor[idx], vectors[idx], w, idx)
     blocked = blocked_voxels(q - a, scene - a, config.free_space)
     elapsed = time.perf_counter() - t0
     meta = {
@@ -342,6 +402,16 @@ def compute_interaction_tensor(
             "lift_m": config.lift_m,
             "free_space_voxel_m": config.free_space.voxel_m,
             "free_space_contact_dilation": config.free_space.contact_dilation,
+            "crop_radius_m": crop_radius,
+            **(
+                {}
+                if source is None
+                else {
+                    "source": [float(x) for x in np.asarray(source) - a],
+                    "source_share": config.source_share,
+                    "source_radius_m": config.source_radius_m,
+                }
+            ),
         },
         "stats": {
             "n_query_points": len(q_obj),
@@ -349,6 +419,7 @@ def compute_interaction_tensor(
             "n_scene_points_triangulated": bis.n_scene_used,
             "n_bisector_points": n_before,
             "n_field_points": len(points),
+            "n_source_points": 0 if linked is None else int(linked.sum()),
             "anchor_snap_distance_m": float(snap_dist),
             "clip_radius_m": bis.clip_radius_m,
             "bisector_time_s": t_bisector,
@@ -367,5 +438,6 @@ def compute_interaction_tensor(
         blocked_voxels=blocked,
         voxel_m=config.free_space.voxel_m,
         n_orientations=config.n_orientations,
+        crop_override_m=config.crop_radius_m,
         meta=meta,
     )

@@ -38,7 +38,7 @@ class TruthConfig:
         of the object (the descriptor's anchor is the hook's saddle), metres.
     fill_height_tol_m : float
         Fill: the object's bottom, put where the descriptor puts it relative to the test point
-        (the anchor is the tap outlet), lies within this height of the basin floor, metres.
+        (the anchor is the basin floor), lies within this height of the basin floor, metres.
     sit_height_tol_m : float
         Sit: height tolerance of a test point on a seat, metres.
     sit_edge_margin_m : float

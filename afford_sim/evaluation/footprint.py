@@ -2,7 +2,7 @@
 
 A descriptor detects an affordance by putting its training *anchor* on a test point; the query
 object then sits where it sat relative to the anchor in the example (``T_anchor_object``). For
-Place the anchor is the object's bottom-mid, for Fill it is the tap outlet above the object, for
+Place the anchor is the object's bottom-mid, for Fill the basin floor under the tap outlet, for
 Hang the hook's saddle inside the object's loop, for Sit the seat contact point. The labels of
 :mod:`afford_sim.evaluation.truth` judge that placement, so they need the object's points in
 the anchor frame (z up, the anchor at the origin), taken from the catalogue's example pose and

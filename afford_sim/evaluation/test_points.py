@@ -8,11 +8,12 @@ without repetition, from the scan cloud in groups (the *tags*):
 - ``support``: points within ``height_tol`` of a furniture support's height and over its polygon
   (tables, counters, shelves, seats, basins; the floor is already common among uniform points);
 - ``hook``: points within ``hook_radius_m`` of an annotated hook point;
-- ``tap``: points within ``tap_radius_m`` of a tap outlet (the anchor of the Fill examples);
+- ``tap``: points of a basin's floor within ``tap_radius_m`` (horizontally) of the spot under a
+  tap outlet, where the anchor of the Fill examples sits (the container rests there);
 - ``seat``: points on a seat's surface within ``seat_radius_m`` of its centre.
 
 Targeted points hold positives and the hard negatives next to them (a shelf's edge, the far side
-of a hook, a tap's body); the labels decide which is which, never the tag.
+of a hook, a basin's corner); the labels decide which is which, never the tag.
 """
 
 from __future__ import annotations
@@ -43,7 +44,8 @@ class TargetRadii:
     hook_radius_m : float
         Ball around a hook point, metres.
     tap_radius_m : float
-        Ball around a tap outlet, metres.
+        Horizontal radius around the spot of a basin's floor under a tap outlet (points within
+        ``height_tol_m`` of the floor's height), metres.
     seat_radius_m : float
         Horizontal radius around a seat centre (points within ``height_tol_m`` of the seat's
         height), metres.
@@ -64,12 +66,12 @@ def _target_masks(
             continue
         band = np.flatnonzero(np.abs(cloud[:, 2] - s.height_m) <= radii.height_tol_m)
         masks["support"][band[s.contains_xy(cloud[band])]] = True
-    for tag, points, radius in (
-        ("hook", [h.point for h in annotations.hooks], radii.hook_radius_m),
-        ("tap", [t.point for t in annotations.taps], radii.tap_radius_m),
-    ):
-        for p in points:
-            masks[tag] |= np.linalg.norm(cloud - p, axis=1) <= radius
+    for p in (h.point for h in annotations.hooks):
+        masks["hook"] |= np.linalg.norm(cloud - p, axis=1) <= radii.hook_radius_m
+    for tap in annotations.taps:
+        floor_z = annotations.support(tap.basin).height_m
+        near = np.linalg.norm(cloud[:, :2] - tap.point[:2], axis=1) <= radii.tap_radius_m
+        masks["tap"] |= near & (np.abs(cloud[:, 2] - floor_z) <= radii.height_tol_m)
     for seat in annotations.seats:
         near = np.linalg.norm(cloud[:, :2] - seat.point[:2], axis=1) <= radii.seat_radius_m
         masks["seat"] |= near & (np.abs(cloud[:, 2] - seat.height_m) <= radii.height_tol_m)

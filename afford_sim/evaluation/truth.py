@@ -12,7 +12,7 @@ correct interaction of that kind:
   solid (the exact convex pieces of the room, not the annotation's coarse ``clear_above_m``).
 - **Hang**: ``p`` is within ``hang_reach_m`` of an annotated hook point, and the object placed
   there at some orientation cuts no scene solid except the pieces of the hook's own arm.
-- **Fill**: the anchor of every Fill example is the tap outlet, the vessel below it; positive
+- **Fill**: the anchor of every Fill example is the basin floor under the tap outlet; positive
   when the vessel's bottom ``q`` stands in the basin of an annotated tap (within
   ``fill_height_tol_m`` of its floor, the footprint inside its edges), the outlet is above the
   vessel's opening (horizontally within the rim radius, not below the rim), and nothing is in

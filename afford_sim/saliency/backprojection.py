@@ -114,9 +114,9 @@ class VoteCounts:
 
 
 def occupied_nodes(tensor: InteractionTensor, grid: NodeGrid) -> NDArray[np.int64]:
-    """Nodes of ``tensor``'s field points within half its query diagonal (ascending ids)."""
+    """Nodes of ``tensor``'s field points within its crop radius (ascending ids)."""
     pts = tensor.field_points
-    near = np.linalg.norm(pts, axis=1) <= 0.5 * tensor.query_diagonal_m
+    near = np.linalg.norm(pts, axis=1) <= tensor.crop_radius_m
     return np.unique(grid.node_ids(pts[near]))
 
 
@@ -249,6 +249,7 @@ def build_saliency_descriptor(
         "n_field_points_in": int(n_in), "reduction": float(n_in * n_o) / float(len(counts)),
         "kept_nodes_per_affordance": [len(k) for k in kept],
         "anchor_normals": [[float(x) for x in t.anchor_normal] for t in tensors],
+        "crop_radii_m": [float(t.crop_radius_m) for t in tensors],
         **(meta or {}),
     }  # fmt: skip
     return AgglomeratedDescriptor(

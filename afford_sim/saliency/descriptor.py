@@ -71,7 +71,7 @@ def saliency_descriptor(
         raise ConfigError(f"the data set labels other affordances than the library (differ: "
                           f"{missing}); rebuild the data set from this library")
     rows = np.arange(len(data)) if vote_rows is None else np.asarray(vote_rows, np.int64)
-    grid = NodeGrid(cell_m, max(0.5 * t.query_diagonal_m for t in tensors))
+    grid = NodeGrid(cell_m, max(t.crop_radius_m for t in tensors))
     salient = critical_points(network, data.points[rows])
     n_aff = len(tensors)
     positive = data.labels[rows, :n_aff].astype(bool)

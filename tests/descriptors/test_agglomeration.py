@@ -397,3 +397,24 @@ def test_rotated_descriptor_is_refused(tensors: list[InteractionTensor]) -> None
 def test_config_rejects_bad_values(kwargs: dict[str, object], field: str) -> None:
     with pytest.raises(ConfigError, match=field):
         AgglomerationConfig(**kwargs)  # type: ignore[arg-type]
+
+
+def test_each_affordance_keeps_its_crop_radius(tensors: list[InteractionTensor]) -> None:
+
+    wide = [*tensors[:2], dataclasses.replace(tensors[2], crop_override_m=0.45)]
+    desc = agglomerate(wide, AgglomerationConfig(cell_m=CELL_M))
+    expected = [0.5 * tensors[0].query_diagonal_m, 0.5 * tensors[1].query_diagonal_m, 0.45]
+    np.testing.assert_allclose(desc.crop_radii_m, expected)
+    assert desc.crop_radius_m == pytest.approx(0.45)  # the test crop holds every affordance's
+    # an older file without the radii: the authors' half diagonals
+    meta = {k: v for k, v in desc.meta.items() if k != "crop_radii_m"}
+    old = dataclasses.replace(desc, meta=meta)
+    np.testing.assert_allclose(old.crop_radii_m, 0.5 * desc.query_diagonal_m)
+
+
+def test_crop_radii_survive_the_file(tensors: list[InteractionTensor], tmp_path) -> None:
+    from afford_sim.io.project.agglomerated import read_agglomerated, write_agglomerated
+
+    wide = [*tensors[:2], dataclasses.replace(tensors[2], crop_override_m=0.45)]
+    write_agglomerated(tmp_path / "a.npz", agglomerate(wide, AgglomerationConfig(cell_m=CELL_M)))
+    assert read_agglomerated(tmp_path / "a.npz").crop_radius_m == pytest.approx(0.45)

@@ -83,11 +83,27 @@ def test_every_entry_validates_and_does_not_interpenetrate(catalogue: Catalogue)
 
 def test_shipped_entries_use_the_authors_densities(catalogue: Catalogue) -> None:
     for entry in catalogue:
-        assert (entry.n_object_points, entry.n_scene_points, entry.clip_scale) == (
-            100_000,
-            300_000,
-            2.0,
-        )
+        assert (entry.n_object_points, entry.n_scene_points) == (100_000, 300_000)
+        if entry.affordance != "Fill":  # the authors' clipping and crop
+            assert (entry.clip_scale, entry.crop_radius_m, entry.source) == (2.0, None, None)
+
+
+def test_fill_entries_reach_their_tap(catalogue: Catalogue) -> None:
+    from afford_sim.descriptors.catalogue_placement import entry_pose, scene_source
+    from afford_sim.scenes import build_furniture, build_object
+
+    _, sink = build_furniture("sink_with_tap")
+    for entry in (e for e in catalogue if e.affordance == "Fill"):
+        assert entry.source == "tap_outlet"
+        outlet = scene_source(entry)
+        assert np.allclose(outlet, sink.tap_outlet)
+        pose, anchor = entry_pose(entry)
+        assert np.allclose(anchor, sink.basin_bottom)
+        # the crop about the anchor holds the outlet, the clipping sphere about the container too
+        assert entry.crop_radius_m > np.linalg.norm(outlet - anchor)
+        placed = build_object(entry.object_name).vertices @ pose[:3, :3].T + pose[:3, 3]
+        diag = np.linalg.norm(placed.max(axis=0) - placed.min(axis=0))
+        assert 0.5 * entry.clip_scale * diag >= np.linalg.norm(outlet - placed.mean(axis=0)) - 1e-6
 
 
 def test_placement_kinds_follow_the_affordance(catalogue: Catalogue) -> None:
@@ -95,7 +111,7 @@ def test_placement_kinds_follow_the_affordance(catalogue: Catalogue) -> None:
         expected = AnchorPlacement if entry.affordance == "Place" else PosePlacement
         assert isinstance(entry.placement, expected), entry.name
     anchors = {e.affordance: e.placement.anchor for e in catalogue if e.affordance != "Place"}
-    assert anchors["Fill"] == "tap_outlet"
+    assert anchors["Fill"] == "basin_bottom"
     assert anchors["Sit"] == "seat"
 
 
@@ -110,7 +126,7 @@ def test_fill_containers_stand_under_the_tap(catalogue: Catalogue) -> None:
         T, anchor = entry_pose(entry)
         opening = transform_points(T, object_spec(entry.object_name).parts["cavity"].point[None])
         np.testing.assert_allclose(opening[0, :2], sink.tap_outlet[:2], atol=1e-6)
-        np.testing.assert_allclose(anchor, sink.tap_outlet)
+        np.testing.assert_allclose(anchor, sink.basin_bottom)  # where the container rests
         assert opening[0, 2] < sink.tap_outlet[2]
         np.testing.assert_allclose(T[:3, :3] @ [0, 0, 1], [0, 0, 1], atol=1e-12)  # opening up
 

@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from afford_sim.descriptors.keypoints import SAMPLERS, keypoint_weights, sample_keypoints
+from afford_sim.descriptors.keypoints import (
+    SAMPLERS,
+    keypoint_weights,
+    sample_keypoints,
+    sample_source_keypoints,
+)
 from afford_sim.errors import ConfigError
 
 
@@ -93,3 +98,33 @@ def test_keypoint_weights_in_unit_range(magnitudes: np.ndarray) -> None:
     order = np.argsort(magnitudes)
     assert np.all(np.diff(w[order]) <= 0)
     np.testing.assert_allclose(np.polyfit(magnitudes, w, 1)[0], -1 / np.ptp(magnitudes))
+
+
+# --- keypoints of an example with a source (Fill) ---------------------------------------------
+
+
+@pytest.mark.parametrize("sampler", SAMPLERS)
+@pytest.mark.parametrize("share", [0.3, 0.5, 0.7])
+def test_source_sampling_puts_the_share_of_keypoints_and_weight_on_the_source(
+    rng: np.random.Generator, sampler: str, share: float
+) -> None:
+    # millimetre vectors under a base (many) and 10-20 cm vectors up to a tap (few)
+    mags = np.concatenate([rng.uniform(0.001, 0.01, 20000), rng.uniform(0.1, 0.2, 3000)])
+    linked = np.arange(len(mags)) >= 20000
+    idx, w = sample_source_keypoints(mags, linked, 512, sampler, share, np.random.default_rng(1))
+    assert len(np.unique(idx)) == 512 and np.all(np.diff(mags[idx]) >= 0)
+    assert linked[idx].sum() == round(share * 512)
+    assert np.all((w >= 0) & (w <= 1))
+    assert w[linked[idx]].sum() / w.sum() == pytest.approx(share, abs=1e-9)
+    # the plain sampler would keep (almost) no source keypoint: that is what this fixes
+    assert linked[sample_keypoints(mags, 512, "weighted", np.random.default_rng(1))].sum() < 10
+
+
+def test_source_sampling_refuses_an_unseen_source(rng: np.random.Generator) -> None:
+    mags = rng.uniform(0.001, 0.2, 2000)
+    linked = np.zeros(len(mags), dtype=bool)
+    linked[:10] = True
+    with pytest.raises(ConfigError, match=r"near the source.*crop radius"):
+        sample_source_keypoints(mags, linked, 512, "weighted", 0.5, rng)
+    with pytest.raises(ConfigError, match="source_share"):
+        sample_source_keypoints(mags, ~linked, 512, "weighted", 1.0, rng)

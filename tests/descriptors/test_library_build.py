@@ -99,7 +99,7 @@ def test_train_entry_is_deterministic_and_independent_of_other_builds(catalogue:
 
 
 def test_train_entry_meta_records_the_library_key(catalogue: Catalogue) -> None:
-    entry = _small(catalogue, "Fill-cup")
+    entry = _small(catalogue, "Hang-mug")
     tensor = train_entry(entry, 7)
     meta = tensor.meta
     assert is_current(meta, entry, 7)
@@ -109,9 +109,9 @@ def test_train_entry_meta_records_the_library_key(catalogue: Catalogue) -> None:
     assert meta["library"]["field_subsample"] == FIELD_SUBSAMPLE
     assert meta["library"]["entry_hash"] == entry.content_hash()
     assert library_key(entry, 7).items() <= meta["library"].items()
-    assert meta["catalogue_entry"]["name"] == "Fill-cup"
+    assert meta["catalogue_entry"]["name"] == "Hang-mug"
     assert meta["params"]["n_scene_points"] == SMALL["n_scene_points"]
-    assert meta["affordance"] == "Fill"
+    assert meta["affordance"] == "Hang"
     assert len(meta["sources"]["scene"]["mesh_sha256"]) == 64
 
 

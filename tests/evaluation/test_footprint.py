@@ -30,4 +30,6 @@ def test_footprint_from_catalogue_entries() -> None:
     assert bowl.base_anchor == pytest.approx([0.0, 0.0, 0.003], abs=1e-6)  # lifted 3 mm
     assert 0.05 < bowl.radius_m < 0.1 and 0.03 < bowl.height_m < 0.08
     cup = footprint_from_entry(entries["Fill-cup"], n_points=200)
-    assert cup.base_anchor[2] < -0.2  # the anchor is the tap outlet, the cup well below it
+    # the anchor is the basin floor under the outlet: the cup stands on it, 3 mm clear
+    assert cup.base_anchor[2] == pytest.approx(0.003, abs=1e-6)
+    assert np.linalg.norm(cup.base_anchor[:2]) < 0.01

@@ -12,7 +12,7 @@ import pytest
 from afford_sim.descriptors.detection import score_test_points
 from afford_sim.descriptors.keypoints import SAMPLERS
 from afford_sim.descriptors.tensor import FORMAT_VERSION, InteractionTensor
-from afford_sim.errors import FileFormatError, InputFileError
+from afford_sim.errors import ConfigError, FileFormatError, InputFileError
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.transforms import random_rigid_transform
 from afford_sim.io.project.tensor import read_tensor, write_tensor
@@ -209,3 +209,27 @@ def test_write_needs_npz_extension(tmp_path: Path, place_bowl_tensor: Interactio
         write_tensor(path, place_bowl_tensor)
     assert_names_file(err, path)
     assert not path.exists()
+
+
+def test_a_crop_set_at_training_survives_the_file(
+    tmp_path: Path, place_bowl_tensor: InteractionTensor
+) -> None:
+    import dataclasses
+
+    assert "crop_radius_m" not in _arrays(_write(tmp_path, place_bowl_tensor))  # the authors'
+    wide = dataclasses.replace(place_bowl_tensor, crop_override_m=0.45)
+    back = read_tensor(_write(tmp_path, wide, "wide.npz"))
+    assert back.crop_override_m == 0.45 and back.crop_radius_m == 0.45
+    assert read_tensor(_write(tmp_path, place_bowl_tensor)).crop_radius_m == pytest.approx(
+        0.5 * place_bowl_tensor.query_diagonal_m
+    )
+    bad = _arrays(_write(tmp_path, wide, "bad.npz"))
+    bad["crop_radius_m"] = np.float64(-1.0)
+    np.savez(tmp_path / "bad.npz", **bad)
+    with pytest.raises(ConfigError, match="crop_radius_m"):
+        read_tensor(tmp_path / "bad.npz")
+
+
+def _write(tmp_path: Path, tensor: InteractionTensor, name: str = "t.npz") -> Path:
+    write_tensor(tmp_path / name, tensor)
+    return tmp_path / name

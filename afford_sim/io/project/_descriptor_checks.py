@@ -186,6 +186,8 @@ def check_tensor(tensor: InteractionTensor, path: Path | str, remedy: str) -> No
     """
     check_n_orientations(tensor.n_orientations, path, remedy)
     _lengths(tensor.query_diagonal_m, "query_diagonal_m", path, remedy)
+    if tensor.crop_override_m is not None:
+        _lengths(tensor.crop_override_m, "crop_radius_m", path, remedy)
     _lengths(tensor.voxel_m, "voxel_m", path, remedy)
     _rigid(tensor.T_anchor_object, "T_anchor_object", path, remedy)
     R = np.eye(4)

@@ -16,6 +16,8 @@ key                            shape        content
 ``n_orientations``             () int64     yaw orientations
 ``blocked_voxels``             (m, 3) int64 free-space voxels of the object (our addition)
 ``voxel_m``                    ()           their edge
+``crop_radius_m``              ()           optional: the crop radius set at training (Fill);
+                                            absent: half ``query_diagonal_m``
 ``<sampler>_points``           (n, 3)       keypoints, sampler in ``weighted``, ``uniform``
 ``<sampler>_vectors``          (n, 3)       their provenance vectors (unrotated)
 ``<sampler>_weights``          (n,)         their weights in [0, 1]
@@ -89,6 +91,8 @@ def write_tensor(path: PathLike, tensor: InteractionTensor) -> None:
         "blocked_voxels": tensor.blocked_voxels.astype(np.int64),
         "voxel_m": np.float64(tensor.voxel_m),
     }
+    if tensor.crop_override_m is not None:
+        arrays["crop_radius_m"] = np.float64(tensor.crop_override_m)
     for name, ks in tensor.keypoints.items():
         arrays[f"{name}_points"] = ks.points
         arrays[f"{name}_vectors"] = ks.vectors
@@ -182,6 +186,9 @@ def read_tensor(path: PathLike) -> InteractionTensor:
             blocked_voxels=_get(data, "blocked_voxels", p, (None, 3), "i").astype(np.int64),
             voxel_m=float(_get(data, "voxel_m", p, ())),
             R_world_descriptor=_get(data, "R_world_descriptor", p, (3, 3)).astype(np.float64),
+            crop_override_m=(
+                float(_get(data, "crop_radius_m", p, ())) if "crop_radius_m" in data.files else None
+            ),
             meta=meta,
         )
     check_tensor(tensor, p, _REBUILD)
