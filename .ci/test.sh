@@ -19,11 +19,12 @@ mypy afford_sim
 # slow, real-data and rendering tests first (exit code 5 = none selected is not a failure),
 # then the fast default suite, whose summary line closes the run
 pytest -q -m "slow or render" || [ $? -eq 5 ]
-# the solids code has a branch per manifold3d API: run its tests on the newest major the bounds
-# admit too (4.x; constraints.txt pins 3.5.5, with which the library was built)
+# the solids code and the collision-piece refinement have a branch per manifold3d API: run their
+# tests on the newest major the bounds admit too (4.x; constraints.txt pins 3.5.5, with which the
+# library was built)
 new_m3=$(mktemp -d)
 python -m pip install -q --no-deps --target "$new_m3" "manifold3d>=4,<5"
 PYTHONPATH="$new_m3" python -c "import manifold3d; assert not hasattr(manifold3d, 'FillRule'), 'not 4.x'"
-PYTHONPATH="$new_m3" pytest -q -p no:cacheprovider tests/scenes
+PYTHONPATH="$new_m3" pytest -q -p no:cacheprovider tests/scenes tests/validation/test_tight_pieces.py
 rm -rf "$new_m3"
 pytest -q

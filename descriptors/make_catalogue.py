@@ -26,6 +26,12 @@ How the poses are found (all in the scene object's frame, metres):
   hook wire 6 mm in radius). Cap and hat hang by the crown: opening towards the wall, lowered onto
   the hook's tip until 3 mm clear. Anchor: the hook's saddle or the rail's top.
 - Sit: human-sitting lowered onto the stool seat until 3 mm clear. Anchor: the seat.
+- Settled (issue 11): every Hang example, and Place-umbrella (which stood on its ferrule), is
+  then released in MuJoCo on its scene object (collision pieces within 1 mm of both meshes,
+  viscous damping so that it stops swinging; ``afford_sim.validation.equilibrium``), and the
+  pose it comes to rest at, lifted clear (3 mm, or the lift that leaves the widest gap, 0.2-3
+  mm), is the catalogue's: a descriptor can only predict
+  poses like its example's, and these are poses the physics check confirms. MuJoCo 4.0.1.
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from afford_sim.descriptors.tensor import place_on_anchor
 from afford_sim.geometry.rotations import rpy_matrix
 from afford_sim.geometry.transforms import make_pose
 from afford_sim.scenes import build_furniture, build_object, object_spec
@@ -71,7 +78,7 @@ PLACE_NOTES = {
     "bin": "no floor scene object exists: stands on the table",
     "bucket": "no floor scene object exists: stands on the table",
     "plant": "no floor scene object exists: stands on the table",
-    "umbrella": "upright on its ferrule, as the object frame has it",
+    "umbrella": "upright on its ferrule, as the object frame has it",  # not used: settled
     "coat-hanger": "upright on its shoulders, as the object frame has it",
 }
 FILL = "bin bowl bucket cup glass mug pitcher saucepan".split()
@@ -185,6 +192,58 @@ def _pose_entry(aff, obj, scene, anchor, pose, note, extra="") -> tuple[str, flo
     return text, gap
 
 
+PLACE_SETTLED = {
+    "umbrella": "released upright on its ferrule (the object frame's pose), which no umbrella "
+    "keeps: it topples",
+    "marker": "released lying on the shelf (the object frame's pose); its cap is wider than its "
+    "barrel, so it rolls in a circle before it stops",
+}
+"""Place examples whose object-frame pose is no equilibrium; they rest where they settle."""
+SETTLED_NOTE = "; then let come to rest under gravity in MuJoCo (damped) and lifted clear"
+
+
+def _settled(obj: str, scene: str, pose: np.ndarray) -> np.ndarray:
+    """Where ``obj`` released at ``pose`` on ``scene`` comes to rest, lifted by LIFT.
+
+    A geometric placement is no equilibrium (a mug on its hook swings by ~50 degrees), and a
+    descriptor can only predict poses like its example's, so the examples are the poses the
+    physics check confirms (issue 11). Collision pieces within 1 mm of both meshes.
+    """
+    from afford_sim.validation import ValidationConfig, build_physics_scene
+    from afford_sim.validation.equilibrium import rest_pose
+    from afford_sim.validation.rigid_body import default_cache_dir, object_convex_pieces
+    from afford_sim.validation.tight_pieces import tight_pieces_cached
+
+    config = ValidationConfig()
+    mesh, _ = build_furniture(scene)
+    parts = tight_pieces_cached(mesh, object_convex_pieces(mesh, config, preprocess="off"),
+                                config.collision_tolerance_m, default_cache_dir())  # fmt: skip
+    physics = build_physics_scene(
+        {f"{scene}/{k}": p for k, p in enumerate(parts)}, build_object(obj), config,
+        density_kg_m3=object_spec(obj).density_kg_m3,
+    )  # fmt: skip
+    rest = rest_pose(physics, pose, config)
+    if not rest.at_rest or not rest.touching:
+        raise SystemExit(f"{obj} on {scene}: does not come to rest on it ({rest})")
+    # move it clear: 3 mm up, or the smallest motion (up, and sideways off a wall it leans on)
+    # that leaves the widest gap up to 3 mm (a saucepan's hanging hole is 0.8 mm wider than the
+    # hook through it, and the pan rests against the wall)
+    scene_mesh, obj_mesh = build_furniture(scene)[0], build_object(obj)
+    moves = [np.array([0.0, 0.0, z]) for z in (LIFT, 0.002, 0.001, 0.0004, 0.0002)]
+    moves += [np.array([x, y, z]) for z in (0.0, 0.0002, 0.0004, 0.001) for h in (0.001, 0.002)
+              for x, y in ((h, 0.0), (-h, 0.0), (0.0, h), (0.0, -h))]  # fmt: skip
+    best = None
+    for move in moves:
+        out = rest.T_world_object.copy()
+        out[:3, 3] += move
+        gap = min(mesh_gap(scene_mesh, obj_mesh, out), LIFT)
+        key = (round(gap, 5), -float(np.linalg.norm(move)))
+        if best is None or key > best[0]:
+            best = (key, out)
+    assert best is not None
+    return best[1]
+
+
 def _fill_reach(obj: str, pose: np.ndarray, sink) -> str:
     """Catalogue lines that make a Fill example see its tap: source, crop and clipping radius."""
     vertices = build_object(obj).vertices
@@ -232,9 +291,9 @@ def main() -> None:
         top = _inner_top(mesh, rotation, object_spec(obj).parts[part].point)
         # "Along the arm, towards the support": +y for the hooks that point to -y.
         offset = np.array([0.0, shift, LIFT])
-        pose = make_pose(rotation, a + offset - top)
+        pose = _settled(obj, scene, make_pose(rotation, a + offset - top))
         texts[f"Hang-{obj}"], gaps[f"Hang-{obj}"] = _pose_entry(
-            "Hang", obj, scene, anchor, pose, note
+            "Hang", obj, scene, anchor, pose, note + SETTLED_NOTE
         )
     # Hang-saucepan: handle straight up, hole axis along the wall hook's arm (y).
     tilt = math.radians(12.0)
@@ -247,26 +306,29 @@ def main() -> None:
     _, hook = build_furniture("wall_hook")
     top = _inner_top(mesh, rotation, hole.point)
     pose = make_pose(rotation, hook.hook + np.array([0.0, 0.01, 0.0002]) - top)
+    pose = _settled("saucepan", "wall_hook", pose)
     texts["Hang-saucepan"], gaps["Hang-saucepan"] = _pose_entry(
         "Hang",
         "saucepan",
         "wall_hook",
         "hook",
         pose,
-        "handle up, the wall hook's arm through the hanging hole 1 cm in from the saddle",
+        "handle up, the wall hook's arm through the hanging hole 1 cm in from the saddle"
+        + SETTLED_NOTE,
     )
     # Hang-cap, Hang-hat: crown opening towards the wall, lowered onto the hook's tip.
     hook_mesh, _ = build_furniture("wall_hook")
     for obj, x in (("cap", 0.04), ("hat", 0.0)):
         rotation = rpy_matrix(math.pi / 2, 0.0, 0.0)
         pose = _lower(build_object(obj), hook_mesh, rotation, (x, -0.013), 1.60, 1.50)
+        pose = _settled(obj, "wall_hook", pose)
         texts[f"Hang-{obj}"], gaps[f"Hang-{obj}"] = _pose_entry(
             "Hang",
             obj,
             "wall_hook",
             "hook",
             pose,
-            "crown opening towards the wall, resting on the hook's tip",
+            "crown opening towards the wall, resting on the hook's tip" + SETTLED_NOTE,
         )
     # Sit: lowered onto the stool seat.
     stool_mesh, stool = build_furniture("stool")
@@ -287,6 +349,15 @@ def main() -> None:
     for scene, names in PLACE.items():
         for obj in names.split():
             note = PLACE_NOTES.get(obj, "")
+            if obj in PLACE_SETTLED:  # no stable pose in its own frame: where it comes to rest
+                anchor = ANCHOR_OF[scene]
+                start = place_on_anchor(build_object(obj).vertices,
+                                        build_furniture(scene)[1].points()[anchor], LIFT)
+                pose = _settled(obj, scene, start)
+                texts[f"Place-{obj}"], gaps[f"Place-{obj}"] = _pose_entry(
+                    "Place", obj, scene, anchor, pose, PLACE_SETTLED[obj] + SETTLED_NOTE
+                )
+                continue
             texts[f"Place-{obj}"] = (
                 f'[[entry]]\nname = "Place-{obj}"\naffordance = "Place"\nobject = "{obj}"\n'
                 f'scene = "{scene}"\n'

@@ -7,7 +7,9 @@ ship with the checkout, named by the content hash that
 :func:`afford_sim.validation.rigid_body.object_convex_pieces` computes (vertex and face bytes and
 the decomposition threshold of the default :class:`~afford_sim.validation.ValidationConfig`). A
 changed object builder changes the hash: the stale file is then simply not used (and this script
-should be re-run). Usage::
+should be re-run). Each object's pieces refined to the default ``collision_tolerance_m`` (every
+hull within 1 mm of the mesh, :func:`afford_sim.validation.rigid_body.collision_pieces`) ship as
+``tight-<sha256>.npz`` beside them. Usage::
 
     python envs/build_collision_cache.py [--out envs/collision_cache]
 """
@@ -22,7 +24,9 @@ from pathlib import Path
 from afford_sim.io.atomic import atomic_open
 from afford_sim.scenes import build_object, object_names
 from afford_sim.validation import ValidationConfig
-from afford_sim.validation.rigid_body import _cache_key, object_convex_pieces
+from afford_sim.validation.rigid_body import _cache_key, _write_cached_pieces, object_convex_pieces
+from afford_sim.validation.tight_pieces import _key as tight_key
+from afford_sim.validation.tight_pieces import refine_pieces
 
 _ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,8 +45,16 @@ def main() -> None:
         pieces = object_convex_pieces(mesh, config, cache_dir=args.out)
         key = _cache_key(mesh, config.decomposition_threshold)
         shipped = (args.out / f"{key}.npz").is_file()
-        index[name] = {"sha256": key if shipped else None, "n_pieces": len(pieces)}
-        print(f"{name:18s} {len(pieces):3d} pieces {time.perf_counter() - t0:5.1f} s", flush=True)
+        tight = refine_pieces(mesh, pieces, config.collision_tolerance_m)
+        path = args.out / f"tight-{tight_key(mesh, pieces, config.collision_tolerance_m)}.npz"
+        _write_cached_pieces(path, tight.pieces)  # what collision_pieces reads
+        index[name] = {"sha256": key if shipped else None, "n_pieces": len(pieces),
+                       "n_tight_pieces": len(tight.pieces),
+                       "within_tolerance": tight.within_tolerance}  # fmt: skip
+        bound = f"within {config.collision_tolerance_m * 1000:g} mm"
+        what = f"{len(tight.pieces):3d} {bound}" if tight.within_tolerance else f"not {bound}"
+        print(f"{name:18s} {len(pieces):3d} pieces, {what}, {time.perf_counter() - t0:5.1f} s",
+              flush=True)  # fmt: skip
     with atomic_open(args.out / "index.json") as fh:
         fh.write(json.dumps(index, indent=1, sort_keys=True).encode("utf-8"))
 

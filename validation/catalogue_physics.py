@@ -5,9 +5,10 @@ A descriptor can only predict poses like its example's: an example that MuJoCo d
 physics check wherever they are found. This drops every Place/Hang/Fill example of
 ``descriptors/catalogue.toml`` at its own pose on its own scene object (CoACD pieces, without
 CoACD's remeshing, which thickens thin hooks by millimetres, of
-:func:`afford_sim.scenes.build_furniture`'s mesh; floor-less, so a falling object keeps falling)
-with the default :class:`~afford_sim.validation.ValidationConfig` and reports the verdicts. A Fill
-example's source is its anchor, the tap outlet it was trained under.
+:func:`afford_sim.scenes.build_furniture`'s mesh, refined like the query object's until every
+hull lies within 1 mm of its mesh; floor-less, so a falling object keeps falling) with the
+default :class:`~afford_sim.validation.ValidationConfig` and reports the verdicts. A Fill
+example's source is the tap outlet its entry names (``source``).
 
 Usage::
 
@@ -27,14 +28,15 @@ from typing import Any
 
 import numpy as np
 
-from afford_sim.descriptors.catalogue_placement import entry_pose
+from afford_sim.descriptors.catalogue_placement import entry_pose, scene_source
 from afford_sim.io.atomic import atomic_open
 from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue
 from afford_sim.kinds import kind_of
 from afford_sim.scenes import build_furniture, build_object, object_spec
 from afford_sim.validation import ValidationConfig, build_physics_scene, validate_pose_in
 from afford_sim.validation.criteria import FillOpening
-from afford_sim.validation.rigid_body import object_convex_pieces
+from afford_sim.validation.rigid_body import default_cache_dir, object_convex_pieces
+from afford_sim.validation.tight_pieces import tight_pieces_cached
 
 _ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,13 +59,16 @@ def main() -> None:
         if entry.scene not in scenes:
             mesh, _ = build_furniture(entry.scene)
             parts = object_convex_pieces(mesh, config, preprocess="off")  # closed, built here
+            # refined like the query objects: hooks and rails within 1 mm of their meshes
+            parts = tight_pieces_cached(mesh, parts, config.collision_tolerance_m,
+                                        default_cache_dir())  # fmt: skip
             scenes[entry.scene] = {f"{entry.scene}/{k}": p for k, p in enumerate(parts)}
-        T, anchor = entry_pose(entry)
+        T, _ = entry_pose(entry)
         physics = build_physics_scene(
             scenes[entry.scene], build_object(entry.object_name), config,
             density_kg_m3=object_spec(entry.object_name).density_kg_m3,
         )  # fmt: skip
-        source = anchor if entry.affordance == "Fill" else None  # Fill anchors: the tap outlet
+        source = scene_source(entry)  # Fill: the tap outlet; None for the other kinds
         cavity = object_spec(entry.object_name).parts.get("cavity")
         opening = None if cavity is None else FillOpening(np.asarray(cavity.center), cavity.radius)
         v = validate_pose_in(physics, T, entry.affordance, config, sources_world=source,

@@ -105,6 +105,9 @@ class EvaluationScene:
         Ground truth per affordance; affordances without truth in this scene are absent.
     pieces : dict of str to (k, 3) float64
         Static convex collision pieces, world frame, metres.
+    sources_world : (s, 3) float64 or None
+        The scene's liquid sources (annotated tap outlets) a Fill is checked under; ``None``
+        where there are none (a Fill there is ``"not_checkable"``).
     """
 
     name: str
@@ -116,6 +119,7 @@ class EvaluationScene:
     tags: list[str]
     labels: dict[str, NDArray[np.bool_]]
     pieces: dict[str, Points3]
+    sources_world: Points3 | None = None
 
 
 def score_variants(
@@ -248,7 +252,8 @@ def top_k_verdicts(
             picks[v] = keys
         try:
             checker = engine.checker(collision, build_object(tensor.object_name))
-            results = checker.check_many(list(jobs.values()), name, threads=threads)
+            results = checker.check_many(list(jobs.values()), name,
+                                         sources_world=scene.sources_world, threads=threads)
         except SimulationError as err:
             log.warning("%s %s: physics model failed (%s); no verdicts", scene.name, name, err)
             continue

@@ -76,8 +76,10 @@ def room_scene(
                                          k=_PLANE_NEIGHBOURS)  # fmt: skip
     labels = {n: affordance_labels(room.truth, on_plane, fp, config)
               for n, fp in zip(detectors.names, detectors.footprints, strict=True)}  # fmt: skip
+    taps = room.scene.annotations.taps
+    sources = np.array([t.point for t in taps], dtype=np.float64).reshape(-1, 3) if taps else None
     return EvaluationScene(f"{kind}-seed{seed}", kind, split, room.cloud, on_plane, normals, tags,
-                           labels, scene_pieces(room.scene))  # fmt: skip
+                           labels, scene_pieces(room.scene), sources)  # fmt: skip
 
 
 def capture_scene(

@@ -366,6 +366,7 @@ def simulate_scan(
     obstacles: Array,
     config: ScanConfig | None = None,
     rng: np.random.Generator | None = None,
+    extra_poses: Poses | None = None,
 ) -> Scan:
     """Scan a scene: place cameras, render depth, apply the sensor model, fuse.
 
@@ -381,6 +382,9 @@ def simulate_scan(
         Scan settings; defaults to :class:`ScanConfig()`.
     rng : numpy.random.Generator, optional
         Source of the camera jitter and of the noise; ``None`` means ``default_rng()``.
+    extra_poses : (k, 4, 4) float64, optional
+        More cameras (``T_world_camera``, OpenCV optical frame) after the ring's, e.g. views into
+        a sink (:func:`afford_sim.scenes.depth.look_at`).
 
     Returns
     -------
@@ -390,13 +394,15 @@ def simulate_scan(
     config = ScanConfig() if config is None else config
     rng = np.random.default_rng() if rng is None else rng
     poses = place_cameras(room_size_m, obstacles, config, rng)
+    if extra_poses is not None and len(extra_poses):
+        poses = np.concatenate([poses, np.asarray(extra_poses, dtype=np.float64).reshape(-1, 4, 4)])
     t0 = time.perf_counter()
     depths = render_depth(mjcf_xml, poses, config.intrinsics)
     t1 = time.perf_counter()
     scan = fuse_views(depths, poses, config, rng)
     t2 = time.perf_counter()
     scan.stats.update(
-        {"render_s": t1 - t0, "fuse_s": t2 - t1, "views_per_s": config.n_views / max(t1 - t0, 1e-9)}
+        {"render_s": t1 - t0, "fuse_s": t2 - t1, "views_per_s": len(poses) / max(t1 - t0, 1e-9)}
     )
     log.debug("scan: %s", scan.stats)
     return scan

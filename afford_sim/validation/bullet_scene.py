@@ -19,7 +19,7 @@ from afford_sim.errors import ConfigError, DependencyNotInstalled, SimulationErr
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.rotations import matrix_to_quat, quat_to_matrix
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.rigid_body import mass_properties, object_convex_pieces
+from afford_sim.validation.rigid_body import collision_pieces, mass_properties
 from afford_sim.validation.support import SceneHulls
 
 __all__ = ["CONTACT_MARGIN_M", "BulletScene", "build_bullet_scene", "require_pybullet"]
@@ -261,7 +261,7 @@ def build_bullet_scene(
     pieces = {str(n): check_points(v, f"pieces_world[{n!r}]", min_count=4)
               for n, v in pieces_world.items()}  # fmt: skip
     mass, com, inertia = mass_properties(object_mesh, density)
-    object_pieces = object_convex_pieces(object_mesh, config, cache_dir)
+    object_pieces = collision_pieces(object_mesh, config, cache_dir)
     evals, evecs = np.linalg.eigh(0.5 * (inertia + inertia.T))
     if np.linalg.det(evecs) < 0:
         evecs[:, 0] *= -1.0

@@ -109,6 +109,11 @@ class ValidationConfig:
     decomposition_threshold : float
         CoACD concavity threshold (dimensionless, relative to the object's size); lower gives
         more, tighter pieces.
+    collision_tolerance_m : float
+        How far a query object's collision hulls may reach outside its mesh, metres (0.001):
+        CoACD's pieces are refined until they do not
+        (:func:`~afford_sim.validation.rigid_body.collision_pieces`); 0 keeps CoACD's as they
+        come.
     """
 
     timestep_s: float = 0.002
@@ -143,6 +148,7 @@ class ValidationConfig:
     max_speed_m_s: float = 100.0
     convex_volume_ratio: float = 0.98
     decomposition_threshold: float = 0.05
+    collision_tolerance_m: float = 0.001
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -13,9 +13,10 @@ stable only when the conditions that simulation benchmarks of placement converge
   rest on a Kinect table patch, in both engines); an object leaning on something else than its
   support, or not at rest, still fails;
 - **balanced**: its centre of mass lies over the support's footprint, the convex hull of the
-  support's contact points seen from above, within ``com_footprint_margin_m`` (a hanging
-  object's footprint is the short line where it touches the hook: its centre of mass hangs
-  under it);
+  support's contact points seen from above, within ``com_footprint_margin_m``; a hanging
+  object is balanced when its centre of mass hangs below the highest contact that pushes it up
+  (it may lean on the wall behind its hook, which then holds it away from the point under the
+  hook: a saucepan hung by its handle against a wall);
 
 and then the affordance's own criterion (:func:`affordance_failure`): touching its support and
 not the floor; Hang: not standing on anything below; Fill: the opening within
@@ -172,6 +173,8 @@ def measure_stability(
     final_speed_m_s: float,
     support: str,
     inferred: bool,
+    *,
+    hanging: bool = False,
 ) -> Stability:
     """Measure the stability conditions from the support's contacts (see the module docstring).
 
@@ -189,6 +192,9 @@ def measure_stability(
         Support part or geom name (``""``: any scene geom).
     inferred : bool
         Whether ``support`` is an inferred part name (matched by part).
+    hanging : bool
+        A Hang: balanced when the centre of mass hangs below the highest contact that pushes
+        up (it may lean on a wall behind the hook); otherwise it must lie over the footprint.
 
     Returns
     -------
@@ -198,10 +204,12 @@ def measure_stability(
     pushing = [c for c in carried if float(np.linalg.norm(c.force)) > 0.0]
     force_z = float(sum(c.force[2] for c in pushing))
     xy = np.array([c.position[:2] for c in pushing]).reshape(-1, 2)
+    lifting = [float(c.position[2]) for c in pushing if c.force[2] > 0.0]
+    hangs = hanging and bool(lifting) and float(com_world[2]) < max(lifting)
     return Stability(
         final_speed_m_s=float(final_speed_m_s),
         support_force_ratio=force_z / (mass_kg * GRAVITY_M_S2),
-        footprint_distance_m=footprint_distance(np.asarray(com_world)[:2], xy),
+        footprint_distance_m=0.0 if hangs else footprint_distance(np.asarray(com_world)[:2], xy),
     )
 
 

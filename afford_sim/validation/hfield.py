@@ -29,7 +29,7 @@ from afford_sim.errors import ConfigError, SimulationError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.mujoco_scene import OBJECT_PREFIX, PhysicsScene
-from afford_sim.validation.rigid_body import mass_properties, object_convex_pieces
+from afford_sim.validation.rigid_body import collision_pieces, mass_properties
 from afford_sim.validation.scan_patch import HeightPatch, ScanPatchConfig, patch_samples
 
 _MEMORY = "64M"
@@ -162,7 +162,7 @@ def build_scan_physics(
             "water is 1000, ceramic about 2400"
         )
     mass, com, inertia = mass_properties(object_mesh, density)
-    pieces = object_convex_pieces(object_mesh, config, cache_dir)
+    pieces = collision_pieces(object_mesh, config, cache_dir)
     centroid, radius = object_radius(object_mesh)
     tc, cell = patch_config.tile_cells, patch_config.cell_m
     n = patch_samples(radius, patch_config)

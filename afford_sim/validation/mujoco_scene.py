@@ -3,10 +3,11 @@
 MuJoCo collides a mesh geom as the convex hull of its vertices, so everything here is convex
 pieces: the scene arrives as named convex pieces (the procedural scenes of
 :mod:`afford_sim.scenes.rooms.generate` are built that way; see :func:`scene_pieces`), and a concave
-query object is split with CoACD (:func:`~afford_sim.validation.rigid_body.object_convex_pieces`,
-cached by content hash). The object's mass and inertia come from its own closed mesh
-(:func:`~afford_sim.validation.rigid_body.mass_properties`), not from the overlapping hulls. Scene
-geoms keep their piece names; object geoms are ``"object/<k>"``.
+query object is split with CoACD and refined until every hull lies within 1 mm of its mesh
+(:func:`~afford_sim.validation.rigid_body.collision_pieces`, cached by content hash). The
+object's mass and inertia come from its own closed mesh
+(:func:`~afford_sim.validation.rigid_body.mass_properties`), not from the overlapping hulls.
+Scene geoms keep their piece names; object geoms are ``"object/<k>"``.
 
 The free body's frame is the object frame, so the body pose *is* ``T_world_object``. mujoco is
 imported inside functions only.
@@ -27,7 +28,7 @@ from afford_sim.errors import ConfigError, SimulationError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.rotations import matrix_to_quat, quat_to_matrix
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.rigid_body import mass_properties, object_convex_pieces
+from afford_sim.validation.rigid_body import collision_pieces, mass_properties
 from afford_sim.validation.support import SceneHulls
 
 if TYPE_CHECKING:
@@ -105,6 +106,9 @@ def build_mjcf(
     lines = [
         '<mujoco model="afford_sim_validation">',
         '  <compiler angle="radian"/>',
+        # objects refined to 1 mm have up to a few hundred pieces; their contacts with a
+        # table can outgrow the automatic arena (13 MB), which MuJoCo reports as a warning
+        '  <size memory="64M"/>',
         f'  <option timestep="{config.timestep_s!r}" cone="{cone}" '
         f'noslip_iterations="{config.noslip_iterations}" gravity="0 0 -9.81"/>',
         f'  <default><geom condim="6" friction="{_numbers(np.array(config.friction))}"/></default>',
@@ -236,7 +240,7 @@ def build_physics_scene(
         Object density; ``config.density_kg_m3`` by default.
     cache_dir : str or Path, optional
         Cache of convex decompositions (see
-        :func:`~afford_sim.validation.rigid_body.object_convex_pieces`).
+        :func:`~afford_sim.validation.rigid_body.collision_pieces`).
     surface_pieces : collection of str
         Names of pieces that approximate a scanned surface (no trustworthy inside): a pose
         starting in them is lifted out instead of being ``"penetrating"``.
@@ -267,7 +271,7 @@ def build_physics_scene(
             "water is 1000, ceramic about 2400"
         )
     mass, com, inertia = mass_properties(object_mesh, density)
-    object_pieces = object_convex_pieces(object_mesh, config, cache_dir)
+    object_pieces = collision_pieces(object_mesh, config, cache_dir)
     xml = build_mjcf(pieces, object_pieces, mass, com, inertia, config)
     try:
         model = mujoco.MjModel.from_xml_string(xml)

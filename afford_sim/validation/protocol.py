@@ -361,7 +361,7 @@ def _settle_and_judge(
     contacts = engine.touching()
     stability = measure_stability(engine.contact_forces(), engine.centre_of_mass(),
                                   engine.mass_kg, engine.velocities()[0], support,
-                                  inferred)  # fmt: skip
+                                  inferred, hanging=kind == "hang")  # fmt: skip
     held = PoseValidation(
         "unstable", "", dt, dr, t_settle, ht, hr, contacts, depth_m, release_lift_m=lift_m,
         final_speed_m_s=stability.final_speed_m_s,

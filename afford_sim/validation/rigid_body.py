@@ -27,7 +27,7 @@ from afford_sim.errors import ConfigError, DependencyNotInstalled, ShapeError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
 
-__all__ = ["default_cache_dir", "mass_properties", "object_convex_pieces"]
+__all__ = ["collision_pieces", "default_cache_dir", "mass_properties", "object_convex_pieces"]
 
 log = logging.getLogger(__name__)
 
@@ -195,3 +195,39 @@ def object_convex_pieces(
     _write_cached_pieces(path, pieces)
     log.debug("decomposed %d faces into %d convex pieces -> %s", len(mesh.faces), len(pieces), path)
     return pieces
+
+
+def collision_pieces(
+    mesh: TriangleMesh,
+    config: ValidationConfig | None = None,
+    cache_dir: str | Path | None = None,
+) -> tuple[Points3, ...]:
+    """Convex pieces a query object collides as: CoACD's, refined to an absolute tolerance.
+
+    :func:`object_convex_pieces`, then, when ``config.collision_tolerance_m > 0`` (1 mm by
+    default), :func:`~afford_sim.validation.tight_pieces.refine_pieces`: every hull is cut back
+    and split until it lies within the tolerance of the mesh, so a handle on a hook or a ring on
+    a peg collides like the mesh (issue 11). Both steps are cached by content in ``cache_dir``.
+
+    Parameters
+    ----------
+    mesh : TriangleMesh
+        Closed mesh in the object frame, metres.
+    config : ValidationConfig, optional
+        Supplies the decomposition settings and ``collision_tolerance_m``.
+    cache_dir : str or Path, optional
+        Cache folder (:func:`default_cache_dir` by default).
+
+    Returns
+    -------
+    pieces : tuple of (n_i, 3) float64
+        Vertices of each convex piece in the object frame, metres.
+    """
+    config = config or ValidationConfig()
+    pieces = object_convex_pieces(mesh, config, cache_dir)
+    if config.collision_tolerance_m <= 0:
+        return pieces
+    from afford_sim.validation.tight_pieces import tight_pieces_cached
+
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    return tight_pieces_cached(mesh, pieces, config.collision_tolerance_m, folder)

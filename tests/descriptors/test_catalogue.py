@@ -25,7 +25,7 @@ from afford_sim.descriptors.catalogue_placement import (
 )
 from afford_sim.errors import ConfigError
 from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue
-from afford_sim.scenes import build_furniture
+from afford_sim.scenes import build_furniture, build_object
 
 FILL = "bin bowl bucket cup glass mug pitcher saucepan"
 HANG = "cap coat-hanger handbag hat headphones pitcher saucepan umbrella"
@@ -108,7 +108,11 @@ def test_fill_entries_reach_their_tap(catalogue: Catalogue) -> None:
 
 def test_placement_kinds_follow_the_affordance(catalogue: Catalogue) -> None:
     for entry in catalogue:
-        expected = AnchorPlacement if entry.affordance == "Place" else PosePlacement
+        # these rest where they came to rest: an umbrella cannot stand on its ferrule, a marker
+        # whose cap is wider than its barrel rolls (descriptors/make_catalogue.py, PLACE_SETTLED)
+        settled = {"Place-umbrella", "Place-marker"}
+        anchored = entry.affordance == "Place" and entry.name not in settled
+        expected = AnchorPlacement if anchored else PosePlacement
         assert isinstance(entry.placement, expected), entry.name
     anchors = {e.affordance: e.placement.anchor for e in catalogue if e.affordance != "Place"}
     assert anchors["Fill"] == "basin_bottom"
@@ -165,9 +169,16 @@ def test_hang_mug_handle_is_on_the_hook(catalogue: Catalogue) -> None:
     entry = catalogue.get("Hang-mug")
     T, anchor = entry_pose(entry)
     hole = transform_points(T, object_spec("mug").parts["handle_hole"].point[None])[0]
-    # The hook passes through the handle hole: the hole is within a few cm under the saddle.
-    assert np.linalg.norm(hole[:2] - anchor[:2]) < 1e-6
-    assert 0.0 < anchor[2] - hole[2] < 0.03
+    # The hook passes through the handle hole: the hole is within a few cm of the saddle.
+    assert np.linalg.norm(hole - anchor) < 0.03
+    # The example is where the mug comes to rest (make_catalogue.py settles it): a body hanging
+    # from one point has its centre of mass straight below that point.
+    from afford_sim.validation.rigid_body import mass_properties
+
+    _, com, _ = mass_properties(build_object("mug"), object_spec("mug").density_kg_m3)
+    com_world = transform_points(T, com[None])[0]
+    assert com_world[2] < anchor[2]
+    assert np.linalg.norm(com_world[:2] - anchor[:2]) < 0.01
 
 
 # --- validation errors name the entry and the field -----------------------------------------

@@ -20,7 +20,7 @@ import pytest
 from afford_sim.cli import main
 
 LIBRARY = Path(__file__).resolve().parents[2] / "descriptors" / "library"
-PICKED = ("Place-umbrella", "Place-stool", "Hang-handbag", "Hang-pitcher", "Hang-headphones",
+PICKED = ("Place-umbrella", "Place-stool", "Place-chair", "Place-football", "Hang-handbag",
           "Fill-pitcher")  # fmt: skip
 """A few library interactions that fire at generated rooms' mesh vertices, fast to score."""
 MERGED = ("index.json", "office0.detections.json", "office1.detections.json",

@@ -159,3 +159,22 @@ def test_release_settings_are_checked() -> None:
         ValidationConfig(max_release_lift_m=-0.01)
     with pytest.raises(ConfigError, match="support_force_ratio_range"):
         ValidationConfig(support_force_ratio_range=(1.2, 0.8))
+
+
+def test_a_hanging_object_may_lean_on_the_wall_behind_its_hook() -> None:
+    from afford_sim.validation.criteria import ContactForce, measure_stability
+
+    weight = 1.0 * 9.81
+    # carried at the hook (z = 1.6, y = -0.06) and pushed off the wall (y = 0) lower down; the
+    # centre of mass 2 cm farther out than the hook, 10 cm below it: a saucepan against a wall
+    hook = ContactForce("wall_hook/3", np.array([0.0, -0.06, 1.6]), np.array([0.0, 0.3, weight]))
+    wall = ContactForce("wall_hook/0", np.array([0.0, 0.0, 1.45]), np.array([0.0, -0.3, 0.0]))
+    com = np.array([0.0, -0.08, 1.5])
+    hanging = measure_stability([hook, wall], com, 1.0, 0.0, "wall_hook", True, hanging=True)
+    assert hanging.footprint_distance_m == 0.0
+    standing = measure_stability([hook, wall], com, 1.0, 0.0, "wall_hook", True)
+    assert standing.footprint_distance_m == pytest.approx(0.02)
+    # balanced on top of the hook (centre of mass above the contact): judged like standing
+    above = measure_stability([hook], com + np.array([0, 0, 0.2]), 1.0, 0.0, "wall_hook", True,
+                              hanging=True)  # fmt: skip
+    assert above.footprint_distance_m == pytest.approx(0.02)
