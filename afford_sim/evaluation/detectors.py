@@ -220,7 +220,8 @@ def top_k_verdicts(
         ``verdicts[variant][affordance]``: the verdicts (``"stable"``, ...) in rank order;
         affordances whose physics model cannot be built are left out (logged).
     """
-    from afford_sim.scenes import build_object
+    from afford_sim.scenes import build_object, object_spec
+    from afford_sim.validation.criteria import FillOpening
     from afford_sim.validation.engine import CollisionScene, make_engine
 
     out: dict[str, dict[str, list[str]]] = {v: {} for v in scores}
@@ -250,10 +251,13 @@ def top_k_verdicts(
                         jobs[key] = tensor.object_pose(p, key[2])
                 keys.append(key)
             picks[v] = keys
+        cavity = object_spec(tensor.object_name).parts.get("cavity")
+        opening = None if cavity is None else FillOpening(np.asarray(cavity.center), cavity.radius)
         try:
             checker = engine.checker(collision, build_object(tensor.object_name))
             results = checker.check_many(list(jobs.values()), name,
-                                         sources_world=scene.sources_world, threads=threads)
+                                         sources_world=scene.sources_world,
+                                         fill_opening=opening, threads=threads)  # fmt: skip
         except SimulationError as err:
             log.warning("%s %s: physics model failed (%s); no verdicts", scene.name, name, err)
             continue

@@ -21,6 +21,7 @@ import numpy as np
 from afford_sim._typing import Points3, Pose
 from afford_sim.errors import ConfigError, ShapeError
 from afford_sim.validation.config import ValidationConfig
+from afford_sim.validation.criteria import FillOpening
 from afford_sim.validation.mujoco_scene import PhysicsScene
 from afford_sim.validation.result import PoseValidation
 from afford_sim.validation.settle import affordance_kind, apply_options, validate_pose_in
@@ -36,6 +37,7 @@ def validate_poses_in(
     *,
     supports: Sequence[str | None] | None = None,
     sources_world: Points3 | None = None,
+    fill_opening: FillOpening | None = None,
     threads: int = 1,
 ) -> list[PoseValidation]:
     """Validate many poses of the model's object, optionally on several threads.
@@ -55,6 +57,9 @@ def validate_poses_in(
     sources_world : (k, 3) float64, optional
         Tap outlets for every Fill pose (world frame, metres); without any a Fill is
         ``"not_checkable"``.
+    fill_opening : FillOpening, optional
+        The object's opening for every Fill pose (object frame); estimated from its rim when
+        absent (which can find a pitcher's handle instead).
     threads : int
         Threads to use; 0 means one per CPU core. One thread runs the plain serial loop.
 
@@ -86,7 +91,8 @@ def validate_poses_in(
     n_threads = min(max(1, threads or (os.cpu_count() or 1)), max(1, k))
     apply_options(physics.model, config)
     if n_threads == 1:
-        return [validate_pose_in(physics, T, a, config, support=s, sources_world=sources_world)
+        return [validate_pose_in(physics, T, a, config, support=s, sources_world=sources_world,
+                                 fill_opening=fill_opening)
                 for T, a, s in zip(poses, kinds, wanted, strict=True)]  # fmt: skip
 
     views: queue.SimpleQueue[PhysicsScene] = queue.SimpleQueue()
@@ -98,7 +104,8 @@ def validate_poses_in(
         view = views.get()
         try:
             return validate_pose_in(view, poses[i], kinds[i], config, support=wanted[i],
-                                    sources_world=sources_world)  # fmt: skip
+                                    sources_world=sources_world,
+                                    fill_opening=fill_opening)  # fmt: skip
         finally:
             views.put(view)
 

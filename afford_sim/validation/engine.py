@@ -95,6 +95,7 @@ class PoseChecker(Protocol):
         affordance: str,
         *,
         sources_world: Points3 | None = None,
+        fill_opening: FillOpening | None = None,
         threads: int = 1,
     ) -> list[PoseValidation]:
         """Check many poses of the object, in order (MuJoCo spreads them over ``threads``)."""
@@ -134,8 +135,10 @@ class _Closing:
 
     def check_many(self, poses: Sequence[Pose], affordance: str, *,
                    sources_world: Points3 | None = None,
+                   fill_opening: FillOpening | None = None,
                    threads: int = 1) -> list[PoseValidation]:  # fmt: skip
-        return [self.check(T, affordance, sources_world=sources_world) for T in poses]
+        return [self.check(T, affordance, sources_world=sources_world, fill_opening=fill_opening)
+                for T in poses]  # fmt: skip
 
     def close(self) -> None:
         """Free nothing (the MuJoCo model is garbage-collected)."""
@@ -190,11 +193,13 @@ class _MujocoPoseChecker(_Closing):
 
     def check_many(self, poses: Sequence[Pose], affordance: str, *,
                    sources_world: Points3 | None = None,
+                   fill_opening: FillOpening | None = None,
                    threads: int = 1) -> list[PoseValidation]:  # fmt: skip
         from afford_sim.validation.batch import validate_poses_in
 
         return validate_poses_in(self._physics, list(poses), affordance, self._config,
-                                 sources_world=sources_world, threads=threads)  # fmt: skip
+                                 sources_world=sources_world, fill_opening=fill_opening,
+                                 threads=threads)  # fmt: skip
 
 
 class _BulletPoseChecker(_Closing):

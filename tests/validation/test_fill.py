@@ -119,6 +119,22 @@ def test_a_known_opening_replaces_the_rim_estimate(table: PhysicsScene) -> None:
     assert given.verdict == "unstable" and "to the side" in given.reason
 
 
+def test_many_poses_take_the_known_opening_too(table: PhysicsScene) -> None:
+    from afford_sim.validation import validate_poses_in
+
+    T = make_pose(None, np.array([0.0, 0.0, TABLE_TOP]))
+    tap = np.array([0.03, 0.0, TABLE_TOP + 0.4])
+    off_axis = FillOpening(np.array([-0.03, 0.0, CUP_H]), 0.01)
+    for threads in (1, 2):
+        estimated, given = (
+            validate_poses_in(table, [T, T], "Fill", sources_world=tap, fill_opening=o,
+                              threads=threads)
+            for o in (None, off_axis)
+        )
+        assert [r.stable for r in estimated] == [True, True]
+        assert all(r.verdict == "unstable" and "to the side" in r.reason for r in given)
+
+
 def test_bad_sources_raise_shape_error(table: PhysicsScene) -> None:
     with pytest.raises(ShapeError, match="sources_world"):
         validate_pose_in(table, make_pose(None, np.array([0.0, 0.0, TABLE_TOP])), "Fill",
