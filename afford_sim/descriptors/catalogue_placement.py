@@ -57,6 +57,19 @@ def _furniture(name: str) -> tuple[TriangleMesh, dict[str, Vector3]]:
     return mesh, anchors.points()
 
 
+def _scene_point(entry: CatalogueEntry, field: str, name: str) -> Vector3:
+    """Return the anchor ``name`` of the entry's scene object (errors name entry and ``field``)."""
+    from afford_sim.scenes import furniture_names
+
+    label = repr(entry.name)
+    if entry.scene not in furniture_names():
+        raise unknown_error(label, "scene", "scene object", entry.scene, furniture_names())
+    _, points = _furniture(entry.scene)
+    if name not in points:
+        raise unknown_error(label, field, f"anchor of {entry.scene}", name, list(points))
+    return points[name].copy()
+
+
 def scene_anchor(entry: CatalogueEntry) -> Vector3:
     """Return the anchor point of an entry's placement.
 
@@ -75,50 +88,12 @@ def scene_anchor(entry: CatalogueEntry) -> Vector3:
     ConfigError
         Unknown scene object or anchor (naming the entry and the field).
     """
-    from afford_sim.scenes import furniture_names
-
-    label = repr(entry.name)
-    if entry.scene not in furniture_names():
-        raise unknown_error(label, "scene", "scene object", entry.scene, furniture_names())
-    _, points = _furniture(entry.scene)
-    if entry.placement.anchor not in points:
-        raise unknown_error(
-            label,
-            "placement.anchor",
-            f"anchor of {entry.scene}",
-            entry.placement.anchor,
-            list(points),
-        )
-    return points[entry.placement.anchor].copy()
+    return _scene_point(entry, "placement.anchor", entry.placement.anchor)
 
 
 def scene_source(entry: CatalogueEntry) -> Vector3 | None:
-    """Return the point an entry's ``source`` anchor names, or ``None`` when it has none.
-
-    Parameters
-    ----------
-    entry : CatalogueEntry
-        The entry.
-
-    Returns
-    -------
-    source : (3,) float64 or None
-        The source in the scene object's frame, metres (a copy).
-
-    Raises
-    ------
-    ConfigError
-        Unknown scene object or anchor (naming the entry and the ``source`` field).
-    """
-    if entry.source is None:
-        return None
-    scene_anchor(entry)  # checks the scene object's name
-    _, points = _furniture(entry.scene)
-    if entry.source not in points:
-        raise unknown_error(
-            repr(entry.name), "source", f"anchor of {entry.scene}", entry.source, list(points)
-        )
-    return points[entry.source].copy()
+    """Return the point the entry's ``source`` names (``None`` without one), a copy."""
+    return None if entry.source is None else _scene_point(entry, "source", entry.source)
 
 
 def entry_pose(entry: CatalogueEntry) -> tuple[Pose, Vector3]:

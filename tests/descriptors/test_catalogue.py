@@ -196,6 +196,8 @@ def test_hang_mug_handle_is_on_the_hook(catalogue: Catalogue) -> None:
         ({"placement": {"anchor": "table_top", "lift": 0.0}}, "'placement.lift'", "unknown key"),
         ({"n_scene_points": 2}, "'n_scene_points'", "integer >= 4"),
         ({"clip_scale": 0}, "'clip_scale'", "positive"),
+        ({"crop_radius_m": -0.1}, "'crop_radius_m'", "positive"),
+        ({"source": "tap_outlet"}, "'source'", "expected one of table_top"),
         ({"colour": "red"}, "'colour'", "unknown field"),
         (
             {"placement": {"anchor": "table_top", "translation_m": [0, 0]}},
