@@ -241,6 +241,11 @@ def _settled(obj: str, scene: str, pose: np.ndarray) -> np.ndarray:
         if best is None or key > best[0]:
             best = (key, out)
     assert best is not None
+    from afford_sim.validation.protocol import motion
+
+    moved_m, turned_rad = motion(pose, best[1])
+    print(f"{obj} on {scene}: comes to rest {moved_m * 1000:.0f} mm and "
+          f"{math.degrees(turned_rad):.0f} deg from the geometric placement", flush=True)
     return best[1]
 
 
