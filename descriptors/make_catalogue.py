@@ -26,12 +26,13 @@ How the poses are found (all in the scene object's frame, metres):
   hook wire 6 mm in radius). Cap and hat hang by the crown: opening towards the wall, lowered onto
   the hook's tip until 3 mm clear. Anchor: the hook's saddle or the rail's top.
 - Sit: human-sitting lowered onto the stool seat until 3 mm clear. Anchor: the seat.
-- Settled (issue 11): every Hang example, and Place-umbrella (which stood on its ferrule), is
-  then released in MuJoCo on its scene object (collision pieces within 1 mm of both meshes,
-  viscous damping so that it stops swinging; ``afford_sim.validation.equilibrium``), and the
-  pose it comes to rest at, lifted clear (3 mm, or the lift that leaves the widest gap, 0.2-3
-  mm), is the catalogue's: a descriptor can only predict
-  poses like its example's, and these are poses the physics check confirms. MuJoCo 4.0.1.
+- Settled (issue 11): every Hang example, Place-umbrella (which stood on its ferrule) and
+  Place-marker (which rolls) is then released in MuJoCo on its scene object (collision pieces
+  within 1 mm of both meshes, viscous damping so that it stops swinging;
+  ``afford_sim.validation.equilibrium``), and the pose it comes to rest at, moved clear (3 mm
+  up, or the smallest motion up and sideways that leaves the widest gap up to 3 mm), is the
+  catalogue's: a descriptor can only predict poses like its example's, and these are poses the
+  physics check confirms. MuJoCo 4.0.1.
 """
 
 from __future__ import annotations
@@ -78,7 +79,6 @@ PLACE_NOTES = {
     "bin": "no floor scene object exists: stands on the table",
     "bucket": "no floor scene object exists: stands on the table",
     "plant": "no floor scene object exists: stands on the table",
-    "umbrella": "upright on its ferrule, as the object frame has it",  # not used: settled
     "coat-hanger": "upright on its shoulders, as the object frame has it",
 }
 FILL = "bin bowl bucket cup glass mug pitcher saucepan".split()
@@ -203,7 +203,7 @@ SETTLED_NOTE = "; then let come to rest under gravity in MuJoCo (damped) and lif
 
 
 def _settled(obj: str, scene: str, pose: np.ndarray) -> np.ndarray:
-    """Where ``obj`` released at ``pose`` on ``scene`` comes to rest, lifted by LIFT.
+    """Where ``obj`` released at ``pose`` on ``scene`` comes to rest, moved clear of it.
 
     A geometric placement is no equilibrium (a mug on its hook swings by ~50 degrees), and a
     descriptor can only predict poses like its example's, so the examples are the poses the
@@ -211,15 +211,14 @@ def _settled(obj: str, scene: str, pose: np.ndarray) -> np.ndarray:
     """
     from afford_sim.validation import ValidationConfig, build_physics_scene
     from afford_sim.validation.equilibrium import rest_pose
-    from afford_sim.validation.rigid_body import default_cache_dir, object_convex_pieces
-    from afford_sim.validation.tight_pieces import tight_pieces_cached
+    from afford_sim.validation.protocol import motion
+    from afford_sim.validation.rigid_body import collision_pieces
 
     config = ValidationConfig()
-    mesh, _ = build_furniture(scene)
-    parts = tight_pieces_cached(mesh, object_convex_pieces(mesh, config, preprocess="off"),
-                                config.collision_tolerance_m, default_cache_dir())  # fmt: skip
+    scene_mesh, obj_mesh = build_furniture(scene)[0], build_object(obj)
+    parts = collision_pieces(scene_mesh, config, preprocess="off")
     physics = build_physics_scene(
-        {f"{scene}/{k}": p for k, p in enumerate(parts)}, build_object(obj), config,
+        {f"{scene}/{k}": p for k, p in enumerate(parts)}, obj_mesh, config,
         density_kg_m3=object_spec(obj).density_kg_m3,
     )  # fmt: skip
     rest = rest_pose(physics, pose, config)
@@ -228,7 +227,6 @@ def _settled(obj: str, scene: str, pose: np.ndarray) -> np.ndarray:
     # move it clear: 3 mm up, or the smallest motion (up, and sideways off a wall it leans on)
     # that leaves the widest gap up to 3 mm (a saucepan's hanging hole is 0.8 mm wider than the
     # hook through it, and the pan rests against the wall)
-    scene_mesh, obj_mesh = build_furniture(scene)[0], build_object(obj)
     moves = [np.array([0.0, 0.0, z]) for z in (LIFT, 0.002, 0.001, 0.0004, 0.0002)]
     moves += [np.array([x, y, z]) for z in (0.0, 0.0002, 0.0004, 0.001) for h in (0.001, 0.002)
               for x, y in ((h, 0.0), (-h, 0.0), (0.0, h), (0.0, -h))]  # fmt: skip
@@ -241,8 +239,6 @@ def _settled(obj: str, scene: str, pose: np.ndarray) -> np.ndarray:
         if best is None or key > best[0]:
             best = (key, out)
     assert best is not None
-    from afford_sim.validation.protocol import motion
-
     moved_m, turned_rad = motion(pose, best[1])
     print(f"{obj} on {scene}: comes to rest {moved_m * 1000:.0f} mm and "
           f"{math.degrees(turned_rad):.0f} deg from the geometric placement", flush=True)

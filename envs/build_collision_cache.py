@@ -24,9 +24,8 @@ from pathlib import Path
 from afford_sim.io.atomic import atomic_open
 from afford_sim.scenes import build_object, object_names
 from afford_sim.validation import ValidationConfig
-from afford_sim.validation.rigid_body import _cache_key, _write_cached_pieces, object_convex_pieces
-from afford_sim.validation.tight_pieces import _key as tight_key
-from afford_sim.validation.tight_pieces import refine_pieces
+from afford_sim.validation.rigid_body import _cache_key, object_convex_pieces
+from afford_sim.validation.tight_pieces import refine_into_cache
 
 _ROOT = Path(__file__).resolve().parents[1]
 
@@ -45,9 +44,7 @@ def main() -> None:
         pieces = object_convex_pieces(mesh, config, cache_dir=args.out)
         key = _cache_key(mesh, config.decomposition_threshold)
         shipped = (args.out / f"{key}.npz").is_file()
-        tight = refine_pieces(mesh, pieces, config.collision_tolerance_m)
-        path = args.out / f"tight-{tight_key(mesh, pieces, config.collision_tolerance_m)}.npz"
-        _write_cached_pieces(path, tight.pieces)  # what collision_pieces reads
+        tight = refine_into_cache(mesh, pieces, config.collision_tolerance_m, args.out)
         index[name] = {"sha256": key if shipped else None, "n_pieces": len(pieces),
                        "n_tight_pieces": len(tight.pieces),
                        "within_tolerance": tight.within_tolerance}  # fmt: skip

@@ -35,8 +35,7 @@ from afford_sim.kinds import kind_of
 from afford_sim.scenes import build_furniture, build_object, object_spec
 from afford_sim.validation import ValidationConfig, build_physics_scene, validate_pose_in
 from afford_sim.validation.criteria import FillOpening
-from afford_sim.validation.rigid_body import default_cache_dir, object_convex_pieces
-from afford_sim.validation.tight_pieces import tight_pieces_cached
+from afford_sim.validation.rigid_body import collision_pieces
 
 _ROOT = Path(__file__).resolve().parents[1]
 
@@ -58,10 +57,9 @@ def main() -> None:
         t0 = time.perf_counter()
         if entry.scene not in scenes:
             mesh, _ = build_furniture(entry.scene)
-            parts = object_convex_pieces(mesh, config, preprocess="off")  # closed, built here
-            # refined like the query objects: hooks and rails within 1 mm of their meshes
-            parts = tight_pieces_cached(mesh, parts, config.collision_tolerance_m,
-                                        default_cache_dir())  # fmt: skip
+            # closed, built here: no remeshing; refined like the query objects (hooks and rails
+            # within 1 mm of their meshes)
+            parts = collision_pieces(mesh, config, preprocess="off")
             scenes[entry.scene] = {f"{entry.scene}/{k}": p for k, p in enumerate(parts)}
         T, _ = entry_pose(entry)
         physics = build_physics_scene(

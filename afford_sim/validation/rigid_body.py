@@ -201,6 +201,8 @@ def collision_pieces(
     mesh: TriangleMesh,
     config: ValidationConfig | None = None,
     cache_dir: str | Path | None = None,
+    *,
+    preprocess: str = "auto",
 ) -> tuple[Points3, ...]:
     """Convex pieces a query object collides as: CoACD's, refined to an absolute tolerance.
 
@@ -217,6 +219,9 @@ def collision_pieces(
         Supplies the decomposition settings and ``collision_tolerance_m``.
     cache_dir : str or Path, optional
         Cache folder (:func:`default_cache_dir` by default).
+    preprocess : {"auto", "on", "off"}
+        CoACD's remeshing, as in :func:`object_convex_pieces` (``"off"`` for the closed
+        furniture meshes built here).
 
     Returns
     -------
@@ -224,7 +229,7 @@ def collision_pieces(
         Vertices of each convex piece in the object frame, metres.
     """
     config = config or ValidationConfig()
-    pieces = object_convex_pieces(mesh, config, cache_dir)
+    pieces = object_convex_pieces(mesh, config, cache_dir, preprocess=preprocess)
     if config.collision_tolerance_m <= 0:
         return pieces
     from afford_sim.validation.tight_pieces import tight_pieces_cached

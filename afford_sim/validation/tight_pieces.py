@@ -41,7 +41,13 @@ from afford_sim._typing import Points3
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import TriangleMesh
 
-__all__ = ["TightPieces", "measure_excess_m", "refine_pieces", "tight_pieces_cached"]
+__all__ = [
+    "TightPieces",
+    "measure_excess_m",
+    "refine_into_cache",
+    "refine_pieces",
+    "tight_pieces_cached",
+]
 
 log = logging.getLogger(__name__)
 
@@ -236,18 +242,40 @@ def tight_pieces_cached(
         The refined pieces (the initial ones, with a logged warning, when the bound cannot be
         met; see :class:`TightPieces`).
     """
-    from afford_sim.validation.rigid_body import _read_cached_pieces, _write_cached_pieces
+    from afford_sim.validation.rigid_body import _read_cached_pieces
 
-    path = Path(cache_dir) / f"tight-{_key(mesh, pieces, tolerance_m)}.npz"
+    path = _cache_path(mesh, pieces, tolerance_m, cache_dir)
     if path.is_file():
         return _read_cached_pieces(path)
+    return refine_into_cache(mesh, pieces, tolerance_m, cache_dir).pieces
+
+
+def _cache_path(
+    mesh: TriangleMesh, pieces: tuple[Points3, ...], tolerance_m: float, cache_dir: str | Path
+) -> Path:
+    return Path(cache_dir) / f"tight-{_key(mesh, pieces, tolerance_m)}.npz"
+
+
+def refine_into_cache(
+    mesh: TriangleMesh,
+    pieces: tuple[Points3, ...],
+    tolerance_m: float,
+    cache_dir: str | Path,
+) -> TightPieces:
+    """Run :func:`refine_pieces` and write its pieces where :func:`tight_pieces_cached` reads them.
+
+    ``envs/build_collision_cache.py`` uses it to record ``within_tolerance``. Parameters and the
+    warning as :func:`tight_pieces_cached`; returns the whole :class:`TightPieces`.
+    """
+    from afford_sim.validation.rigid_body import _write_cached_pieces
+
     tight = refine_pieces(mesh, pieces, tolerance_m)
     if not tight.within_tolerance:
         log.warning("collision pieces of a %d-face mesh: %s", len(mesh.faces), tight.reason)
-    _write_cached_pieces(path, tight.pieces)
+    _write_cached_pieces(_cache_path(mesh, pieces, tolerance_m, cache_dir), tight.pieces)
     log.debug("refined %d -> %d pieces within %g m", tight.n_initial, len(tight.pieces),
               tolerance_m)  # fmt: skip
-    return tight.pieces
+    return tight
 
 
 def measure_excess_m(
