@@ -181,7 +181,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     trajectories: dict[int, Any] | None = {} if args.rrd is not None or args.spawn else None
     try:
         verify(check_requests(doc["detections"], det_path.parent), collision, engine,
-               on_verdict=verdicts.append, trajectories=trajectories)  # fmt: skip
+               on_verdict=verdicts.append, trajectories=trajectories,
+               threads=args.threads)  # fmt: skip
     except AffordSimError as err:
         write_verdicts(output, document(False, str(err)))
         note = f"{err}; the {len(verdicts)} verdicts before it are in {output} (complete: false)"
@@ -235,6 +236,18 @@ def _finite_seed(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer seed, found {text!r}") from err
 
 
+def _threads(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}") from err
+    if value < 0:
+        raise argparse.ArgumentTypeError(
+            f"expected an integer >= 0 (0: one per core), found {value}"
+        )
+    return value
+
+
 def register(subparsers: Any) -> None:
     """Add the ``validate`` command to the CLI's subparsers."""
     v = subparsers.add_parser(
@@ -256,6 +269,8 @@ def register(subparsers: Any) -> None:
                    help="recorded in the output; the check itself is deterministic (0)")
     v.add_argument("--cache-dir", default=None, metavar="DIR",
                    help="cache of convex decompositions (default: the system temp folder)")
+    v.add_argument("--threads", type=_threads, default=0, metavar="N",
+                   help="checks run at once with MuJoCo (default 0: one per core; same verdicts)")
     v.add_argument("--force", action="store_true", help="overwrite an existing output file")
     add_scene_options(v)  # without --up: the frame recorded in DET.json's meta, else z-up
     add_rerun_options(v)

@@ -165,7 +165,7 @@ def _verify_stage(run: DemoRun, per_affordance: int, max_checks: int,
         if collision is not None:
             engine = make_engine(run.scene.engine_name, cache_dir=seeded_collision_cache())
             run.verdicts = verify([detections[i] for i in run.chosen], collision, engine,
-                                  on_verdict=lambda v: update(1))  # fmt: skip
+                                  on_verdict=lambda v: update(1), threads=0)  # fmt: skip
     finally:
         close()
     run.timings["validate"] = time.perf_counter() - t0

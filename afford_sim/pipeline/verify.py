@@ -10,7 +10,11 @@ they need (a support, a hook, a liquid source), is :data:`afford_sim.kinds.KINDS
 
 from __future__ import annotations
 
+import os
+import threading
+from collections import deque
 from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -18,7 +22,7 @@ import numpy as np
 
 from afford_sim._checks import check_pose
 from afford_sim._typing import Points3, Pose
-from afford_sim.errors import AffordSimError, InputFileError
+from afford_sim.errors import AffordSimError, ConfigError, InputFileError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.kinds import checkable_kind
 from afford_sim.validation.engine import CollisionScene, Engine, PoseChecker
@@ -160,6 +164,7 @@ def verify(
     *,
     on_verdict: Callable[[Verdict], None] | None = None,
     trajectories: dict[int, Trajectory] | None = None,
+    threads: int = 1,
 ) -> list[Verdict]:
     """Check every request in order; ``on_verdict`` sees each verdict as it is computed.
 
@@ -177,6 +182,11 @@ def verify(
     trajectories : dict, optional
         When given, the object's pose over simulation time of request ``i`` is recorded into
         ``trajectories[i]`` (an :class:`~afford_sim.validation.Trajectory`).
+    threads : int
+        Checks run at once (0: one per CPU core). MuJoCo releases the GIL inside ``mj_step``,
+        most of a check's time, so threads scale; each thread compiles its own models and every
+        check starts from a reset state, so the verdicts, their order and ``on_verdict``'s calls
+        equal the serial run's. PyBullet does not release the GIL: with it, checks run serially.
 
     Raises
     ------
@@ -185,19 +195,83 @@ def verify(
     """
     from afford_sim.descriptors.detection import Detection
 
-    models: dict[tuple[str, str], _Model] = {}
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
+        raise ConfigError(f"threads: expected an integer >= 0 (0: one per core), found {threads!r}")
+    n_threads = max(1, threads or (os.cpu_count() or 1))
+    if engine.name != "mujoco":
+        n_threads = 1
+
+    def as_request(item: CheckRequest | Detection) -> CheckRequest:
+        return CheckRequest.from_detection(item) if isinstance(item, Detection) else item
+
     verdicts: list[Verdict] = []
+
+    def deliver(verdict: Verdict) -> None:
+        verdicts.append(verdict)
+        if on_verdict is not None:
+            on_verdict(verdict)
+
+    if n_threads == 1:
+        models: dict[tuple[str, str], _Model] = {}
+        try:
+            for i, item in enumerate(requests):
+                deliver(_check_one(i, as_request(item), scene, engine, models, trajectories))
+        finally:
+            for m in models.values():
+                m.checker.close()
+        return verdicts
+    return _verify_threaded(requests, as_request, scene, engine, trajectories, n_threads, deliver)
+
+
+def _verify_threaded(
+    requests: Iterable[CheckRequest | Detection],
+    as_request: Callable[[Any], CheckRequest],
+    scene: CollisionScene,
+    engine: Engine,
+    trajectories: dict[int, Trajectory] | None,
+    n_threads: int,
+    deliver: Callable[[Verdict], None],
+) -> list[Verdict]:
+    """:func:`verify` on a thread pool: per-thread models, verdicts delivered in input order."""
+    local = threading.local()
+    caches: list[dict[tuple[str, str], _Model]] = []
+    lock = threading.Lock()
+
+    def run(i: int, req: CheckRequest) -> Verdict:
+        models = getattr(local, "models", None)
+        if models is None:
+            models = local.models = {}
+            with lock:
+                caches.append(models)
+        return _check_one(i, req, scene, engine, models, trajectories)
+
+    done: list[Verdict] = []
+    pending: deque[Future[Verdict]] = deque()
     try:
-        for i, item in enumerate(requests):
-            req = CheckRequest.from_detection(item) if isinstance(item, Detection) else item
-            verdict = _check_one(i, req, scene, engine, models, trajectories)
-            verdicts.append(verdict)
-            if on_verdict is not None:
-                on_verdict(verdict)
+        with ThreadPoolExecutor(n_threads, thread_name_prefix="afford-sim-verify") as pool:
+            try:
+                for i, item in enumerate(requests):
+                    pending.append(pool.submit(run, i, as_request(item)))
+                    while pending and (pending[0].done() or len(pending) > 2 * n_threads):
+                        done.append(pending[0].result())
+                        pending.popleft()
+                        deliver(done[-1])
+            finally:  # a request that does not parse: the verdicts before it still count
+                while pending:
+                    future = pending.popleft()
+                    try:
+                        verdict = future.result()
+                    except BaseException:
+                        for rest in pending:
+                            rest.cancel()
+                        raise
+                    done.append(verdict)
+                    deliver(verdict)
     finally:
-        for m in models.values():
-            m.checker.close()
-    return verdicts
+        for models in caches:
+            for m in models.values():
+                m.checker.close()
+    return done
 
 
 def _check_one(

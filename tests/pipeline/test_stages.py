@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
+from afford_sim.errors import AffordSimError, ConfigError
 from afford_sim.geometry.mesh import PointCloud
 from afford_sim.geometry.primitives import box_mesh
 from afford_sim.geometry.sampling import sample_surface
@@ -90,6 +91,33 @@ def test_verify_settles_the_best_detection(table_file: Path, descriptor) -> None
     counts = summarise([*verdicts, *more])
     assert counts["n"] == 2 and counts["by_verdict"]["stable"] == 1
     assert counts["by_affordance"]["Place"]["unstable"] == 1
+
+
+def test_threaded_verify_equals_the_serial_run_in_order(table_file: Path) -> None:
+    """Two threads: the same verdicts in the same order, delivered as the serial run does;
+    a request that fails part-way keeps the verdicts before it and names its index."""
+    scene = load_scene(table_file, np.random.default_rng(0), 4)
+    collision = scene.collision()
+    poses = []
+    for x, z in [(0.0, TOP + 0.002), (0.62, TOP + 0.002), (0.2, TOP + 0.004), (0.0, TOP - 0.02),
+                 (-0.3, TOP + 0.002), (0.7, TOP + 0.002)]:  # fmt: skip
+        T = np.eye(4)
+        T[0, 3], T[2, 3] = x, z
+        poses.append(CheckRequest("Place", "bowl" if x < 0.5 else "mug", T))
+    serial = verify(poses, collision, make_engine("mujoco"))
+    seen: list[Verdict] = []
+    threaded = verify(poses, collision, make_engine("mujoco"), on_verdict=seen.append, threads=2)
+    assert [v.to_dict() for v in threaded] == [v.to_dict() for v in serial]
+    assert seen == threaded and [v.index for v in seen] == list(range(len(poses)))
+    words = [v.verdict for v in serial]
+    assert words[0] == "stable" and words[1] != "stable"  # the mug beyond the edge falls
+    bad = [*poses[:3], CheckRequest("Place", "bowl", np.full((4, 4), np.nan)), *poses[3:]]
+    got: list[Verdict] = []
+    with pytest.raises(AffordSimError, match="detection 3"):
+        verify(bad, collision, make_engine("mujoco"), on_verdict=got.append, threads=2)
+    assert [v.to_dict() for v in got] == [v.to_dict() for v in serial[:3]]
+    with pytest.raises(ConfigError, match="threads"):
+        verify(poses, collision, make_engine("mujoco"), threads=-1)
 
 
 def test_a_cloud_scene_is_a_scan(tmp_path: Path) -> None:
