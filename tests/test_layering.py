@@ -3,7 +3,7 @@
 Order (a module may import its own layer and the layers below it)::
 
     errors/_typing/_checks/_version/resources/_data/kinds < geometry < scenes < descriptors
-    < saliency < validation/sensing < pipeline < envs < evaluation; jobs (generic) at 0
+    < saliency/gpu < validation/sensing < pipeline < envs < evaluation; jobs (generic) at 0
 
 ``io``, ``viz``, ``cli``, ``commands`` and the package facade ``afford_sim/__init__.py`` are
 edges: they may import anything, nothing in the layers may import
@@ -27,6 +27,7 @@ LAYERS: dict[str, int] = {
     "errors": 0, "_typing": 0, "_checks": 0, "_version": 0, "resources": 0, "_data": 0,
     "kinds": 0,
     "geometry": 1, "scenes": 2, "descriptors": 3, "saliency": 4, "validation": 5, "sensing": 5,
+    "gpu": 4,  # torch paths of the core's computations (optional extra, imported lazily)
     "pipeline": 6,  # scan -> detect -> verify -> report: the main job's home
     "envs": 7,  # the gym env asks the pipeline
     "evaluation": 8,  # detection judged by independent truth: scans rooms, drops poses

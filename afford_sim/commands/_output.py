@@ -83,6 +83,13 @@ def positive_float(text: str) -> float:
     return value
 
 
+def device_choice(text: str) -> str:
+    """Parse ``--device`` (argparse ``type``): ``cpu``, ``cuda`` or ``cuda:N``."""
+    if text == "cpu" or text == "cuda" or (text.startswith("cuda:") and text[5:].isdigit()):
+        return text
+    raise argparse.ArgumentTypeError(f"expected cpu, cuda or cuda:N, found {text!r}")
+
+
 def positive_int(text: str) -> int:
     """Parse a positive integer option (argparse ``type``)."""
     try:

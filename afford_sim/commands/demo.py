@@ -11,7 +11,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from afford_sim.commands._output import add_scene_options, positive_int, scene_options
+from afford_sim.commands._output import (
+    add_scene_options,
+    device_choice,
+    positive_int,
+    scene_options,
+)
 
 __all__ = ["register"]
 
@@ -46,7 +51,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     summary = run_demo(
         out=Path(args.out), seed=args.seed, force=args.force, scene=args.scene,
         n_points=args.points, per_affordance=args.per_affordance, max_checks=args.max_checks,
-        scene_options=scene_options(args), say=say, progress=_progress(args.quiet),
+        scene_options=scene_options(args), device=args.device, say=say,
+        progress=_progress(args.quiet),
     )  # fmt: skip
     t = summary["timings_s"]
     print(f"afford-sim demo: what can I do here? {summary['scene']} (seed {summary['seed']})")
@@ -99,6 +105,10 @@ def register(subparsers: Any) -> None:
     dm.add_argument("--table-rows", type=positive_int, default=20, metavar="N",
                     help="affordances shown in the table (20)")
     add_scene_options(dm)
+    dm.add_argument("--device", type=device_choice, default="cpu", metavar="cpu|cuda",
+                    help="where to score: cpu (default, the compiled numba path) or cuda[:N] "
+                    "(the torch GPU path, the same scores; falls back to the CPU, saying why, "
+                    "without torch or a GPU)")
     dm.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     dm.add_argument("--force", action="store_true", help="overwrite files the demo did not write")
     dm.add_argument("-q", "--quiet", action="store_true", help="no progress bars")

@@ -22,6 +22,7 @@ from afford_sim.commands._output import (
     add_rerun_options,
     add_scene_options,
     check_output_file,
+    device_choice,
     fraction,
     log_run_to_rerun,
     positive_int,
@@ -61,6 +62,10 @@ def register(subparsers: Any) -> None:
                     "the same scores; compiled (numba, default for an agglomerated descriptor, "
                     "about 16x faster) is within 4e-4 of them; field (numba, agglomerated only) "
                     "looks nearest points up for long vectors (approximate, issue 16)")
+    de.add_argument("--device", type=device_choice, default="cpu", metavar="cpu|cuda",
+                    help="where to score an agglomerated descriptor: cpu (default, the compiled "
+                    "numba path) or cuda[:N] (the torch GPU path, the same scores; falls back to "
+                    "the CPU, saying why, without torch or a GPU)")
     de.add_argument("--no-free-space", action="store_true",
                     help="accept by score alone, as the authors (skip the free-space check)")
     de.add_argument("--no-normal-check", action="store_true",
@@ -175,9 +180,25 @@ def run(args: argparse.Namespace) -> int:
         "crop_radius_m": descriptor.crop_radius_m,
         "dense_points": args.dense_points if kind == "mesh" else None,
     }
+    gpu = None
+    if args.device != "cpu":
+        from afford_sim.gpu import resolve_device
+
+        if not multi:
+            print(f"note: --device {args.device} scores agglomerated descriptors; a single iT "
+                  "detects on the CPU", file=sys.stderr)  # fmt: skip
+        else:
+            resolved, device, note = resolve_device(args.device)
+            if note:
+                print(f"note: {note}", file=sys.stderr)
+            gpu = device if resolved == "torch" else None
+            if gpu is not None:
+                method = "compiled"  # the checks' grid; the scores come from the GPU
+                params["method"] = f"torch on {gpu}"
     settings = DetectSettings(threshold=threshold, score=args.score, method=method,
                               free_space=not args.no_free_space, mode=args.mode,
-                              sampler=args.sampler)  # fmt: skip
+                              sampler=args.sampler,
+                              gpu=gpu)  # fmt: skip
     result, label, ran = detect_any(scene, test_points, test_normals, descriptor, settings,
                                     lambda n, desc: _progress(n, desc, args.quiet))  # fmt: skip
     params.update(ran)

@@ -50,11 +50,19 @@ from afford_sim.geometry.nearest_field import NearestField
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.rotations import yaw_matrices
 
-__all__ = ["MULTI_METHODS", "MultiDetectionConfig", "detect_affordances", "score_multi"]
+__all__ = [
+    "MULTI_METHODS",
+    "MultiDetectionConfig",
+    "detect_affordances",
+    "kernel_tables",
+    "score_multi",
+]
 
 MULTI_METHODS = (*METHODS, "compiled", "field")
 """Nearest-neighbour paths of multi-affordance detection (``"compiled"`` and ``"field"`` need
-numba; ``"field"`` is approximate, :mod:`afford_sim.descriptors.multi_field`)."""
+numba; ``"field"`` is approximate, :mod:`afford_sim.descriptors.multi_field`). The GPU path
+(torch) lives above the core, in :mod:`afford_sim.gpu`, and hands its scores to
+:func:`detect_affordances`."""
 
 
 @dataclass(frozen=True)
@@ -249,6 +257,24 @@ def _compiled_tables(
     return tables, bound, norm
 
 
+def kernel_tables(
+    desc: AgglomeratedDescriptor, config: MultiDetectionConfig
+) -> tuple[tuple[Array, Array, Array, Array, NDArray[np.int64]], Array, Array]:
+    """Return the entry tables, per-cell search bounds and group normalisers of the kernels.
+
+    Returns
+    -------
+    tables : tuple of arrays
+        Per entry: rotated vectors ``(e, 3)`` (metres), ``1 / |v|^2`` (1/m^2), amplitude, rate
+        and group index (``amp * exp(-|t - v|^2 / |v|^2 * rate)`` is the term).
+    bound_m : (n_cells,) float64
+        Search bound of each cell, metres (:mod:`afford_sim.descriptors._multi_kernel`, item 3).
+    norm : (n_groups,) float64
+        Each (affordance, orientation) group's normaliser.
+    """
+    return _compiled_tables(desc, config)
+
+
 def _score_compiled(
     scene: SceneIndex,
     pts: Points3,
@@ -305,6 +331,7 @@ def detect_affordances(
     test_normals: Points3 | None = None,
     progress: Callable[[int], None] | None = None,
     grid: BucketGrid | None = None,
+    scores: Array | None = None,
 ) -> DetectionResult:
     """Detect every affordance of a multi-affordance descriptor at the given test points.
 
@@ -328,6 +355,10 @@ def detect_affordances(
         Called with the number of test points finished since the last call.
     grid : BucketGrid, optional
         Compiled path: the scene's bucket grid (built when not given).
+    scores : (n, n_affordances, n_orientations) float64, optional
+        Scores computed elsewhere (the GPU path of :mod:`afford_sim.gpu`); the checks and the
+        detections then follow from them, and ``config.method`` only picks the free-space
+        check's grid.
 
     Returns
     -------
@@ -341,7 +372,11 @@ def detect_affordances(
     t0 = time.perf_counter()
     if grid is None and config.method in ("compiled", "field"):
         grid = build_bucket_grid(scene.points, bucket_m=config.bucket_m)  # shared with free space
-    scores = score_multi(scene, pts, desc, config, progress=progress, grid=grid)
+    if scores is None:
+        scores = score_multi(scene, pts, desc, config, progress=progress, grid=grid)
+    else:
+        scores = check_shape(scores, (len(pts), desc.n_affordances, desc.n_orientations),
+                             "scores")  # fmt: skip
     elapsed = time.perf_counter() - t0
     t1 = time.perf_counter()
     normals = None

@@ -50,6 +50,7 @@ def run_demo(
     max_checks: int = 24,
     library: str | Path | None = None,
     scene_options: Any = None,
+    device: str = "cpu",
     say: Callable[[str], None] = lambda text: None,
     progress: ProgressFactory = _no_progress,
 ) -> dict[str, Any]:
@@ -76,6 +77,9 @@ def run_demo(
     scene_options : afford_sim.io.scene_frame.SceneOptions, optional
         How to read ``scene``: up (a camera-frame capture is turned z-up for detection and
         physics; detections are written in the file's frame), thinning voxel, coordinate bound.
+    device : str
+        ``"cpu"`` (the compiled path) or ``"cuda[:N]"``: score on that GPU (:mod:`afford_sim.gpu`,
+        the same scores), falling back to the CPU with a note where torch or the GPU is missing.
     say : callable
         Receives one line per stage.
     progress : callable
@@ -91,11 +95,21 @@ def run_demo(
             f"n_points >= 1, per_affordance >= 1 and max_checks >= 0 expected, found "
             f"{n_points}, {per_affordance}, {max_checks}"
         )
+    gpu, device_note = None, None
+    if device != "cpu":
+        from afford_sim.gpu import resolve_device
+
+        method, torch_device, device_note = resolve_device(device)
+        gpu = torch_device if method == "torch" else None
     claim_out(out, force)
     run = DemoRun(out=out, seed=seed, rng=np.random.default_rng(seed))
+    run.device = gpu or "cpu"
     _scene_stage(run, scene, n_points, scene_options, say)
+    if device_note:
+        run.scene.notes.append(device_note)
+        say(f"      note: {device_note}")
     _descriptor_stage(run, library, say)
-    _detect_stage(run, say, progress)
+    _detect_stage(run, say, progress, gpu)
     _verify_stage(run, per_affordance, max_checks, say, progress)
     say("[5/5] writing detections, verdicts, the rerun recording and the picture")
     return write_demo_files(run)
@@ -127,14 +141,16 @@ def _descriptor_stage(run: DemoRun, library: str | Path | None, say: Callable[[s
         f"{desc.n_cells:,} cells, {len(desc.weights):,} entries")  # fmt: skip
 
 
-def _detect_stage(run: DemoRun, say: Callable[[str], None], progress: ProgressFactory) -> None:
+def _detect_stage(run: DemoRun, say: Callable[[str], None], progress: ProgressFactory,
+                  gpu: str | None) -> None:  # fmt: skip
     from afford_sim.pipeline.detect import detect
 
     n = len(run.scene.test_points)
-    say(f"[3/5] detecting every affordance at {n} test points")
+    where = f" on {gpu}" if gpu else ""
+    say(f"[3/5] detecting every affordance at {n} test points{where}")
     update, close = progress(n, "detect")
     try:
-        run.result = detect(run.prepared, run.descriptor, progress=update)
+        run.result = detect(run.prepared, run.descriptor, progress=update, gpu=gpu)
     finally:
         close()
     run.timings["detect"] = run.result.stats["score_time_s"]

@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,13 +26,21 @@ from afford_sim.kinds import kind_of
 log = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
+    from afford_sim._typing import Points3
     from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
     from afford_sim.descriptors.detection import Detection, DetectionResult
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig
     from afford_sim.geometry.neighbours import SceneIndex
     from afford_sim.pipeline.scene import ObservedScene
 
-__all__ = ["PreparedScene", "choose_checks", "detect", "library_descriptor", "prepare"]
+__all__ = [
+    "PreparedScene",
+    "choose_checks",
+    "detect",
+    "detect_multi",
+    "library_descriptor",
+    "prepare",
+]
 
 
 @dataclass
@@ -136,6 +145,7 @@ def detect(
     *,
     points: slice | None = None,
     progress: Callable[[int], None] | None = None,
+    gpu: str | None = None,
 ) -> DetectionResult:
     """Score every affordance and orientation at the scene's test points.
 
@@ -152,14 +162,52 @@ def detect(
         on its own, so chunks give exactly the detections of the whole run.
     progress : callable, optional
         Called with the number of test points done since the last call.
+    gpu : str, optional
+        Score on this torch device (the GPU path, :mod:`afford_sim.gpu`; same scores as the
+        compiled path); ``None``: on the CPU, by ``config.method``.
     """
-    from afford_sim.descriptors.multi_detection import MultiDetectionConfig, detect_affordances
+    from afford_sim.descriptors.multi_detection import MultiDetectionConfig
 
     scene = prepared.scene
     pick = slice(None) if points is None else points
     config = config or MultiDetectionConfig(method="compiled")
-    return detect_affordances(prepared.index, scene.test_points[pick], descriptor, config,
-                              progress=progress, test_normals=scene.test_normals[pick])  # fmt: skip
+    return detect_multi(prepared.index, scene.test_points[pick], descriptor, config,
+                        test_normals=scene.test_normals[pick], progress=progress,
+                        gpu=gpu)  # fmt: skip
+
+
+def detect_multi(
+    index: SceneIndex,
+    test_points: Points3,
+    descriptor: AgglomeratedDescriptor,
+    config: MultiDetectionConfig,
+    *,
+    test_normals: Points3 | None = None,
+    progress: Callable[[int], None] | None = None,
+    gpu: str | None = None,
+) -> DetectionResult:
+    """:func:`~afford_sim.descriptors.multi_detection.detect_affordances`, scored on a GPU if asked.
+
+    With ``gpu`` (a torch device), the scores come from
+    :func:`afford_sim.gpu.score_multi_torch` and the checks run as on the CPU path; the stats'
+    ``score_time_s`` and ``test_points_per_s`` then time the GPU scoring.
+    """
+    from afford_sim.descriptors.multi_detection import detect_affordances
+
+    if gpu is None:
+        return detect_affordances(index, test_points, descriptor, config,
+                                  test_normals=test_normals, progress=progress)  # fmt: skip
+    from afford_sim.gpu import score_multi_torch
+
+    t0 = time.perf_counter()
+    scores = score_multi_torch(index, test_points, descriptor, config, device=gpu,
+                               progress=progress)  # fmt: skip
+    elapsed = time.perf_counter() - t0
+    result = detect_affordances(index, test_points, descriptor, config,
+                                test_normals=test_normals, scores=scores)  # fmt: skip
+    result.stats["score_time_s"] = elapsed
+    result.stats["test_points_per_s"] = len(scores) / elapsed if elapsed > 0 else float("inf")
+    return result
 
 
 def choose_checks(

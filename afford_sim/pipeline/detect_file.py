@@ -56,6 +56,9 @@ class DetectSettings:
     free_space: bool = True
     mode: str = "best"
     sampler: str = "uniform"
+    gpu: str | None = None
+    """torch device of the GPU path (from :func:`afford_sim.gpu.resolve_device`); ``None``: the
+    CPU path ``method``."""
 
 
 def scene_candidates(
@@ -125,16 +128,17 @@ def _detect_multi(
     scene: Any, test_points: Any, test_normals: Any, descriptor: Any, s: DetectSettings,
     progress: Any,
 ) -> tuple[Any, str, dict[str, Any]]:  # fmt: skip
-    from afford_sim.descriptors.multi_detection import MultiDetectionConfig, detect_affordances
+    from afford_sim.descriptors.multi_detection import MultiDetectionConfig
+    from afford_sim.pipeline.detect import detect_multi
 
     mconfig = MultiDetectionConfig(threshold=s.threshold, score=s.score, method=s.method,
                                    free_space=s.free_space)  # fmt: skip
     label = f"{descriptor.n_affordances} affordances"
-    params = {"descriptor_kind": "agglomerated", "alpha": mconfig.alpha}
+    params = {"descriptor_kind": "agglomerated", "alpha": mconfig.alpha, "device": s.gpu or "cpu"}
     update, close = progress(len(test_points), label)
     try:
-        result = detect_affordances(scene, test_points, descriptor, mconfig,
-                                    test_normals=test_normals, progress=update)  # fmt: skip
+        result = detect_multi(scene, test_points, descriptor, mconfig, test_normals=test_normals,
+                              progress=update, gpu=s.gpu)  # fmt: skip
     finally:
         close()
     return result, label, params

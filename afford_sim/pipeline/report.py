@@ -44,6 +44,8 @@ class DemoRun:
     chosen: list[int] = field(default_factory=list)
     verdicts: list[Verdict] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
+    device: str = "cpu"
+    """Where detection scored: ``"cpu"`` (compiled) or the torch device of the GPU path."""
 
     @property
     def scene(self) -> ObservedScene:
@@ -196,6 +198,7 @@ def _summary(run: DemoRun, entries: list[dict[str, Any]]) -> dict[str, Any]:
         "n_stable": sum(e["verdict"] == "stable" for e in entries),
         "physics_engine": "pybullet" if scene.concave else "mujoco",
         "test_points_per_s": result.stats["test_points_per_s"],
+        "device": run.device,
         "normal_check": bool(result.stats.get("normal_check", 0.0)),
         "timings_s": run.timings,
         "affordances": _per_affordance(run),
