@@ -59,6 +59,40 @@ def _agreement(a: np.ndarray, b: np.ndarray, threshold: float) -> float:
     return 1.0 if union == 0 else float((acc_a & acc_b).sum()) / union
 
 
+def _measure_gpu(
+    desc: AgglomeratedDescriptor,
+    scene: SceneIndex,
+    test_points: np.ndarray,
+    ref: np.ndarray,
+    threshold: float,
+    device: str,
+) -> dict[str, Any]:
+    """The GPU path (afford_sim.gpu) on the reference's test points, if the device is there."""
+    try:
+        import torch
+
+        from afford_sim.gpu import score_multi_torch
+    except ImportError:
+        print("gpu path: torch is not installed, not measured")
+        return {"torch_device": None}
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        print(f"gpu path: torch {torch.__version__} sees no CUDA device, not measured")
+        return {"torch_device": None}
+    score_multi_torch(scene, test_points[:1], desc, device=device)  # warm-up (kernels, memory)
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+    t0 = time.perf_counter()
+    got = score_multi_torch(scene, test_points, desc, device=device)
+    dt = time.perf_counter() - t0
+    diff = float(np.abs(got - ref).max())
+    agree = _agreement(got, ref, threshold)
+    name = torch.cuda.get_device_name(0) if device.startswith("cuda") else "CPU (torch)"
+    print(f"    torch on {device} ({name}): {len(test_points) / dt:.2f} test points/s; max score "
+          f"difference vs reference {diff:.2e}, accepted-set agreement {agree:.4f}")  # fmt: skip
+    return {"torch_device": name, "torch_points_per_s": round(len(test_points) / dt, 3),
+            "max_score_diff_torch": diff, "accepted_agreement_torch": round(agree, 4)}  # fmt: skip
+
+
 def _measure(
     desc: AgglomeratedDescriptor,
     scene: SceneIndex,
@@ -66,6 +100,7 @@ def _measure(
     test_points: np.ndarray,
     extra: np.ndarray,
     threshold: float,
+    device: str | None = None,
 ) -> dict[str, Any]:
     """Rates, score differences and agreement of the four paths on one descriptor."""
     m = desc.meta
@@ -111,6 +146,7 @@ def _measure(
         rates["field_large"] = len(extra) / dt
         print(f"    field: {len(extra)} more test points = {rates['field_large']:.2f} points/s")
     ref = scores["reference"]
+    gpu = {} if device is None else _measure_gpu(desc, scene, test_points, ref, threshold, device)
     diff = {k: float(np.abs(scores[k] - ref).max()) for k in ("fast", "compiled", "field")}
     p99 = {k: float(np.quantile(np.abs(scores[k] - ref), 0.99)) for k in ("compiled", "field")}
     low = float((ref - scores["compiled"]).max())
@@ -155,6 +191,7 @@ def _measure(
         "accepted_agreement_field": round(agree["field"], 4),
         "p99_score_diff_field": p99["field"], "max_score_diff_field": diff["field"],
         "p99_score_diff_compiled": p99["compiled"], "field_fidelity_met": bool(fidelity),
+        **gpu,
     }  # fmt: skip
 
 
@@ -186,6 +223,12 @@ def main() -> None:
     ap.add_argument("--dense-points", type=int, default=2_000_000)
     ap.add_argument("--threshold", type=float, default=0.7)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--device",
+        default=None,
+        help="also measure the GPU path (afford_sim.gpu) on this torch device: cuda, or cpu "
+        "(torch on the CPU, slow; for the record)",
+    )
     args = ap.parse_args()  # fmt: skip
     if not args.kitchen.exists():
         raise SystemExit(f"{args.kitchen}: not found; pass --kitchen PATH to kitchen5.ply")
@@ -236,7 +279,8 @@ def main() -> None:
     results = {}
     for layout, desc in descs.items():
         print(f"--- layout {layout} ---")
-        results[layout] = _measure(desc, scene, grid, test_points, extra, args.threshold)
+        results[layout] = _measure(desc, scene, grid, test_points, extra, args.threshold,
+                                   args.device)  # fmt: skip
     if {"blocks", "joint"} <= results.keys():
         ratio = {k: results["joint"][k] / results["blocks"][k]
                  for k in ("compiled_points_per_s", "compiled_points_per_s_large")}  # fmt: skip

@@ -58,7 +58,13 @@ class ValidationConfig:
         Angular speed under which the object is at rest, rad/s.
     max_settle_translation_m : float
         Largest distance of the settled pose from the *predicted* pose (not the lifted one),
-        metres.
+        metres: in the support plane, plus the vertical offset beyond what the release lift
+        and ``max_settle_drop_m`` allow.
+    max_settle_drop_m : float
+        How far below the predicted height the object may come to rest without it counting as
+        an error, metres (1.5 cm: a depth sensor's noise, 2-10 mm, plus the 3 mm a training
+        example hovers above its support; the detector's pose is only as high as the scan's
+        points). A pose predicted higher than this in mid-air still fails.
     max_settle_rotation_rad : float
         Largest rotation of the settled pose from the predicted pose, radians (5 degrees).
     hold_time_s : float
@@ -131,6 +137,7 @@ class ValidationConfig:
     settle_qvel_tol_lin_m_s: float = 1e-3
     settle_qvel_tol_ang_rad_s: float = 1e-2
     max_settle_translation_m: float = 0.005
+    max_settle_drop_m: float = 0.015
     max_settle_rotation_rad: float = math.radians(5.0)
     hold_time_s: float = 2.0
     max_hold_translation_m: float = 0.001

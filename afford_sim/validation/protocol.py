@@ -120,17 +120,20 @@ def _rotation(T_a: Pose, T_b: Pose) -> float:
     return float(np.arctan2(sin, 0.5 * (np.trace(r) - 1.0)))  # exact near 0, unlike arccos
 
 
-def settled_error(T_predicted: Pose, T_settled: Pose, lift_m: float) -> tuple[float, float]:
+def settled_error(
+    T_predicted: Pose, T_settled: Pose, lift_m: float, drop_m: float = 0.0
+) -> tuple[float, float]:
     """Return how far a settled pose is from the predicted one (m, rad; NaN if not finite).
 
     The translation is the distance in the support plane (x, y) combined with the vertical
-    offset outside ``[0, lift_m]`` above the predicted height: ending up to the release lift
-    higher than predicted is no error, ending lower is.
+    offset outside ``[-drop_m, lift_m]`` about the predicted height: ending up to the release
+    lift higher, or up to ``drop_m`` lower, than predicted is no error (a scan's noise puts a
+    detector's pose a few millimetres above the real surface); farther is.
     """
     if not np.all(np.isfinite(T_settled)):
         return float("nan"), float("nan")
     d = T_settled[:3, 3] - T_predicted[:3, 3]
-    dz = float(d[2]) - float(np.clip(d[2], 0.0, lift_m))
+    dz = float(d[2]) - float(np.clip(d[2], -drop_m, lift_m))
     return float(np.hypot(np.hypot(d[0], d[1]), dz)), _rotation(T_predicted, T_settled)
 
 
@@ -339,7 +342,7 @@ def _settle_and_judge(
         return PoseValidation("invalid", bad, nan, nan, t_settle, max_penetration_m=depth_m,
                               release_lift_m=lift_m)  # fmt: skip
     T_settled = engine.object_pose()
-    dt, dr = settled_error(T_world_object, T_settled, lift_m)
+    dt, dr = settled_error(T_world_object, T_settled, lift_m, config.max_settle_drop_m)
     moved = PoseValidation("unstable", "", dt, dr, t_settle, contacts=engine.touching(),
                            max_penetration_m=depth_m, release_lift_m=lift_m)  # fmt: skip
     if not settled:
@@ -357,7 +360,7 @@ def _settle_and_judge(
                               release_lift_m=lift_m)  # fmt: skip
     T_held = engine.object_pose()
     ht, hr = motion(T_settled, T_held)
-    dt, dr = settled_error(T_world_object, T_held, lift_m)
+    dt, dr = settled_error(T_world_object, T_held, lift_m, config.max_settle_drop_m)
     contacts = engine.touching()
     stability = measure_stability(engine.contact_forces(), engine.centre_of_mass(),
                                   engine.mass_kg, engine.velocities()[0], support,

@@ -11,7 +11,8 @@ with PyBullet), each tolerance in :class:`~afford_sim.validation.config.Validati
 2. **Settle.** Step until the object's linear and angular speeds stay under
    ``settle_qvel_tol_*`` for ``settle_window_s`` (after ``settle_min_time_s``), at most
    ``settle_time_s``. The settled pose must lie within ``max_settle_translation_m`` (in the
-   support plane; vertically between the predicted and the lifted height) and
+   support plane; vertically between ``max_settle_drop_m`` below the predicted height and the
+   lifted height) and
    ``max_settle_rotation_rad`` of the *predicted* pose.
 3. **Hold.** Step ``hold_time_s`` more; the drift must stay under ``max_hold_*``.
 4. **Judge.** Place: touching its support, and not the floor unless the support is the

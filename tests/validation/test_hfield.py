@@ -79,6 +79,10 @@ def test_tiles_keep_every_contact_of_a_book_on_a_flat_scan() -> None:
 CASES = {
     "on the table": (make_pose(yaw_matrix(0.4), np.array([0.0, 0.1, TOP])), "stable"),
     "in the air": (make_pose(None, np.array([0.0, 0.0, TOP + 0.05])), "unstable"),
+    # a detector's pose a sensor's noise above the surface drops 1 cm: still a placement
+    "1 cm above, as a noisy scan puts it": (make_pose(None, np.array([0.0, 0.0, TOP + 0.01])),
+                                            "stable"),
+    "3 cm in the air": (make_pose(None, np.array([0.0, 0.0, TOP + 0.03])), "unstable"),
     "over the edge": (make_pose(None, np.array([0.33, 0.0, TOP])), "unstable"),
     "sunk 5 cm": (make_pose(None, np.array([0.0, 0.0, TOP - 0.05])), "penetrating"),
 }

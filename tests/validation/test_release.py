@@ -103,7 +103,8 @@ def test_box_5cm_above_a_scan_falls_and_is_unstable(engine: str, bumpy: np.ndarr
         result = checker.check(make_pose(None, np.array([0.0, 0.0, 0.05])), "Place")
     assert result.verdict == "unstable" and "settled" in result.reason
     assert result.release_lift_m == 0.0
-    assert result.translation_m == pytest.approx(0.05, abs=0.006)
+    # the drop beyond the 1.5 cm a scan's noise may explain (max_settle_drop_m)
+    assert result.translation_m == pytest.approx(0.05 - 0.015, abs=0.006)
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -152,6 +153,9 @@ def test_settled_error_ignores_the_rise_of_the_lift_only() -> None:
     assert settled_error(T, risen, 0.0)[0] == pytest.approx(math.sqrt(0.005**2 + 0.01**2))
     dropped = make_pose(None, np.array([0.0, 0.0, 0.95]))
     assert settled_error(T, dropped, 0.02)[0] == pytest.approx(0.05)
+    # ending up to drop_m lower is no error, lower still is (by the excess)
+    assert settled_error(T, dropped, 0.02, drop_m=0.015)[0] == pytest.approx(0.035)
+    assert settled_error(T, make_pose(None, np.array([0.0, 0.0, 0.99])), 0.0, 0.015)[0] == 0.0
 
 
 def test_release_settings_are_checked() -> None:

@@ -60,7 +60,8 @@ def test_box_resting_on_table_is_stable(box: TriangleMesh) -> None:
 def test_box_5cm_above_its_pose_falls_and_is_unstable(table_physics: PhysicsScene) -> None:
     result = validate_pose_in(table_physics, on_table(dz=0.05), "Place")
     assert result.verdict == "unstable" and not result.stable
-    assert result.translation_m == pytest.approx(0.05, abs=2e-3)  # from the predicted pose
+    # from the predicted pose, less the 1.5 cm drop a scan's noise may explain
+    assert result.translation_m == pytest.approx(0.05 - 0.015, abs=2e-3)
     assert "settled" in result.reason
 
 

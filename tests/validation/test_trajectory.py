@@ -16,7 +16,7 @@ from afford_sim.validation import (
     build_physics_scene,
     validate_pose_in,
 )
-from afford_sim.validation.protocol import motion
+from afford_sim.validation.protocol import settled_error
 
 pytest.importorskip("mujoco")
 
@@ -47,7 +47,7 @@ def test_stable_check_records_lifted_start_to_final_pose(physics: PhysicsScene) 
     np.testing.assert_allclose(poses[-1], physics.object_pose(), atol=1e-12)  # the final state
     assert times[-1] == pytest.approx(result.settle_time_s + CONFIG.hold_time_s)
     np.testing.assert_allclose(np.diff(times)[:-1], 0.02, atol=1e-9)  # every_s
-    dt, _ = motion(on_table(), poses[-1])
+    dt, _ = settled_error(on_table(), poses[-1], 0.0, CONFIG.max_settle_drop_m)
     assert dt == pytest.approx(result.translation_m, abs=1e-12)
 
 
