@@ -93,7 +93,8 @@ def room(job: tuple[str, int, int]) -> dict[str, Any]:
                                          fill_opening=opening)  # fmt: skip
         aff = name.split("-", 1)[0]
         for i, r in zip(accepted, results, strict=True):
-            truth = "right" if scene.labels[name][i] else "wrong"
+            # judged at the detection's own orientation (the truth of that yaw, arm included)
+            truth = "right" if scene.orientation_labels[name][i, orient[i]] else "wrong"
             tallies[f"{aff} {truth} n"] += 1
             tallies[f"{aff} {truth} stable"] += int(r.stable)
             tallies[f"{aff} {truth} not_checkable"] += int(r.verdict == "not_checkable")

@@ -26,7 +26,7 @@ from afford_sim.evaluation.solids import ConvexSolids
 from afford_sim.evaluation.test_points import sample_from_masks
 from afford_sim.evaluation.test_points import sample_test_points
 from afford_sim.evaluation.truth import TruthScene
-from afford_sim.evaluation.truth import affordance_labels
+from afford_sim.evaluation.truth import affordance_labels, orientation_labels
 
 __all__ = [
     "ConvexSolids",
@@ -41,6 +41,7 @@ __all__ = [
     "footprint_from_entry",
     "footprint_from_points",
     "labelled_scan",
+    "orientation_labels",
     "real_place_labels",
     "real_scan_pieces",
     "room_scene",

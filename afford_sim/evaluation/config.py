@@ -36,6 +36,11 @@ class TruthConfig:
     hang_reach_m : float
         Hang: a test point within this distance of an annotated hook point can carry the loop
         of the object (the descriptor's anchor is the hook's saddle), metres.
+    hang_drop_m : float
+        Hang: lowered straight down by at most this, the object must meet the hook's arm before
+        anything else (it is on the hook, or just above it with the arm in its loop), metres.
+    hang_drop_step_m : float
+        Step of that descent, metres (finer than ``inside_margin_m`` would be wasted work).
     fill_height_tol_m : float
         Fill: the object's bottom, put where the descriptor puts it relative to the test point
         (the anchor is the basin floor), lies within this height of the basin floor, metres.
@@ -71,6 +76,8 @@ class TruthConfig:
     cylinder_angles: int = 16
     inside_margin_m: float = 0.002
     hang_reach_m: float = 0.03
+    hang_drop_m: float = 0.03
+    hang_drop_step_m: float = 0.002
     fill_height_tol_m: float = 0.03
     sit_height_tol_m: float = 0.02
     sit_edge_margin_m: float = 0.10

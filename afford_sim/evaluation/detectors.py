@@ -108,6 +108,10 @@ class EvaluationScene:
     sources_world : (s, 3) float64 or None
         The scene's liquid sources (annotated tap outlets) a Fill is checked under; ``None``
         where there are none (a Fill there is ``"not_checkable"``).
+    orientation_labels : dict of str to (m, 8) bool
+        Ground truth per affordance and yaw orientation (generated rooms; ``labels`` is its
+        any-orientation reduction): what a detection at a given orientation is judged by.
+        Empty where only per-point labels exist (captures).
     """
 
     name: str
@@ -120,6 +124,7 @@ class EvaluationScene:
     labels: dict[str, NDArray[np.bool_]]
     pieces: dict[str, Points3]
     sources_world: Points3 | None = None
+    orientation_labels: dict[str, NDArray[np.bool_]] = field(default_factory=dict)
 
 
 def score_variants(

@@ -49,8 +49,13 @@ class ObjectFootprint:
     height_m : float
         Vertical extent of the object, metres.
     opening_radius_m : float
-        Largest horizontal distance from that axis of the points within 1 cm of the top (the
-        rim of a vessel), metres.
+        Radius of the opening (a vessel's rim), metres: the object's ``cavity`` part where the
+        object has one, else the largest horizontal distance of the points within 1 cm of the
+        top from ``opening_anchor``.
+    opening_anchor : (3,) float64
+        Centre of the opening, anchor frame, metres (the ``cavity`` part's centre, else the
+        centre of the top points' bounding box at the top): a tap must be above this, which for
+        a pitcher is not above its bottom-mid (the handle widens the bounding box).
     """
 
     name: str
@@ -60,9 +65,14 @@ class ObjectFootprint:
     radius_m: float
     height_m: float
     opening_radius_m: float
+    opening_anchor: Vector3
 
 
-def footprint_from_points(name: str, points_anchor: Points3) -> ObjectFootprint:
+def footprint_from_points(
+    name: str,
+    points_anchor: Points3,
+    opening: tuple[Vector3, float] | None = None,
+) -> ObjectFootprint:
     """Build a footprint from object points already in the anchor frame.
 
     Parameters
@@ -71,6 +81,9 @@ def footprint_from_points(name: str, points_anchor: Points3) -> ObjectFootprint:
         ``"<Affordance>-<object>"``; the affordance kind is the part before the first ``-``.
     points_anchor : (n, 3) float64
         Object surface points, anchor frame, metres; ``n >= 1``.
+    opening : ((3,) float64, float), optional
+        Centre (anchor frame, metres) and radius (metres) of the opening, when the object
+        says where it is (its ``cavity`` part); estimated from the top points otherwise.
 
     Returns
     -------
@@ -85,7 +98,12 @@ def footprint_from_points(name: str, points_anchor: Points3) -> ObjectFootprint:
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     base = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
     radial = np.linalg.norm(pts[:, :2] - base[:2], axis=1)
-    rim = pts[:, 2] >= hi[2] - _RIM_BAND_M
+    if opening is None:
+        rim = pts[pts[:, 2] >= hi[2] - _RIM_BAND_M]
+        centre = np.array([*(rim[:, :2].min(axis=0) + rim[:, :2].max(axis=0)) / 2.0, hi[2]])
+        radius = float(np.linalg.norm(rim[:, :2] - centre[:2], axis=1).max())
+    else:
+        centre, radius = np.asarray(opening[0], dtype=np.float64).reshape(3), float(opening[1])
     return ObjectFootprint(
         name=name,
         kind=name.split("-", 1)[0],
@@ -93,7 +111,8 @@ def footprint_from_points(name: str, points_anchor: Points3) -> ObjectFootprint:
         base_anchor=base,
         radius_m=float(radial.max()),
         height_m=float(hi[2] - lo[2]),
-        opening_radius_m=float(radial[rim].max()),
+        opening_radius_m=radius,
+        opening_anchor=centre,
     )
 
 
@@ -116,10 +135,16 @@ def footprint_from_entry(
     -------
     footprint : ObjectFootprint
     """
-    from afford_sim.scenes import build_object
+    from afford_sim.scenes import build_object, object_spec
 
     rng = np.random.default_rng(0) if rng is None else rng
     mesh = build_object(entry.object_name)
     T_scene_object, anchor = entry_pose(entry)
     pts_object = np.concatenate([mesh.vertices, sample_surface(mesh, n_points, rng).points])
-    return footprint_from_points(entry.name, transform_points(T_scene_object, pts_object) - anchor)
+    cavity = object_spec(entry.object_name).parts.get("cavity")
+    opening = None
+    if cavity is not None:
+        centre = transform_points(T_scene_object, np.asarray(cavity.center, float)[None])[0]
+        opening = (centre - anchor, float(cavity.radius))
+    return footprint_from_points(entry.name, transform_points(T_scene_object, pts_object) - anchor,
+                                 opening)  # fmt: skip

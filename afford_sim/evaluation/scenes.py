@@ -20,7 +20,7 @@ from afford_sim.evaluation.detectors import DetectorSet, EvaluationScene
 from afford_sim.evaluation.real_scan import labelled_scan, real_place_labels, real_scan_pieces
 from afford_sim.evaluation.rooms import scan_room
 from afford_sim.evaluation.test_points import sample_from_masks, sample_test_points
-from afford_sim.evaluation.truth import affordance_labels
+from afford_sim.evaluation.truth import orientation_labels
 from afford_sim.geometry.normals import fit_local_planes
 from afford_sim.scenes.depth import voxel_downsample
 
@@ -74,12 +74,13 @@ def room_scene(
     idx, tags = sample_test_points(room.cloud, room.scene.annotations, counts, rng)
     normals, on_plane = fit_local_planes(room.cloud, room.cloud[idx], room.viewpoints[idx],
                                          k=_PLANE_NEIGHBOURS)  # fmt: skip
-    labels = {n: affordance_labels(room.truth, on_plane, fp, config)
-              for n, fp in zip(detectors.names, detectors.footprints, strict=True)}  # fmt: skip
+    per_yaw = {n: orientation_labels(room.truth, on_plane, fp, config)
+               for n, fp in zip(detectors.names, detectors.footprints, strict=True)}  # fmt: skip
+    labels = {n: np.asarray(y.any(axis=1), dtype=bool) for n, y in per_yaw.items()}
     taps = room.scene.annotations.taps
     sources = np.array([t.point for t in taps], dtype=np.float64).reshape(-1, 3) if taps else None
     return EvaluationScene(f"{kind}-seed{seed}", kind, split, room.cloud, on_plane, normals, tags,
-                           labels, scene_pieces(room.scene), sources)  # fmt: skip
+                           labels, scene_pieces(room.scene), sources, per_yaw)  # fmt: skip
 
 
 def capture_scene(

@@ -2,8 +2,9 @@
 
 For a test point ``p`` and a query object (its :class:`~afford_sim.evaluation.footprint.\
 ObjectFootprint`, i.e. where the object sits relative to the descriptor's anchor), the label says
-whether putting the anchor on ``p``, at one of the 8 yaw orientations the detector tries, gives a
-correct interaction of that kind:
+whether putting the anchor on ``p`` at each of the 8 yaw orientations the detector tries
+(:func:`orientation_labels`), or at one of them (:func:`affordance_labels`), gives a correct
+interaction of that kind:
 
 - **Place**: the object's bottom-mid ``q = p + R_z base`` lies on an annotated support polygon
   (any kind: floor, table, counter, shelf, seat, basin) at the support's height (within
@@ -11,12 +12,16 @@ correct interaction of that kind:
   vertical cylinder of that radius from the surface up to the object's height holds no scene
   solid (the exact convex pieces of the room, not the annotation's coarse ``clear_above_m``).
 - **Hang**: ``p`` is within ``hang_reach_m`` of an annotated hook point, and the object placed
-  there at some orientation cuts no scene solid except the pieces of the hook's own arm.
+  there cuts no scene solid, the hook's own arm included (deeper than ``inside_margin_m``), and
+  lowered straight down by at most ``hang_drop_m`` it meets the hook's arm before anything else:
+  it is on the hook, or just above it with the arm inside its loop. (Until 2026-12-17 the arm
+  was ignored, so an object placed through it counted as hanging.)
 - **Fill**: the anchor of every Fill example is the basin floor under the tap outlet; positive
   when the vessel's bottom ``q`` stands in the basin of an annotated tap (within
   ``fill_height_tol_m`` of its floor, the footprint inside its edges), the outlet is above the
-  vessel's opening (horizontally within the rim radius, not below the rim), and nothing is in
-  the vessel's cylinder below the outlet.
+  vessel's *opening* (its centre within the opening's radius horizontally, not below the rim;
+  a pitcher's opening is not over its bottom-mid), and nothing is in the vessel's cylinder
+  below the outlet.
 - **Sit**: ``p`` is on a seat support (kind ``"seat"``: chairs, stools, sofas) at least
   ``sit_edge_margin_m`` inside its edges, with a free cylinder of ``sit_clear_radius_m`` x
   ``sit_clear_height_m`` above it.
@@ -47,7 +52,7 @@ from afford_sim.scenes.rooms.annotations import SceneAnnotations
 if TYPE_CHECKING:
     from afford_sim.scenes.rooms.generate import Scene
 
-__all__ = ["N_ORIENTATIONS", "TruthScene", "affordance_labels"]
+__all__ = ["N_ORIENTATIONS", "TruthScene", "affordance_labels", "orientation_labels"]
 
 N_ORIENTATIONS = 8
 """Yaw orientations the detector tries; a label is positive when one of them works."""
@@ -88,12 +93,12 @@ def _free(
     return free
 
 
-def _bases(points: Points3, fp: ObjectFootprint) -> list[Points3]:
-    """Return the object's bottom-mid for each orientation that places it differently."""
+def _rotations(fp: ObjectFootprint, opening: bool) -> tuple[NDArray[np.float64], bool]:
+    """Return the 8 yaws, and whether they put the base (and the opening) alike: centred."""
     rot = yaw_matrices(N_ORIENTATIONS)
-    if np.linalg.norm(fp.base_anchor[:2]) < _CENTRED_M:
-        rot = rot[:1]
-    return [points + r @ fp.base_anchor for r in rot]
+    centred = bool(np.linalg.norm(fp.base_anchor[:2]) < _CENTRED_M
+                   and (not opening or np.linalg.norm(fp.opening_anchor[:2]) < _CENTRED_M))
+    return rot, centred
 
 
 def _place(
@@ -101,40 +106,60 @@ def _place(
 ) -> NDArray[np.bool_]:
     height = max(fp.height_m - config.support_lift_m, 0.0)
     offsets = cylinder_offsets(fp.radius_m, height, config.cylinder_step_m, config.cylinder_angles)
-    out = np.zeros(len(points), dtype=bool)
-    for q in _bases(points, fp):
+    rot, centred = _rotations(fp, opening=False)
+    out = np.zeros((len(points), N_ORIENTATIONS), dtype=bool)
+    for o, r in enumerate(rot[:1] if centred else rot):
+        q = points + r @ fp.base_anchor
         for s in truth.annotations.supports:
-            idx = np.flatnonzero(on_support(q, s, fp.radius_m, config.height_tol_m) & ~out)
+            idx = np.flatnonzero(on_support(q, s, fp.radius_m, config.height_tol_m) & ~out[:, o])
             if len(idx):
                 base = np.column_stack(
                     [q[idx, :2], np.full(len(idx), s.height_m + config.support_lift_m)]
                 )
-                out[idx[_free(truth.solids, base, offsets, config)]] = True
+                out[idx[_free(truth.solids, base, offsets, config)], o] = True
+    if centred:
+        out[:] = out[:, :1]
     return out
+
+
+def _lands_on_arm(
+    solids: ConvexSolids, placed: Points3, arm: NDArray[np.bool_], config: TruthConfig
+) -> bool:
+    """Free where it is, and lowered by at most ``hang_drop_m`` it meets the arm first."""
+    if solids.inside(placed, config.inside_margin_m).any():
+        return False  # it cuts something, the hook's arm included
+    n = max(1, int(np.ceil(config.hang_drop_m / config.hang_drop_step_m)))
+    for k in range(1, n + 1):
+        lowered = placed - np.array([0.0, 0.0, k * config.hang_drop_step_m])
+        if solids.inside(lowered, config.inside_margin_m, exclude=arm).any():
+            return False  # something else stops it first
+        if solids.inside(lowered, config.inside_margin_m, exclude=~arm).any():
+            return True
+    return False  # it would fall past the hook
 
 
 def _hang(
     truth: TruthScene, points: Points3, fp: ObjectFootprint, config: TruthConfig
 ) -> NDArray[np.bool_]:
-    out = np.zeros(len(points), dtype=bool)
+    out = np.zeros((len(points), N_ORIENTATIONS), dtype=bool)
     rot = yaw_matrices(N_ORIENTATIONS)
     parts = np.array(truth.solids.parts, dtype=object)
     for hook in truth.annotations.hooks:
         near = np.linalg.norm(points - hook.point, axis=1) <= config.hang_reach_m
         arm = (parts == hook.part) & truth.solids.pieces_near(hook.point, config.hang_reach_m)
-        for i in np.flatnonzero(near & ~out).tolist():
-            for r in rot:
-                placed = points[i] + fp.points_anchor @ r.T
-                if not truth.solids.inside(placed, config.inside_margin_m, exclude=arm).any():
-                    out[i] = True
-                    break
+        for i in np.flatnonzero(near).tolist():
+            for o, r in enumerate(rot):
+                if not out[i, o]:
+                    out[i, o] = _lands_on_arm(truth.solids, points[i] + fp.points_anchor @ r.T,
+                                              arm, config)  # fmt: skip
     return out
 
 
 def _fill(
     truth: TruthScene, points: Points3, fp: ObjectFootprint, config: TruthConfig
 ) -> NDArray[np.bool_]:
-    out = np.zeros(len(points), dtype=bool)
+    out = np.zeros((len(points), N_ORIENTATIONS), dtype=bool)
+    rot, centred = _rotations(fp, opening=True)
     for tap in truth.annotations.taps:
         basin = truth.annotations.support(tap.basin)
         top = min(basin.height_m + fp.height_m, float(tap.point[2]) - config.inside_margin_m)
@@ -142,16 +167,20 @@ def _fill(
         offsets = cylinder_offsets(
             fp.radius_m, height, config.cylinder_step_m, config.cylinder_angles
         )
-        for q in _bases(points, fp):
-            ok = on_support(q, basin, fp.radius_m, config.fill_height_tol_m) & ~out
-            ok &= np.linalg.norm(q[:, :2] - tap.point[:2], axis=1) <= fp.opening_radius_m
+        for o, r in enumerate(rot[:1] if centred else rot):
+            q = points + r @ fp.base_anchor
+            opening = points + r @ fp.opening_anchor
+            ok = on_support(q, basin, fp.radius_m, config.fill_height_tol_m) & ~out[:, o]
+            ok &= np.linalg.norm(opening[:, :2] - tap.point[:2], axis=1) <= fp.opening_radius_m
             ok &= tap.point[2] >= q[:, 2] + fp.height_m - config.fill_height_tol_m
             idx = np.flatnonzero(ok)
             if len(idx):
                 base = np.column_stack(
                     [q[idx, :2], np.full(len(idx), basin.height_m + config.support_lift_m)]
                 )
-                out[idx[_free(truth.solids, base, offsets, config)]] = True
+                out[idx[_free(truth.solids, base, offsets, config)], o] = True
+    if centred:
+        out[:] = out[:, :1]
     return out
 
 
@@ -172,19 +201,19 @@ def _sit(
                 [points[idx, :2], np.full(len(idx), s.height_m + config.support_lift_m)]
             )
             out[idx[_free(truth.solids, base, offsets, config)]] = True
-    return out
+    return np.repeat(out[:, None], N_ORIENTATIONS, axis=1)  # the seat does not care
 
 
 _LABELLERS = {"Place": _place, "Hang": _hang, "Fill": _fill, "Sit": _sit}
 
 
-def affordance_labels(
+def orientation_labels(
     truth: TruthScene,
     points: Points3,
     footprint: ObjectFootprint,
     config: TruthConfig | None = None,
 ) -> NDArray[np.bool_]:
-    """Ground-truth label of every test point for one affordance (rules in the module docstring).
+    """Ground-truth label of every test point and yaw orientation for one affordance.
 
     Parameters
     ----------
@@ -199,8 +228,10 @@ def affordance_labels(
 
     Returns
     -------
-    labels : (n,) bool
-        True where the affordance holds.
+    labels : (n, 8) bool
+        True where the affordance holds with the object turned by orientation ``o``
+        (``o * 45`` degrees about z, as the detector's orientations): what a detection at that
+        orientation is judged by.
 
     Raises
     ------
@@ -217,5 +248,24 @@ def affordance_labels(
             f"{footprint.kind!r}; name footprints '<Kind>-<object>'"
         )
     if len(pts) == 0:
-        return np.zeros(0, dtype=bool)
+        return np.zeros((0, N_ORIENTATIONS), dtype=bool)
     return _LABELLERS[footprint.kind](truth, pts, footprint, config)
+
+
+def affordance_labels(
+    truth: TruthScene,
+    points: Points3,
+    footprint: ObjectFootprint,
+    config: TruthConfig | None = None,
+) -> NDArray[np.bool_]:
+    """Ground-truth label of every test point for one affordance: right at some orientation.
+
+    :func:`orientation_labels` reduced over the 8 orientations (the rules are in the module
+    docstring); same parameters and errors.
+
+    Returns
+    -------
+    labels : (n,) bool
+        True where the affordance holds at one orientation at least.
+    """
+    return np.asarray(orientation_labels(truth, points, footprint, config).any(axis=1), bool)

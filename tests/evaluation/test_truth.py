@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 
 from afford_sim.errors import ConfigError, ShapeError
-from afford_sim.evaluation import TruthConfig, affordance_labels, footprint_from_points
+from afford_sim.evaluation import (
+    TruthConfig,
+    affordance_labels,
+    footprint_from_points,
+    orientation_labels,
+)
 from afford_sim.evaluation.solids import ConvexSolids
 from afford_sim.evaluation.truth import TruthScene
 
@@ -42,8 +47,39 @@ def test_place_height_tolerance(tiny_room, can) -> None:
 
 
 def test_hang_within_reach_of_the_hook(tiny_room, hanging_ring) -> None:
-    pts = [(0.5, 2.92, 1.5), (0.51, 2.93, 1.49), (0.5, 2.8, 1.5), (1.5, 1.5, 1.5)]
-    assert _labels(tiny_room, pts, hanging_ring) == [True, True, False, False]
+    pts = [
+        (0.5, 2.92, 1.5),  # the ring's top on the arm's top (the saddle): hangs
+        (0.5, 2.92, 1.52),  # 2 cm above it, the arm inside the loop: drops onto it
+        (0.51, 2.93, 1.49),  # 1 cm into the arm: the ring would cut through it
+        (0.56, 2.92, 1.5),  # beside the arm: it falls past
+        (0.5, 2.8, 1.5),  # out of reach
+        (1.5, 1.5, 1.5),  # nowhere near a hook
+    ]
+    assert _labels(tiny_room, pts, hanging_ring) == [True, True, False, False, False, False]
+
+
+def test_hang_is_judged_per_orientation(tiny_room, hanging_ring) -> None:
+    """The ring's plane across the arm hangs; turned 90 degrees, along it, it cuts the arm."""
+    yaws = orientation_labels(tiny_room, np.array([[0.5, 2.92, 1.5]]), hanging_ring)[0]
+    assert yaws.shape == (8,)
+    assert yaws[0] and yaws[4] and not yaws[2] and not yaws[6]
+
+
+def test_fill_wants_the_outlet_over_the_opening_not_the_base(tiny_room) -> None:
+    """A jug whose handle widens its bounding box: its bottom-mid is 6 cm beside its opening."""
+    a = np.linspace(0.0, 2.0 * np.pi, 48, endpoint=False)
+    body = np.concatenate([np.column_stack([0.04 * np.cos(a), 0.04 * np.sin(a), np.full(48, z)])
+                           for z in np.linspace(-0.347, -0.252, 6)])  # fmt: skip
+    a = np.linspace(0.04, 0.16, 25)
+    handle = np.concatenate([np.column_stack([a, np.zeros(25), np.full(25, z)])
+                             for z in (-0.327, -0.287)])  # fmt: skip
+    jug = footprint_from_points("Fill-jug", np.vstack([body, handle]))
+    assert jug.base_anchor[0] == pytest.approx(0.06) and abs(jug.opening_anchor[0]) < 1e-9
+    assert jug.opening_radius_m == pytest.approx(0.04, abs=1e-3)
+    # the opening under the outlet: fills; the bottom-mid under it instead: the water misses
+    assert _labels(tiny_room, [(2.5, 0.4, 0.95), (2.44, 0.4, 0.95)], jug) == [True, False]
+    given = footprint_from_points("Fill-jug", jug.points_anchor, (np.array([0.1, 0, -0.25]), 0.02))
+    assert given.opening_anchor[0] == 0.1 and given.opening_radius_m == 0.02
 
 
 def test_hang_needs_clearance(tiny_room, hanging_ring) -> None:
