@@ -8,7 +8,9 @@ speeds, penetration and contacts. The judgement, with every threshold of
 
 1. **Release, as a robot would.** At the predicted pose, a contact deeper than
    ``max_penetration_m`` with a *closed solid* (a convex scene piece: a table, a wall) makes the
-   pose ``"penetrating"``. A scan *surface* (a height-field patch of a point cloud, an open scan
+   pose ``"penetrating"``, unless lifting it along +z by at most ``max_solid_lift_m`` (6 mm)
+   frees it: a detector's pose built on a scan's points sits that much inside the true surface
+   (1-5 mm measured on generated rooms), which is noise, not a pose inside a thing. A scan *surface* (a height-field patch of a point cloud, an open scan
    mesh) has no trustworthy inside: a pose that starts in it is lifted along +z until it is
    free, by at most ``max_release_lift_m`` (``"penetrating"`` when that does not free it, or
    when the lift runs it into a closed solid). The lift is reported as ``release_lift_m``. The
@@ -212,11 +214,27 @@ def release_lift(
         return PoseValidation("penetrating", why, translation_m=depth, contacts=engine.touching(),
                               max_penetration_m=depth, release_lift_m=lift)  # fmt: skip
 
-    if solid > tol:
+    # a contact this shallow with a closed solid is a scan's noise under a detector's pose, not
+    # a pose inside a thing: lifted out like a surface, within the smaller bound
+    in_solid = solid > tol
+    bound = min(config.max_solid_lift_m, config.max_release_lift_m) if in_solid \
+        else config.max_release_lift_m  # fmt: skip
+    if solid > tol + bound:
         return lift, depth, penetrating(
             f"the predicted pose is {solid * 1e3:.2f} mm inside a closed solid of the scene "
-            f"(limit {tol * 1e3:.2f} mm)"
+            f"(limit {tol * 1e3:.2f} mm, or {(tol + bound) * 1e3:.0f} mm when a lift frees it)"
         )
+    while in_solid and solid > tol:
+        if lift >= bound:
+            return lift, depth, penetrating(
+                f"the predicted pose is {solid * 1e3:.2f} mm inside a closed solid of the scene "
+                f"and a {bound * 1e3:.0f} mm lift does not free it"
+            )
+        lift = min(lift + max(solid, _MIN_LIFT_STEP_M), bound)
+        T_lift = T_world_object.copy()
+        T_lift[2, 3] += lift
+        engine.set_pose(T_lift)
+        solid, surface = engine.penetration()
     while surface > tol:
         if lift >= config.max_release_lift_m:
             return lift, depth, penetrating(

@@ -114,7 +114,7 @@ def test_missing_pybullet_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> No
 
 
 def test_config_thresholds_are_shared(bullet_table: BulletScene) -> None:
-    strict = ValidationConfig(max_penetration_m=0.0, clearance_m=0.0)
+    strict = ValidationConfig(max_penetration_m=0.0, clearance_m=0.0, max_solid_lift_m=0.0)
     T = on_table(dz=-0.0005)
     assert validate_pose_bullet_in(bullet_table, T, "Place", strict).verdict == "penetrating"
 

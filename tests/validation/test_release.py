@@ -1,7 +1,8 @@
 """The release protocol a robot would use, and the stability conditions, in MuJoCo and PyBullet.
 
-A pose that starts inside a scanned surface is lifted out (and the lift recorded); a pose
-inside a closed solid stays "penetrating"; the settled pose is judged in the support plane and
+A pose that starts inside a scanned surface is lifted out (and the lift recorded), as is one a
+few millimetres into a closed solid (a scan's noise); a pose deeper inside a closed solid stays
+"penetrating"; the settled pose is judged in the support plane and
 in rotation; an object is stable only when slow, carried and balanced on its support.
 """
 
@@ -87,6 +88,18 @@ def test_sunk_into_a_scan_is_lifted_out_within_the_bound(engine: str) -> None:
     assert deep.verdict == "penetrating" and "does not free it" in deep.reason
     assert deep.release_lift_m == pytest.approx(ValidationConfig().max_release_lift_m)
     assert deep.settle_time_s == 0.0
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_box_4mm_into_a_closed_table_is_lifted_out_and_stable(engine: str) -> None:
+    """A pose a scan's noise puts 4 mm into the true table top: lifted out, then stable; 8 mm
+    deep is beyond max_solid_lift_m (6 mm) and stays penetrating."""
+    result = _validate(engine, TABLE, make_pose(None, np.array([0.1, 0.0, TABLE_TOP - 0.004])))
+    assert result.verdict == "stable", result.reason
+    assert 0.003 <= result.release_lift_m <= ValidationConfig().max_solid_lift_m
+    assert result.max_penetration_m == pytest.approx(0.004, abs=5e-4)
+    deep = _validate(engine, TABLE, make_pose(None, np.array([0.1, 0.0, TABLE_TOP - 0.008])))
+    assert deep.verdict == "penetrating" and "closed solid" in deep.reason
 
 
 @pytest.mark.parametrize("engine", ENGINES)
