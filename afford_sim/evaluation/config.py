@@ -36,6 +36,10 @@ class TruthConfig:
     hang_reach_m : float
         Hang: a test point within this distance of an annotated hook point can carry the loop
         of the object (the descriptor's anchor is the hook's saddle), metres.
+    hang_inside_margin_m : float
+        Hang: the depth that counts as cutting a solid, metres (1 mm, the physics check's
+        ``max_penetration_m``: an object on a hook touches its arm, so the truth must not let
+        through what physics calls penetrating).
     hang_drop_m : float
         Hang: lowered straight down by at most this, the object must meet the hook's arm before
         anything else (it is on the hook, or just above it with the arm in its loop), metres.
@@ -76,6 +80,7 @@ class TruthConfig:
     cylinder_angles: int = 16
     inside_margin_m: float = 0.002
     hang_reach_m: float = 0.03
+    hang_inside_margin_m: float = 0.001
     hang_drop_m: float = 0.03
     hang_drop_step_m: float = 0.002
     fill_height_tol_m: float = 0.03
@@ -95,7 +100,7 @@ class TruthConfig:
             value = getattr(self, f.name)
             if f.name == "min_coverage":
                 ok = 0.0 <= value <= 1.0
-            elif f.name == "inside_margin_m":
+            elif f.name in ("inside_margin_m", "hang_inside_margin_m"):
                 ok = value >= 0.0
             else:
                 ok = value > 0

@@ -117,7 +117,7 @@ def footprint_from_points(
 
 
 def footprint_from_entry(
-    entry: CatalogueEntry, n_points: int = 2000, rng: np.random.Generator | None = None
+    entry: CatalogueEntry, n_points: int | None = None, rng: np.random.Generator | None = None
 ) -> ObjectFootprint:
     """Footprint of a catalogue entry's query object at its example pose.
 
@@ -125,8 +125,10 @@ def footprint_from_entry(
     ----------
     entry : CatalogueEntry
         The example interaction (object name, scene object, placement).
-    n_points : int
-        Surface samples of the object (its vertices are added to them).
+    n_points : int, optional
+        Surface samples of the object (its vertices are added to them); 2,000 by default,
+        8,000 for a Hang (its thin straps and handles are where a hook's arm cuts in, and the
+        truth sees only its samples).
     rng : numpy.random.Generator, optional
         Source of the surface samples; ``None`` means ``default_rng(0)`` (labels must not
         change between runs).
@@ -138,6 +140,8 @@ def footprint_from_entry(
     from afford_sim.scenes import build_object, object_spec
 
     rng = np.random.default_rng(0) if rng is None else rng
+    if n_points is None:
+        n_points = 8000 if entry.name.startswith("Hang") else 2000
     mesh = build_object(entry.object_name)
     T_scene_object, anchor = entry_pose(entry)
     pts_object = np.concatenate([mesh.vertices, sample_surface(mesh, n_points, rng).points])

@@ -12,7 +12,8 @@ interaction of that kind:
   vertical cylinder of that radius from the surface up to the object's height holds no scene
   solid (the exact convex pieces of the room, not the annotation's coarse ``clear_above_m``).
 - **Hang**: ``p`` is within ``hang_reach_m`` of an annotated hook point, and the object placed
-  there cuts no scene solid, the hook's own arm included (deeper than ``inside_margin_m``), and
+  there cuts no scene solid, the hook's own arm included (deeper than ``hang_inside_margin_m``,
+  the physics check's tolerance), and
   lowered straight down by at most ``hang_drop_m`` it meets the hook's arm before anything else:
   it is on the hook, or just above it with the arm inside its loop. (Until 2026-12-17 the arm
   was ignored, so an object placed through it counted as hanging.)
@@ -126,14 +127,15 @@ def _lands_on_arm(
     solids: ConvexSolids, placed: Points3, arm: NDArray[np.bool_], config: TruthConfig
 ) -> bool:
     """Free where it is, and lowered by at most ``hang_drop_m`` it meets the arm first."""
-    if solids.inside(placed, config.inside_margin_m).any():
+    margin = config.hang_inside_margin_m
+    if solids.inside(placed, margin).any():
         return False  # it cuts something, the hook's arm included
     n = max(1, int(np.ceil(config.hang_drop_m / config.hang_drop_step_m)))
     for k in range(1, n + 1):
         lowered = placed - np.array([0.0, 0.0, k * config.hang_drop_step_m])
-        if solids.inside(lowered, config.inside_margin_m, exclude=arm).any():
+        if solids.inside(lowered, margin, exclude=arm).any():
             return False  # something else stops it first
-        if solids.inside(lowered, config.inside_margin_m, exclude=~arm).any():
+        if solids.inside(lowered, margin, exclude=~arm).any():
             return True
     return False  # it would fall past the hook
 

@@ -72,6 +72,15 @@ class ValidationConfig:
         points). A pose predicted higher than this in mid-air still fails.
     max_settle_rotation_rad : float
         Largest rotation of the settled pose from the predicted pose, radians (5 degrees).
+    hang_settle_time_s : float
+        Longest settle phase of a Hang, seconds (a bag on a hook swings for a while).
+    max_hang_settle_translation_m : float
+        A Hang's largest settled distance from the predicted pose, metres (3 cm: it slides
+        along the hook's arm to the saddle; the ground truth's ``hang_reach_m`` too). It must
+        still hang on the same hook (the support) and hold still.
+    max_hang_settle_rotation_rad : float
+        A Hang's largest settled rotation from the predicted pose, radians (15 degrees: it
+        swings into balance under the hook).
     hold_time_s : float
         Length of the hold phase after settling, seconds.
     max_hold_translation_m : float
@@ -145,6 +154,9 @@ class ValidationConfig:
     max_settle_translation_m: float = 0.005
     max_settle_drop_m: float = 0.015
     max_settle_rotation_rad: float = math.radians(5.0)
+    hang_settle_time_s: float = 4.0
+    max_hang_settle_translation_m: float = 0.03
+    max_hang_settle_rotation_rad: float = math.radians(15.0)
     hold_time_s: float = 2.0
     max_hold_translation_m: float = 0.001
     max_hold_rotation_rad: float = math.radians(2.0)

@@ -10,15 +10,19 @@ speeds, penetration and contacts. The judgement, with every threshold of
    ``max_penetration_m`` with a *closed solid* (a convex scene piece: a table, a wall) makes the
    pose ``"penetrating"``, unless lifting it along +z by at most ``max_solid_lift_m`` (6 mm)
    frees it: a detector's pose built on a scan's points sits that much inside the true surface
-   (1-5 mm measured on generated rooms), which is noise, not a pose inside a thing. A scan *surface* (a height-field patch of a point cloud, an open scan
-   mesh) has no trustworthy inside: a pose that starts in it is lifted along +z until it is
-   free, by at most ``max_release_lift_m`` (``"penetrating"`` when that does not free it, or
-   when the lift runs it into a closed solid). The lift is reported as ``release_lift_m``. The
-   object is then released at rest ``clearance_m`` above the freed pose.
+   (1-5 mm measured on generated rooms), which is noise, not a pose inside a thing. A scan
+   *surface* (a height-field patch of a point cloud, an open scan mesh) has no trustworthy
+   inside: a pose that starts in it is lifted along +z until it is free, by at most
+   ``max_release_lift_m`` (``"penetrating"`` when that does not free it, or when the lift runs
+   it into a closed solid). The lift is reported as ``release_lift_m``. The object is then
+   released at rest ``clearance_m`` above the freed pose.
 2. **Settle** until at rest (:func:`settle`). The settled pose is judged against the predicted
-   one in the support plane (x, y) and in rotation; vertically, a pose may end anywhere between
-   the predicted height and the lifted one (the lift is no error), and the offset outside that
-   range counts (a pose predicted 5 cm in the air is 5 cm off).
+   one in the support plane (x, y) and in rotation (a Hang within the looser
+   ``max_hang_settle_*`` and ``hang_settle_time_s``: a bag released 2 cm from a hook's saddle
+   slides there and swings before it rests, and is hung); vertically, a pose may end anywhere
+   between ``max_settle_drop_m`` below the predicted height and the lifted one (the lift is no
+   error), and the offset outside that range counts (a pose predicted 5 cm in the air is 3.5 cm
+   off).
 3. **Hold** ``hold_time_s``; the drift must stay under ``max_hold_*``.
 4. **Judge** (:mod:`afford_sim.validation.criteria`): touching the support as the affordance
    requires; at rest, carried and balanced on the support; Fill also under a known source. A
@@ -355,6 +359,10 @@ def _settle_and_judge(
     opening: FillOpening | None,
 ) -> PoseValidation:
     nan = float("nan")
+    if kind == "hang":  # a hung object slides to the saddle and swings there
+        config = replace(config, settle_time_s=config.hang_settle_time_s,
+                         max_settle_translation_m=config.max_hang_settle_translation_m,
+                         max_settle_rotation_rad=config.max_hang_settle_rotation_rad)  # fmt: skip
     settled, t_settle, bad = settle(engine, config)
     if bad:
         return PoseValidation("invalid", bad, nan, nan, t_settle, max_penetration_m=depth_m,

@@ -48,7 +48,7 @@ def test_place_height_tolerance(tiny_room, can) -> None:
 
 def test_hang_within_reach_of_the_hook(tiny_room, hanging_ring) -> None:
     pts = [
-        (0.5, 2.92, 1.5),  # the ring's top on the arm's top (the saddle): hangs
+        (0.5, 2.92, 1.502),  # the ring's top 2 mm over the arm's top (the saddle): hangs
         (0.5, 2.92, 1.52),  # 2 cm above it, the arm inside the loop: drops onto it
         (0.51, 2.93, 1.49),  # 1 cm into the arm: the ring would cut through it
         (0.56, 2.92, 1.5),  # beside the arm: it falls past
@@ -60,7 +60,7 @@ def test_hang_within_reach_of_the_hook(tiny_room, hanging_ring) -> None:
 
 def test_hang_is_judged_per_orientation(tiny_room, hanging_ring) -> None:
     """The ring's plane across the arm hangs; turned 90 degrees, along it, it cuts the arm."""
-    yaws = orientation_labels(tiny_room, np.array([[0.5, 2.92, 1.5]]), hanging_ring)[0]
+    yaws = orientation_labels(tiny_room, np.array([[0.5, 2.92, 1.502]]), hanging_ring)[0]
     assert yaws.shape == (8,)
     assert yaws[0] and yaws[4] and not yaws[2] and not yaws[6]
 
@@ -87,7 +87,7 @@ def test_hang_needs_clearance(tiny_room, hanging_ring) -> None:
     pieces = {n: np.asarray(e) for n, e in _pieces(tiny_room).items()}
     pieces["shelf/0"] = _box((0.3, 2.7, 1.40), (0.7, 3.0, 1.47))
     blocked = TruthScene(tiny_room.annotations, ConvexSolids.from_pieces(pieces))
-    assert _labels(blocked, [(0.5, 2.92, 1.5)], hanging_ring) == [False]
+    assert _labels(blocked, [(0.5, 2.92, 1.502)], hanging_ring) == [False]
 
 
 def test_fill_in_basin_under_tap(tiny_room, cup_under_tap) -> None:

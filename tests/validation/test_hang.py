@@ -84,3 +84,27 @@ def test_collision_pieces_are_the_refined_ones(tmp_path) -> None:
     assert all(np.array_equal(a, b) for a, b in zip(pieces, again, strict=True))
     coarse = collision_pieces(ring(), ValidationConfig(collision_tolerance_m=0.0), tmp_path)
     assert len(coarse) < len(pieces)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_ring_released_10_deg_off_swings_into_balance_and_hangs(engine: str, tmp_path) -> None:
+    """Released turned 10 deg about the peg's axis (as a detector's yaw-only pose can be), the
+    ring swings back under the peg: hung (a Hang may settle 15 deg and 3 cm from its pose), and
+    unstable under Place's 5 deg limit, which is what that looser limit is for."""
+    from afford_sim.geometry.rotations import rpy_matrix
+
+    T = _hung()
+    contact = np.array([0.0, -0.06, PEG_Z + PEG_R + CLEARANCE])
+    R = rpy_matrix(0.0, np.radians(10.0), 0.0)  # about y, the peg's axis
+    turned = T.copy()
+    turned[:3, :3] = R @ T[:3, :3]
+    turned[:3, 3] = contact + R @ (T[:3, 3] - contact)
+    scene = CollisionScene({**WALL, **PEG, **FLOOR})
+    eng = make_engine(engine, ValidationConfig(), cache_dir=tmp_path)
+    with eng.checker(scene, ring()) as checker:
+        result = checker.check(turned, "Hang")
+    assert result.stable, result.reason
+    assert 7.0 <= result.rotation_deg <= 13.0  # it swung back to hanging straight
+    strict = ValidationConfig(max_hang_settle_rotation_rad=np.radians(5.0))
+    with make_engine(engine, strict, cache_dir=tmp_path).checker(scene, ring()) as checker:
+        assert not checker.check(turned, "Hang").stable
