@@ -40,6 +40,10 @@ class TruthConfig:
         Hang: the depth that counts as cutting a solid, metres (1 mm, the physics check's
         ``max_penetration_m``: an object on a hook touches its arm, so the truth must not let
         through what physics calls penetrating).
+    hang_lift_m : float
+        Hang: an object that cuts a solid where it is placed counts as free when lifting it by
+        at most this frees it, metres (6 mm, the physics check's ``max_solid_lift_m``: the
+        release lifts it so).
     hang_drop_m : float
         Hang: lowered straight down by at most this, the object must meet the hook's arm before
         anything else (it is on the hook, or just above it with the arm in its loop), metres.
@@ -81,6 +85,7 @@ class TruthConfig:
     inside_margin_m: float = 0.002
     hang_reach_m: float = 0.03
     hang_inside_margin_m: float = 0.001
+    hang_lift_m: float = 0.006
     hang_drop_m: float = 0.03
     hang_drop_step_m: float = 0.002
     fill_height_tol_m: float = 0.03

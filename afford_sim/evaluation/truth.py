@@ -13,7 +13,8 @@ interaction of that kind:
   solid (the exact convex pieces of the room, not the annotation's coarse ``clear_above_m``).
 - **Hang**: ``p`` is within ``hang_reach_m`` of an annotated hook point, and the object placed
   there cuts no scene solid, the hook's own arm included (deeper than ``hang_inside_margin_m``,
-  the physics check's tolerance), and
+  the physics check's tolerance; or lifted by at most ``hang_lift_m``, as the physics check's
+  release lifts it), and
   lowered straight down by at most ``hang_drop_m`` it meets the hook's arm before anything else:
   it is on the hook, or just above it with the arm inside its loop. (Until 2026-12-17 the arm
   was ignored, so an object placed through it counted as hanging.)
@@ -126,11 +127,21 @@ def _place(
 def _lands_on_arm(
     solids: ConvexSolids, placed: Points3, arm: NDArray[np.bool_], config: TruthConfig
 ) -> bool:
-    """Free where it is, and lowered by at most ``hang_drop_m`` it meets the arm first."""
+    """Return whether it is free (lifted by at most ``hang_lift_m``) and then meets the arm first.
+
+    Lowered by at most ``hang_drop_m`` from where it is free, the first solid it cuts must be
+    the hook's arm.
+    """
     margin = config.hang_inside_margin_m
-    if solids.inside(placed, margin).any():
-        return False  # it cuts something, the hook's arm included
-    n = max(1, int(np.ceil(config.hang_drop_m / config.hang_drop_step_m)))
+    step = config.hang_drop_step_m
+    for k in range(int(np.floor(config.hang_lift_m / step + 1e-9)) + 1):
+        lifted = placed + np.array([0.0, 0.0, k * step])
+        if not solids.inside(lifted, margin).any():
+            placed = lifted
+            break
+    else:
+        return False  # it cuts something, the hook's arm included, and a lift does not help
+    n = max(1, int(np.ceil(config.hang_drop_m / step)))
     for k in range(1, n + 1):
         lowered = placed - np.array([0.0, 0.0, k * config.hang_drop_step_m])
         if solids.inside(lowered, margin, exclude=arm).any():

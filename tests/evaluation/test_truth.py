@@ -50,12 +50,16 @@ def test_hang_within_reach_of_the_hook(tiny_room, hanging_ring) -> None:
     pts = [
         (0.5, 2.92, 1.502),  # the ring's top 2 mm over the arm's top (the saddle): hangs
         (0.5, 2.92, 1.52),  # 2 cm above it, the arm inside the loop: drops onto it
+        (0.5, 2.92, 1.498),  # 2 mm too low, 3.7 mm into the arm: a 4 mm lift frees it
+        (0.5, 2.92, 1.49),  # 1 cm too low: beyond the 6 mm lift
         (0.51, 2.93, 1.49),  # 1 cm into the arm: the ring would cut through it
         (0.56, 2.92, 1.5),  # beside the arm: it falls past
         (0.5, 2.8, 1.5),  # out of reach
         (1.5, 1.5, 1.5),  # nowhere near a hook
     ]
-    assert _labels(tiny_room, pts, hanging_ring) == [True, True, False, False, False, False]
+    assert _labels(tiny_room, pts, hanging_ring) == [
+        True, True, True, False, False, False, False, False
+    ]  # fmt: skip
 
 
 def test_hang_is_judged_per_orientation(tiny_room, hanging_ring) -> None:
