@@ -72,6 +72,10 @@ def room(job: tuple[str, int, int]) -> dict[str, Any]:
     rng = np.random.default_rng([seed, 11])
     scene = room_scene(kind, seed, "dev", views, COUNTS, detectors, rng, TruthConfig())
     scores = score_variants(scene, detectors, ["single"], rng)[0]["single"]
+    from afford_sim.evaluation.truth import TruthScene, place_failure
+    from afford_sim.scenes.rooms.generate import generate_scene
+
+    truth_scene = TruthScene.from_scene(generate_scene(kind, np.random.default_rng(seed)))
     engine = make_engine("mujoco", ValidationConfig())
     tallies: Counter[str] = Counter()
     failures: list[dict[str, Any]] = []
@@ -99,9 +103,13 @@ def room(job: tuple[str, int, int]) -> dict[str, Any]:
             tallies[f"{aff} {truth} stable"] += int(r.stable)
             tallies[f"{aff} {truth} not_checkable"] += int(r.verdict == "not_checkable")
             if (truth == "right") != r.stable:
+                why = ""  # what the truth found wrong (Place), for reading the disagreements
+                if truth == "wrong" and aff == "Place":
+                    why = place_failure(truth_scene, scene.test_points[i],
+                                        detectors.footprints[j], int(orient[i]))  # fmt: skip
                 failures.append({"room": scene.name, "affordance": name, "truth": truth,
                                  "verdict": r.verdict, "reason": r.reason[:160],
-                                 "score": float(best[i])})  # fmt: skip
+                                 "truth_reason": why, "score": float(best[i])})  # fmt: skip
     return {"room": scene.name, "tallies": dict(tallies), "disagreements": failures,
             "wall_s": time.perf_counter() - t0}  # fmt: skip
 

@@ -46,7 +46,7 @@ from afford_sim._typing import Points3
 from afford_sim.errors import ConfigError
 from afford_sim.evaluation.config import TruthConfig
 from afford_sim.evaluation.footprint import ObjectFootprint
-from afford_sim.evaluation.regions import on_support
+from afford_sim.evaluation.regions import boundary_distance, on_support
 from afford_sim.evaluation.solids import ConvexSolids, cylinder_offsets
 from afford_sim.geometry.rotations import yaw_matrices
 from afford_sim.scenes.rooms.annotations import SceneAnnotations
@@ -54,7 +54,13 @@ from afford_sim.scenes.rooms.annotations import SceneAnnotations
 if TYPE_CHECKING:
     from afford_sim.scenes.rooms.generate import Scene
 
-__all__ = ["N_ORIENTATIONS", "TruthScene", "affordance_labels", "orientation_labels"]
+__all__ = [
+    "N_ORIENTATIONS",
+    "TruthScene",
+    "affordance_labels",
+    "orientation_labels",
+    "place_failure",
+]
 
 N_ORIENTATIONS = 8
 """Yaw orientations the detector tries; a label is positive when one of them works."""
@@ -122,6 +128,53 @@ def _place(
     if centred:
         out[:] = out[:, :1]
     return out
+
+
+def place_failure(
+    truth: TruthScene,
+    point: Points3,
+    footprint: ObjectFootprint,
+    orientation: int,
+    config: TruthConfig | None = None,
+) -> str:
+    """Why a Place label is False at one test point and orientation ('' when it is True).
+
+    For reading disagreements (``validation/room_physics.py``), in the order the rule tests:
+    no annotated support at the base's height under the base's centre; the footprint reaches
+    past the support's edge or into a hole (and by how much); something solid in the cylinder
+    above it.
+
+    Parameters
+    ----------
+    truth : TruthScene
+        Annotations and solids of the scene.
+    point : (3,) float64
+        The test point, world frame, metres.
+    footprint : ObjectFootprint
+        A Place footprint.
+    orientation : int
+        The yaw orientation, 0-7.
+    config : TruthConfig, optional
+        Tolerances.
+    """
+    config = TruthConfig() if config is None else config
+    r = yaw_matrices(N_ORIENTATIONS)[orientation]
+    q = check_points(np.asarray(point, dtype=np.float64).reshape(1, 3), "point") + \
+        r @ footprint.base_anchor  # fmt: skip
+    under = [s for s in truth.annotations.supports if on_support(q, s, 0.0, config.height_tol_m)[0]]
+    if not under:
+        return "no support under the base"
+    short = []
+    for s in under:
+        if on_support(q, s, footprint.radius_m, config.height_tol_m)[0]:
+            if _place(truth, q - r @ footprint.base_anchor, footprint, config)[0, orientation]:
+                return ""
+            return f"something in the free cylinder above {s.name}"
+        edge = float(boundary_distance(q, s.polygon_xy, s.holes_xy)[0])
+        past = (footprint.radius_m - edge) * 100
+        short.append(f"the footprint ({footprint.radius_m * 100:.1f} cm) reaches {past:.1f} cm "
+                     f"past {s.name}'s edge")  # fmt: skip
+    return "; ".join(short)
 
 
 def _lands_on_arm(

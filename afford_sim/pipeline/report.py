@@ -145,7 +145,7 @@ def _write_picture(path: Path, run: DemoRun) -> None:
     from afford_sim.viz.snapshot import render_snapshot
 
     cloud = run.scene.cloud
-    step = max(1, len(cloud) // 600_000)
+    step = max(1, -(-len(cloud) // 600_000))  # at most 600k points drawn (the picture's memory)
     objects = _objects(run.result.detections, run)
     write_png(path, render_snapshot(cloud[::step], objects, rng=np.random.default_rng(0)))
 

@@ -316,17 +316,29 @@ def voxel_downsample(points: Points3, voxel_m: float) -> Indices:
         raise ConfigError(f"voxel size: expected a positive size in metres, found {voxel_m}")
     if len(pts) == 0:
         return np.zeros(0, dtype=np.intp)
-    cells = np.floor(pts / voxel_m).astype(np.int64)
-    cells -= cells.min(axis=0)
-    span = cells.max(axis=0) + 1
-    keys = (cells[:, 0] * span[1] + cells[:, 1]) * span[2] + cells[:, 2]
+    # one axis at a time: a 3M-point scan would otherwise hold several (n, 3) copies at once
+    # (the demo's peak memory was set here)
+    keys = np.zeros(len(pts), dtype=np.int64)
+    for a in range(3):
+        cell = np.floor(pts[:, a] / voxel_m).astype(np.int64)
+        cell -= cell.min()
+        keys *= int(cell.max()) + 1
+        keys += cell
+        del cell
     order = np.argsort(keys, kind="stable")
     sorted_keys = keys[order]
+    del keys
     starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
+    del sorted_keys
     counts = np.diff(np.r_[starts, len(order)])
-    sorted_pts = pts[order]
-    centroid = np.add.reduceat(sorted_pts, starts, axis=0) / counts[:, None]
-    dist = np.linalg.norm(sorted_pts - np.repeat(centroid, counts, axis=0), axis=1)
+    dist2 = np.zeros(len(order))
+    for a in range(3):
+        coord = pts[order, a]
+        centroid = np.add.reduceat(coord, starts) / counts
+        coord -= np.repeat(centroid, counts)
+        dist2 += coord * coord
+        del coord
+    dist = np.sqrt(dist2)
     best = np.minimum.reduceat(dist, starts)
     candidates = np.flatnonzero(dist == np.repeat(best, counts))
     group = np.repeat(np.arange(len(starts)), counts)[candidates]

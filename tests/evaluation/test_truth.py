@@ -13,7 +13,7 @@ from afford_sim.evaluation import (
     orientation_labels,
 )
 from afford_sim.evaluation.solids import ConvexSolids
-from afford_sim.evaluation.truth import TruthScene
+from afford_sim.evaluation.truth import TruthScene, place_failure
 
 T = 0.75  # table top height of the tiny room
 
@@ -31,6 +31,16 @@ def test_place_middle_of_table_edge_and_shelf(tiny_room, can) -> None:
         (1.6, 1.3, T + 0.05),  # 5 cm above the table: on nothing
     ]
     assert _labels(tiny_room, pts, can) == [True, False, False, True, False]
+
+
+def test_place_failure_says_which_rule_failed(tiny_room, can) -> None:
+    def why(p):  # type: ignore[no-untyped-def]
+        return place_failure(tiny_room, np.array(p), can, 0)
+
+    assert why((1.6, 1.3, T)) == "" and why((0.5, 1.5, 0.0)) == ""
+    assert "reaches 4.0 cm past" in why((1.99, 1.3, T))  # radius 5 cm, 1 cm from the edge
+    assert "free cylinder" in why((1.15, 1.3, T))  # under the board
+    assert why((1.6, 1.3, T + 0.05)) == "no support under the base"
 
 
 def test_place_under_the_board_fits_a_flat_object(tiny_room) -> None:
