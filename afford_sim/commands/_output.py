@@ -90,6 +90,17 @@ def device_choice(text: str) -> str:
     raise argparse.ArgumentTypeError(f"expected cpu, cuda or cuda:N, found {text!r}")
 
 
+def nonnegative_int(text: str) -> int:
+    """Parse an integer option >= 0 (argparse ``type``): seeds, thread counts (0: per core)."""
+    try:
+        value = int(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}") from err
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {value}")
+    return value
+
+
 def positive_int(text: str) -> int:
     """Parse a positive integer option (argparse ``type``)."""
     try:

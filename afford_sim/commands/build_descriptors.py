@@ -22,6 +22,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from afford_sim.commands._output import nonnegative_int
 from afford_sim.commands._output import positive_int as _positive_int
 from afford_sim.errors import AffordSimError, InputFileError
 
@@ -59,7 +60,7 @@ def register(subparsers: Any) -> None:
         metavar="N",
         help=f"worker processes (default: the {os.cpu_count() or 1} cores)",
     )
-    p.add_argument("--seed", type=_seed, default=0, help="build seed (default 0)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="build seed (default 0)")
     p.add_argument("--runner", choices=("local", "ray"), default="local",
                    help="where entries are built: local processes (--jobs) or Ray")
     p.add_argument("--address", default=None, metavar="ray://HOST:PORT",
@@ -85,16 +86,6 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}") from err
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {value}")
-    return value
 
 
 def build_one(

@@ -65,6 +65,7 @@ from afford_sim.commands._output import (
     add_scene_options,
     check_output_file,
     log_run_to_rerun,
+    nonnegative_int,
     scene_options,
 )
 from afford_sim.errors import AffordSimError, FileFormatError
@@ -236,18 +237,6 @@ def _finite_seed(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer seed, found {text!r}") from err
 
 
-def _threads(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, found {text!r}") from err
-    if value < 0:
-        raise argparse.ArgumentTypeError(
-            f"expected an integer >= 0 (0: one per core), found {value}"
-        )
-    return value
-
-
 def register(subparsers: Any) -> None:
     """Add the ``validate`` command to the CLI's subparsers."""
     v = subparsers.add_parser(
@@ -269,7 +258,7 @@ def register(subparsers: Any) -> None:
                    help="recorded in the output; the check itself is deterministic (0)")
     v.add_argument("--cache-dir", default=None, metavar="DIR",
                    help="cache of convex decompositions (default: the system temp folder)")
-    v.add_argument("--threads", type=_threads, default=0, metavar="N",
+    v.add_argument("--threads", type=nonnegative_int, default=0, metavar="N",
                    help="checks run at once with MuJoCo (default 0: one per core; same verdicts)")
     v.add_argument("--force", action="store_true", help="overwrite an existing output file")
     add_scene_options(v)  # without --up: the frame recorded in DET.json's meta, else z-up
