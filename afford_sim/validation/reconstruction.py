@@ -316,10 +316,11 @@ def point_cloud_scene_pieces(
             solid = TriangleMesh(data["vertices"], data["faces"])
     else:
         solid = reconstruct_surface(points, normals, recon)
+        from afford_sim.io.atomic import atomic_open
+
         folder.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, vertices=solid.vertices, faces=solid.faces)
-        tmp.replace(path)
+        with atomic_open(path) as fh:  # a temporary name of its own: concurrent writers are safe
+            np.savez(fh, vertices=solid.vertices, faces=solid.faces)
         log.debug("reconstructed %d points into %d faces -> %s", len(points), len(solid.faces),
                   path)  # fmt: skip
     pieces = object_convex_pieces(solid, config, cache_dir, preprocess="off")

@@ -113,11 +113,17 @@ def _read_cached_pieces(path: Path) -> tuple[Points3, ...]:
 
 
 def _write_cached_pieces(path: Path, pieces: tuple[Points3, ...]) -> None:
-    """Save a decomposition atomically (a temporary file replaced into place)."""
+    """Save a decomposition atomically (a temporary file of its own, replaced into place).
+
+    The temporary name is unique per writer: two threads (the threaded physics stage) or
+    processes computing the same entry at once each finish with a whole file, the last one
+    standing (a shared ``.tmp.npz`` name made the second writer's rename fail).
+    """
+    from afford_sim.io.atomic import atomic_open
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, *pieces)  # arr_0, arr_1, ...
-    tmp.replace(path)
+    with atomic_open(path) as fh:
+        np.savez(fh, *pieces)  # arr_0, arr_1, ...
 
 
 def _decompose(
