@@ -29,7 +29,7 @@ def exp_neg(u):
     # into its integer part (a table) and its fraction f, whose 2^-f = exp(-f ln 2) is the
     # degree-11 Taylor polynomial on [0, ln 2]. Relative error below 1e-10 (measured over
     # [0, 40] in tests/descriptors/test_multi_detection.py), about 2.5x faster than libm's
-    # exp here: the scoring loop's cost
+    # exp alone; in the scoring loop no gain was measured (validation/profile_multi_kernel.py)
     z = u * 1.4426950408889634
     k = int(z)
     x = (z - k) * 0.6931471805599453
