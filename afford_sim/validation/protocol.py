@@ -188,7 +188,10 @@ def resolve_support(
 def release_lift(
     engine: Simulation, T_world_object: Pose, config: ValidationConfig
 ) -> tuple[float, float, PoseValidation | None]:
-    """Free the predicted pose by lifting it out of scan surfaces (step 1 of the protocol).
+    """Free the predicted pose by lifting it (step 1 of the protocol).
+
+    Out of scan surfaces by up to ``max_release_lift_m``; out of a closed solid it only touches
+    by up to ``max_solid_lift_m``.
 
     Parameters
     ----------
@@ -197,7 +200,7 @@ def release_lift(
     T_world_object : (4, 4) float64
         The predicted pose.
     config : ValidationConfig
-        Supplies ``max_penetration_m`` and ``max_release_lift_m``.
+        Supplies ``max_penetration_m``, ``max_solid_lift_m`` and ``max_release_lift_m``.
 
     Returns
     -------
@@ -218,6 +221,14 @@ def release_lift(
         return PoseValidation("penetrating", why, translation_m=depth, contacts=engine.touching(),
                               max_penetration_m=depth, release_lift_m=lift)  # fmt: skip
 
+    def lifted_by(step: float, bound: float) -> tuple[float, float, float]:
+        """Lift the pose by ``step`` more (at most ``bound`` in all); the new lift, penetrations."""
+        new = min(lift + max(step, _MIN_LIFT_STEP_M), bound)
+        T_lift = T_world_object.copy()
+        T_lift[2, 3] += new
+        engine.set_pose(T_lift)
+        return new, *engine.penetration()
+
     # a contact this shallow with a closed solid is a scan's noise under a detector's pose, not
     # a pose inside a thing: lifted out like a surface, within the smaller bound
     in_solid = solid > tol
@@ -234,11 +245,7 @@ def release_lift(
                 f"the predicted pose is {solid * 1e3:.2f} mm inside a closed solid of the scene "
                 f"and a {bound * 1e3:.0f} mm lift does not free it"
             )
-        lift = min(lift + max(solid, _MIN_LIFT_STEP_M), bound)
-        T_lift = T_world_object.copy()
-        T_lift[2, 3] += lift
-        engine.set_pose(T_lift)
-        solid, surface = engine.penetration()
+        lift, solid, surface = lifted_by(solid, bound)
     while surface > tol:
         if lift >= config.max_release_lift_m:
             return lift, depth, penetrating(
@@ -246,11 +253,7 @@ def release_lift(
                 f"{config.max_release_lift_m * 1e3:.0f} mm lift does not free it "
                 f"({surface * 1e3:.2f} mm still inside)"
             )
-        lift = min(lift + max(surface, _MIN_LIFT_STEP_M), config.max_release_lift_m)
-        T_lift = T_world_object.copy()
-        T_lift[2, 3] += lift
-        engine.set_pose(T_lift)
-        solid, surface = engine.penetration()
+        lift, solid, surface = lifted_by(surface, config.max_release_lift_m)
         if solid > tol:
             return lift, depth, penetrating(
                 f"lifting the pose {lift * 1e3:.1f} mm out of the scanned surface runs it "
