@@ -38,8 +38,8 @@ from afford_sim.descriptors._multi_kernel import _grid_args
 from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
 from afford_sim.descriptors.multi_detection import (
     MultiDetectionConfig,
-    _compiled_tables,
     _morton_order,
+    kernel_tables,
     score_multi,
 )
 from afford_sim.geometry.bucket_grid import build_bucket_grid
@@ -102,7 +102,7 @@ def _coarse_tables(
     config: MultiDetectionConfig,
     levels: tuple[tuple[float, float], ...],
 ) -> tuple[Any, ...]:
-    tables, _, norm = _compiled_tables(desc, config)
+    tables, _, norm = kernel_tables(desc, config)
     vrot, inv_mag2, amp, rate, group = tables
     cells = desc.entry_cells
     mag = np.linalg.norm(vrot, axis=1)

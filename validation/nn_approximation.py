@@ -28,7 +28,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
-from afford_sim.descriptors.multi_detection import MultiDetectionConfig, _compiled_tables
+from afford_sim.descriptors.multi_detection import MultiDetectionConfig, kernel_tables
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.io import read_geometry
@@ -60,7 +60,7 @@ def main() -> None:
     dense = sample_surface(kitchen, args.dense_points, rng).points
     tree = cKDTree(dense)
     test_points = kitchen.vertices[rng.choice(len(kitchen.vertices), args.test_points, False)]
-    (v_rot, inv_mag2, amp, rate, group), bound, norm = _compiled_tables(
+    (v_rot, inv_mag2, amp, rate, group), bound, norm = kernel_tables(
         desc, MultiDetectionConfig(method="compiled")
     )
     cells = desc.entry_cells

@@ -234,10 +234,21 @@ def _morton_order(offsets: Array) -> NDArray[np.int64]:
     return np.argsort(code, kind="stable").astype(np.int64)
 
 
-def _compiled_tables(
+def kernel_tables(
     desc: AgglomeratedDescriptor, config: MultiDetectionConfig
 ) -> tuple[tuple[Array, Array, Array, Array, NDArray[np.int64]], Array, Array]:
-    """Entry tables of the compiled kernel, each cell's search bound and the groups' normaliser."""
+    """Return the entry tables, per-cell search bounds and group normalisers of the kernels.
+
+    Returns
+    -------
+    tables : tuple of arrays
+        Per entry: rotated vectors ``(e, 3)`` (metres), ``1 / |v|^2`` (1/m^2), amplitude, rate
+        and group index (``amp * exp(-|t - v|^2 / |v|^2 * rate)`` is the term).
+    bound_m : (n_cells,) float64
+        Search bound of each cell, metres (:mod:`afford_sim.descriptors._multi_kernel`, item 3).
+    norm : (n_groups,) float64
+        Each (affordance, orientation) group's normaliser.
+    """
     v_rot, weights, group, norm = _entry_tables(desc, config.score)
     mag = np.maximum(np.linalg.norm(v_rot, axis=1), _MIN_MAGNITUDE_M)
     positive = weights > 0
@@ -255,24 +266,6 @@ def _compiled_tables(
     np.maximum.at(bound, desc.entry_cells, reach)
     tables = (np.ascontiguousarray(v_rot), 1.0 / mag**2, amp, rate, group)
     return tables, bound, norm
-
-
-def kernel_tables(
-    desc: AgglomeratedDescriptor, config: MultiDetectionConfig
-) -> tuple[tuple[Array, Array, Array, Array, NDArray[np.int64]], Array, Array]:
-    """Return the entry tables, per-cell search bounds and group normalisers of the kernels.
-
-    Returns
-    -------
-    tables : tuple of arrays
-        Per entry: rotated vectors ``(e, 3)`` (metres), ``1 / |v|^2`` (1/m^2), amplitude, rate
-        and group index (``amp * exp(-|t - v|^2 / |v|^2 * rate)`` is the term).
-    bound_m : (n_cells,) float64
-        Search bound of each cell, metres (:mod:`afford_sim.descriptors._multi_kernel`, item 3).
-    norm : (n_groups,) float64
-        Each (affordance, orientation) group's normaliser.
-    """
-    return _compiled_tables(desc, config)
 
 
 def _score_compiled(
@@ -293,7 +286,7 @@ def _score_compiled(
 
     load_kernels()  # fail early, before building anything, when numba is missing
     grid = build_bucket_grid(scene.points, bucket_m=config.bucket_m) if grid is None else grid
-    tables, bound, norm = _compiled_tables(desc, config)
+    tables, bound, norm = kernel_tables(desc, config)
     order = _morton_order(desc.centroids)
     if config.method == "field":
         if field is None:
