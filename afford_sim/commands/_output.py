@@ -85,7 +85,9 @@ def positive_float(text: str) -> float:
 
 def device_choice(text: str) -> str:
     """Parse ``--device`` (argparse ``type``): ``cpu``, ``cuda`` or ``cuda:N``."""
-    if text == "cpu" or text == "cuda" or (text.startswith("cuda:") and text[5:].isdigit()):
+    from afford_sim.gpu import is_device  # no torch import: that waits for a GPU run
+
+    if is_device(text):
         return text
     raise argparse.ArgumentTypeError(f"expected cpu, cuda or cuda:N, found {text!r}")
 

@@ -188,10 +188,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"note: --device {args.device} scores agglomerated descriptors; a single iT "
                   "detects on the CPU", file=sys.stderr)  # fmt: skip
         else:
-            resolved, device, note = resolve_device(args.device)
+            gpu, note = resolve_device(args.device)
             if note:
                 print(f"note: {note}", file=sys.stderr)
-            gpu = device if resolved == "torch" else None
             if gpu is not None:
                 method = "compiled"  # the checks' grid; the scores come from the GPU
                 params["method"] = f"torch on {gpu}"

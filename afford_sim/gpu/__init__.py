@@ -9,9 +9,17 @@ check that on the CPU. torch is imported only when a function here runs.
 from afford_sim.gpu.multi import (
     DEVICES,
     PRECISIONS,
+    is_device,
     resolve_device,
     score_multi_torch,
     score_torch,
 )
 
-__all__ = ["DEVICES", "PRECISIONS", "resolve_device", "score_multi_torch", "score_torch"]
+__all__ = [
+    "DEVICES",
+    "PRECISIONS",
+    "is_device",
+    "resolve_device",
+    "score_multi_torch",
+    "score_torch",
+]

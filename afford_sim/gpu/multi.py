@@ -43,11 +43,18 @@ from afford_sim.descriptors.multi_detection import MultiDetectionConfig, kernel_
 from afford_sim.errors import ConfigError, DependencyNotInstalled
 from afford_sim.geometry.neighbours import SceneIndex
 
-__all__ = ["DEVICES", "PRECISIONS", "resolve_device", "score_multi_torch", "score_torch"]
+__all__ = [
+    "DEVICES",
+    "PRECISIONS",
+    "is_device",
+    "resolve_device",
+    "score_multi_torch",
+    "score_torch",
+]
 
 DEVICES = ("cpu", "cuda")
 """What ``--device`` accepts: ``"cpu"`` (the compiled numba path) or ``"cuda"`` (this path on a
-GPU, falling back to ``"cpu"`` without one)."""
+GPU, falling back to ``"cpu"`` without one); also ``"cuda:N"`` (:func:`is_device`)."""
 
 PRECISIONS = ("float64", "mixed")
 """Distance arithmetic of the brute-force search (both give the exact nearest point)."""
@@ -76,21 +83,24 @@ def _torch() -> Any:
     return torch
 
 
-def resolve_device(device: str) -> tuple[str, str, str | None]:
-    """Return the detection method and torch device for a ``--device`` choice, and any note.
+def is_device(text: str) -> bool:
+    """Whether ``text`` names a ``--device``: ``"cpu"``, ``"cuda"`` or ``"cuda:N"``."""
+    return text in DEVICES or (text.startswith("cuda:") and text[5:].isdigit())
+
+
+def resolve_device(device: str) -> tuple[str | None, str | None]:
+    """Return the torch device to score on for a ``--device`` choice, and why if none.
 
     Parameters
     ----------
-    device : {"cpu", "cuda"}
+    device : {"cpu", "cuda", "cuda:N"}
         ``"cpu"``: the compiled numba path. ``"cuda"`` (or ``"cuda:N"``): the torch path on that
         GPU when torch sees one.
 
     Returns
     -------
-    method : str
-        ``"compiled"`` or ``"torch"``.
-    torch_device : str
-        The torch device (``"cpu"`` with the compiled method).
+    gpu : str or None
+        The torch device of the GPU path; ``None``: detect on the CPU (compiled path).
     note : str or None
         Why a requested GPU is not used (``None`` when it is, or none was asked for).
 
@@ -99,37 +109,38 @@ def resolve_device(device: str) -> tuple[str, str, str | None]:
     ConfigError
         If ``device`` is neither ``"cpu"`` nor ``"cuda[:N]"``.
     """
-    if device == "cpu":
-        return "compiled", "cpu", None
-    if not (device == "cuda" or (device.startswith("cuda:") and device[5:].isdigit())):
+    if not is_device(device):
         raise ConfigError(f"device: expected 'cpu' or 'cuda' (or 'cuda:N'), found {device!r}")
+    if device == "cpu":
+        return None, None
     try:
         torch = _torch()
     except DependencyNotInstalled as err:
-        return "compiled", "cpu", f"{device} asked for, but {err}; detecting on the CPU"
+        return None, f"{device} asked for, but {err}; detecting on the CPU"
     if not torch.cuda.is_available():
-        return "compiled", "cpu", (
+        return None, (
             f"{device} asked for, but torch {torch.__version__} sees no CUDA device; detecting "
             "on the CPU (compiled path, the same scores)"
         )
     index = int(device[5:]) if ":" in device else 0
     if index >= torch.cuda.device_count():
-        return "compiled", "cpu", (
+        return None, (
             f"{device} asked for, but torch sees {torch.cuda.device_count()} CUDA device(s); "
             "detecting on the CPU"
         )
-    return "torch", device, None
+    return device, None
 
 
-def _nearest(
-    torch: Any, x: Any, x32: Any, xx32: Any, y: Any, bound2: Any, precision: str
-) -> tuple[Any, Any]:
+def _nearest(torch: Any, x: Any, y: Any, precision: str) -> tuple[Any, Any]:
     """Exact nearest row of ``x`` for every row of ``y`` (relative coordinates), and its d^2."""
     n = x.shape[0]
     chunk = max(1, _CHUNK_ELEMENTS // max(1, n))
     index = torch.zeros(y.shape[0], dtype=torch.int64, device=y.device)
     d2 = torch.zeros(y.shape[0], dtype=torch.float64, device=y.device)
     xx = (x * x).sum(1)
+    if precision == "mixed":
+        x32 = x.float()
+        xx32 = (x32 * x32).sum(1)
     for s in range(0, y.shape[0], chunk):
         yc = y[s : s + chunk]
         yy = (yc * yc).sum(1)
@@ -239,40 +250,24 @@ def score_torch(
     torch.backends.cuda.matmul.allow_tf32 = False  # the certificate assumes IEEE float32
     try:
         with torch.no_grad():
-            _score_points(torch, put, pts, tests, offs, b2, cells, v, coef, amp_t, group_t, r2,
-                          precision, out, progress)  # fmt: skip
+            for i, p in enumerate(tests):
+                rel = pts - put(p)
+                inside = (rel * rel).sum(1) <= r2  # the crop rule, in float64
+                sums = torch.zeros(n_groups, dtype=torch.float64, device=dev)
+                if bool(inside.any()):
+                    x = rel[inside]
+                    nn, d2 = _nearest(torch, x, offs, precision)
+                    te = (x[nn] - offs)[cells] - v
+                    u = (te * te).sum(1) * coef
+                    keep = (d2 < b2)[cells] & (u < 40.0)
+                    terms = torch.where(keep, amp_t * torch.exp(-u), torch.zeros_like(u))
+                    sums.index_add_(0, group_t, terms)
+                out[i] = sums.cpu().numpy()
+                if progress is not None:
+                    progress(1)
     finally:
         torch.backends.cuda.matmul.allow_tf32 = tf32
     return out
-
-
-def _score_points(
-    torch: Any, put: Callable[..., Any], pts: Any, tests: Array, offs: Any, b2: Any, cells: Any,
-    v: Any, coef: Any, amp_t: Any, group_t: Any, r2: float, precision: str, out: Array,
-    progress: Callable[[int], None] | None,
-) -> None:  # fmt: skip
-    n_groups = out.shape[1]
-    dev = pts.device
-    for i, p in enumerate(tests):
-        pt = put(p)
-        rel = pts - pt
-        inside = (rel * rel).sum(1) <= r2
-        sums = torch.zeros(n_groups, dtype=torch.float64, device=dev)
-        if bool(inside.any()):
-            x = rel[inside]
-            x32 = x.float()
-            xx32 = (x32 * x32).sum(1)
-            nn, d2 = _nearest(torch, x, x32, xx32, offs, b2, precision)
-            found = d2 < b2
-            t = x[nn] - offs
-            te = t[cells] - v
-            u = (te * te).sum(1) * coef
-            keep = found[cells] & (u < 40.0)
-            terms = torch.where(keep, amp_t * torch.exp(-u), torch.zeros_like(u))
-            sums.index_add_(0, group_t, terms)
-        out[i] = sums.cpu().numpy()
-        if progress is not None:
-            progress(1)
 
 
 def score_multi_torch(

@@ -95,12 +95,9 @@ def run_demo(
             f"n_points >= 1, per_affordance >= 1 and max_checks >= 0 expected, found "
             f"{n_points}, {per_affordance}, {max_checks}"
         )
-    gpu, device_note = None, None
-    if device != "cpu":
-        from afford_sim.gpu import resolve_device
+    from afford_sim.gpu import resolve_device
 
-        method, torch_device, device_note = resolve_device(device)
-        gpu = torch_device if method == "torch" else None
+    gpu, device_note = resolve_device(device)  # refuses a bad name before anything is written
     claim_out(out, force)
     run = DemoRun(out=out, seed=seed, rng=np.random.default_rng(seed))
     run.device = gpu or "cpu"

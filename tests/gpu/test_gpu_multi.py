@@ -68,15 +68,12 @@ def test_mixed_precision_search_is_exact_and_certified(monkeypatch: pytest.Monke
     y = rng.uniform(-0.4, 0.4, (700, 3))
     y[:50] = grid[rng.choice(len(grid), 50)] + 0.002  # equidistant from 8 grid points
     xt, yt = torch.as_tensor(x), torch.as_tensor(y)
-    x32 = xt.float()
     d_true, _ = cKDTree(x).query(y)
     monkeypatch.setattr(gpu_multi, "_CHUNK_ELEMENTS", 100_000)  # several chunks
     # k = 1 leaves every centroid uncertified (all searched again in float64)
     for precision, k in (("float64", 8), ("mixed", 8), ("mixed", 2), ("mixed", 1)):
         monkeypatch.setattr(gpu_multi, "_CANDIDATES", k)
-        idx, d2 = gpu_multi._nearest(torch, xt, x32, (x32 * x32).sum(1), yt,
-                                       torch.full((len(y),), np.inf, dtype=torch.float64),
-                                       precision)  # fmt: skip
+        idx, d2 = gpu_multi._nearest(torch, xt, yt, precision)
         np.testing.assert_allclose(np.sqrt(d2.numpy()), d_true, rtol=0, atol=1e-12)
         np.testing.assert_allclose(np.linalg.norm(x[idx.numpy()] - y, axis=1), d_true, atol=1e-12)
 
@@ -103,15 +100,15 @@ def test_torch_detections_equal_compiled_ones(joint) -> None:  # type: ignore[no
 
 
 def test_device_choice_falls_back_to_the_cpu_without_a_gpu(monkeypatch: pytest.MonkeyPatch) -> None:
-    assert resolve_device("cpu") == ("compiled", "cpu", None)
+    assert resolve_device("cpu") == (None, None)
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
-    method, device, note = resolve_device("cuda")
-    assert (method, device) == ("compiled", "cpu") and note and "no CUDA device" in note
+    gpu, note = resolve_device("cuda")
+    assert gpu is None and note and "no CUDA device" in note
     monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
     monkeypatch.setattr(torch.cuda, "device_count", lambda: 1)
-    assert resolve_device("cuda:0") == ("torch", "cuda:0", None)
-    method, _, note = resolve_device("cuda:3")
-    assert method == "compiled" and note and "1 CUDA device" in note
+    assert resolve_device("cuda:0") == ("cuda:0", None)
+    gpu, note = resolve_device("cuda:3")
+    assert gpu is None and note and "1 CUDA device" in note
     with pytest.raises(ConfigError, match="device"):
         resolve_device("gpu")
     with pytest.raises(ConfigError, match="precision"):
