@@ -219,8 +219,9 @@ def verify(
         finally:
             for m in models.values():
                 m.checker.close()
-        return verdicts
-    return _verify_threaded(requests, as_request, scene, engine, trajectories, n_threads, deliver)
+    else:
+        _verify_threaded(requests, as_request, scene, engine, trajectories, n_threads, deliver)
+    return verdicts
 
 
 def _verify_threaded(
@@ -231,7 +232,7 @@ def _verify_threaded(
     trajectories: dict[int, Trajectory] | None,
     n_threads: int,
     deliver: Callable[[Verdict], None],
-) -> list[Verdict]:
+) -> None:
     """:func:`verify` on a thread pool: per-thread models, verdicts delivered in input order."""
     local = threading.local()
     caches: list[dict[tuple[str, str], _Model]] = []
@@ -245,7 +246,6 @@ def _verify_threaded(
                 caches.append(models)
         return _check_one(i, req, scene, engine, models, trajectories)
 
-    done: list[Verdict] = []
     pending: deque[Future[Verdict]] = deque()
     try:
         with ThreadPoolExecutor(n_threads, thread_name_prefix="afford-sim-verify") as pool:
@@ -253,9 +253,9 @@ def _verify_threaded(
                 for i, item in enumerate(requests):
                     pending.append(pool.submit(run, i, as_request(item)))
                     while pending and (pending[0].done() or len(pending) > 2 * n_threads):
-                        done.append(pending[0].result())
+                        verdict = pending[0].result()  # a failed check raises while still queued
                         pending.popleft()
-                        deliver(done[-1])
+                        deliver(verdict)
             finally:  # a request that does not parse: the verdicts before it still count
                 while pending:
                     future = pending.popleft()
@@ -265,13 +265,11 @@ def _verify_threaded(
                         for rest in pending:
                             rest.cancel()
                         raise
-                    done.append(verdict)
                     deliver(verdict)
     finally:
         for models in caches:
             for m in models.values():
                 m.checker.close()
-    return done
 
 
 def _check_one(
