@@ -2,10 +2,9 @@
 
 Issue 16's 1,000 test points/s leaves about 45 ns per cell; this script shows where the time goes
 today, on the default kitchen's simulated scan (1M points) and the demo's test points, joint grid
-at 1 cm. Copies of the kernel's loop with the scoring removed (search only) and with the search
-removed (scoring of given nearest points), the search split by the cells' shortest provenance
-vector, and the scoring loop with libm's ``exp`` against the kernel's ``exp_neg``, all in one
-process. Figures in ``validation/RESULTS.md`` (issue 16, third session).
+at 1 cm. The kernel itself with no entries to score (search only; also split by the cells'
+shortest provenance vector), and a copy of its scoring loop over given nearest points, with
+libm's ``exp`` and with the kernel's ``exp_neg``, all in one process. Figures in ``validation/RESULTS.md`` (issue 16, third session).
 
 Usage::
 
@@ -25,8 +24,8 @@ import time
 import numpy as np
 from numba import njit, prange
 
-from afford_sim.descriptors._multi_jit import exp_neg, nearest
-from afford_sim.descriptors._multi_kernel import _grid_args
+from afford_sim.descriptors._multi_jit import exp_neg
+from afford_sim.descriptors._multi_kernel import nearest_in_crops_compiled, score_cells_compiled
 from afford_sim.descriptors.multi_detection import (
     MultiDetectionConfig,
     _morton_order,
@@ -37,29 +36,6 @@ from afford_sim.geometry.bucket_grid import build_bucket_grid
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.pipeline.detect import library_descriptor
 from afford_sim.pipeline.scene import load_default_kitchen
-
-
-@njit(parallel=True, nogil=True)
-def _search(tests, offsets, bound2, r2, origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo,
-            bhi, sstart, sbuckets, slo, shi, out_k):  # fmt: skip
-    for i in prange(tests.shape[0]):
-        px, py, pz = tests[i, 0], tests[i, 1], tests[i, 2]
-        seed = -1
-        for j in range(offsets.shape[0]):
-            yx, yy, yz = px + offsets[j, 0], py + offsets[j, 1], pz + offsets[j, 2]
-            best2 = bound2[j]
-            best_k = -1
-            if seed >= 0:
-                s2 = ((pts[seed, 0] - yx) ** 2 + (pts[seed, 1] - yy) ** 2
-                      + (pts[seed, 2] - yz) ** 2)
-                if s2 < best2:
-                    best2, best_k = s2, seed
-            best2, best_k = nearest(yx, yy, yz, px, py, pz, r2, best2, best_k, origin, b, dims,
-                                    sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart,
-                                    sbuckets, slo, shi)  # fmt: skip
-            out_k[i, j] = best_k
-            if best_k >= 0:
-                seed = best_k
 
 
 def _scorer(fast: bool):  # two compiled loops: a runtime branch in the loop would blur the A/B
@@ -102,19 +78,24 @@ def main() -> None:
     (vrot, inv_mag2, amp, rate, group), bound, norm = kernel_tables(desc, config)
     order = _morton_order(desc.centroids)
     off = np.ascontiguousarray(desc.centroids[order])
-    b2 = np.ascontiguousarray(bound[order] ** 2)
-    r2 = desc.crop_radius_m**2
-    args_grid = _grid_args(grid)
+    bound = bound[order]
+    tables = (vrot, inv_mag2, amp, rate, group)
 
-    def search(cells: np.ndarray) -> tuple[float, np.ndarray]:
-        nn = np.full((n, int(cells.sum())), -1, np.int64)
-        o, bb = np.ascontiguousarray(off[cells]), np.ascontiguousarray(b2[cells])
-        _search(tp[:1].copy(), o, bb, r2, *args_grid, nn[:1].copy())
+    def search(cells: np.ndarray) -> float:
+        """The kernel itself (same seeds, same bounds) with no entries to score."""
+        none = np.zeros(int(cells.sum()), dtype=np.int64)
         t = time.perf_counter()
-        _search(tp, o, bb, r2, *args_grid, nn)
-        return time.perf_counter() - t, nn
+        score_cells_compiled(grid, tp, off[cells], bound[cells], none, none, tables, len(norm),
+                             desc.crop_radius_m)  # fmt: skip
+        return time.perf_counter() - t
 
-    t_search, nn = search(np.ones(len(off), dtype=bool))
+    t_search = search(np.ones(len(off), dtype=bool))
+    # every cell's nearest crop point (index into the cloud), for the scoring loop alone
+    queries = (tp[:, None, :] + off[None, :, :]).reshape(-1, 3)
+    nn, _ = nearest_in_crops_compiled(grid, queries, np.repeat(tp, len(off), axis=0),
+                                      desc.crop_radius_m, np.tile(bound, n))  # fmt: skip
+    nn = nn.reshape(n, len(off))
+    del queries
     coef = inv_mag2 * rate
     cs, cc = desc.starts[order], desc.counts[order]
     rates = {}
@@ -123,9 +104,9 @@ def main() -> None:
             score = _scorer(fast)
             out = np.zeros((n, len(norm)))
             score(tp[:1].copy(), off, nn[:1].copy(), cs, cc, vrot, coef, amp, group,
-                  grid.points, out[:1].copy())  # fmt: skip
+                  scene.cloud, out[:1].copy())  # fmt: skip
             t = time.perf_counter()
-            score(tp, off, nn, cs, cc, vrot, coef, amp, group, grid.points, out)
+            score(tp, off, nn, cs, cc, vrot, coef, amp, group, scene.cloud, out)
             key = "exp_neg" if fast else "libm_exp"
             rates[key] = max(rates.get(key, 0.0), n / (time.perf_counter() - t))
     print(f"default kitchen, {len(scene.cloud):,} points, {n} test points, {len(off):,} cells")
@@ -139,7 +120,7 @@ def main() -> None:
     classes = {}
     for lo, hi in ((0.0, 0.02), (0.02, 0.05), (0.05, np.inf)):
         cells = (shortest >= lo) & (shortest < hi)
-        dt, _ = search(cells)
+        dt = search(cells)
         ms = dt / n * 1e3
         ns = dt / n / cells.sum() * 2e9  # two threads: core time per search
         print(f"  shortest vector [{lo * 100:.0f}, {hi * 100:.0f}) cm: {cells.mean():.0%} of "
