@@ -4,7 +4,8 @@ Issue 16's 1,000 test points/s leaves about 45 ns per cell; this script shows wh
 today, on the default kitchen's simulated scan (1M points) and the demo's test points, joint grid
 at 1 cm. The kernel itself with no entries to score (search only; also split by the cells'
 shortest provenance vector), and a copy of its scoring loop over given nearest points, with
-libm's ``exp`` and with the kernel's ``exp_neg``, all in one process. Figures in ``validation/RESULTS.md`` (issue 16, third session).
+libm's ``exp`` and with the kernel's ``exp_neg``, all in one process. Figures in
+``validation/RESULTS.md`` (issue 16, third session).
 
 Usage::
 
