@@ -139,7 +139,7 @@ def _coarse_tables(
 def _coarse_kernel() -> Any:
     from numba import njit, prange
 
-    from afford_sim.descriptors._multi_jit import exp_neg, nearest
+    from afford_sim.descriptors._multi_jit import nearest
 
     @njit(parallel=True, nogil=True)
     def score(tests, offsets, bound2, cstart, ccount, vrot, coef, amp, group, disp, r2,
@@ -175,7 +175,7 @@ def _coarse_kernel() -> Any:
                     dz = tz - s * uz - vrot[e, 2]
                     u = (dx * dx + dy * dy + dz * dz) * coef[e]
                     if u < 40.0:
-                        out[i, group[e]] += amp[e] * exp_neg(u)
+                        out[i, group[e]] += amp[e] * np.exp(-u)
 
     return score
 

@@ -3,9 +3,8 @@
 Issue 16's 1,000 test points/s leaves about 45 ns per cell; this script shows where the time goes
 today, on the default kitchen's simulated scan (1M points) and the demo's test points, joint grid
 at 1 cm. The kernel itself with no entries to score (search only; also split by the cells'
-shortest provenance vector), and a copy of its scoring loop over given nearest points, with
-libm's ``exp`` and with the kernel's ``exp_neg``, all in one process. Figures in
-``validation/RESULTS.md`` (issue 16, third session).
+shortest provenance vector), and a copy of its scoring loop over given nearest points, in one
+process. Figures in ``validation/RESULTS.md`` (issue 16, third session).
 
 Usage::
 
@@ -25,7 +24,6 @@ import time
 import numpy as np
 from numba import njit, prange
 
-from afford_sim.descriptors._multi_jit import exp_neg
 from afford_sim.descriptors._multi_kernel import nearest_in_crops_compiled, score_cells_compiled
 from afford_sim.descriptors.multi_detection import (
     MultiDetectionConfig,
@@ -39,26 +37,22 @@ from afford_sim.pipeline.detect import library_descriptor
 from afford_sim.pipeline.scene import load_default_kitchen
 
 
-def _scorer(fast: bool):  # two compiled loops: a runtime branch in the loop would blur the A/B
-    exp = exp_neg if fast else njit(inline="always")(lambda u: np.exp(-u))
-
-    @njit(parallel=True, nogil=True)
-    def score(tests, offsets, nn, cstart, ccount, vrot, coef, amp, group, pts, out):
-        for i in prange(tests.shape[0]):
-            for j in range(offsets.shape[0]):
-                k = nn[i, j]
-                if k < 0:
-                    continue
-                tx = pts[k, 0] - tests[i, 0] - offsets[j, 0]
-                ty = pts[k, 1] - tests[i, 1] - offsets[j, 1]
-                tz = pts[k, 2] - tests[i, 2] - offsets[j, 2]
-                for e in range(cstart[j], cstart[j] + ccount[j]):
-                    dx, dy, dz = tx - vrot[e, 0], ty - vrot[e, 1], tz - vrot[e, 2]
-                    u = (dx * dx + dy * dy + dz * dz) * coef[e]
-                    if u < 40.0:
-                        out[i, group[e]] += amp[e] * exp(u)
-
-    return score
+@njit(parallel=True, nogil=True)
+def _score(tests, offsets, nn, cstart, ccount, vrot, coef, amp, group, pts, out):
+    # the kernel's scoring loop, for nearest points found beforehand
+    for i in prange(tests.shape[0]):
+        for j in range(offsets.shape[0]):
+            k = nn[i, j]
+            if k < 0:
+                continue
+            tx = pts[k, 0] - tests[i, 0] - offsets[j, 0]
+            ty = pts[k, 1] - tests[i, 1] - offsets[j, 1]
+            tz = pts[k, 2] - tests[i, 2] - offsets[j, 2]
+            for e in range(cstart[j], cstart[j] + ccount[j]):
+                dx, dy, dz = tx - vrot[e, 0], ty - vrot[e, 1], tz - vrot[e, 2]
+                u = (dx * dx + dy * dy + dz * dz) * coef[e]
+                if u < 40.0:
+                    out[i, group[e]] += amp[e] * np.exp(-u)
 
 
 def main() -> None:
@@ -99,21 +93,15 @@ def main() -> None:
     del queries
     coef = inv_mag2 * rate
     cs, cc = desc.starts[order], desc.counts[order]
-    rates = {}
-    for _ in range(2):  # twice, alternating, to see the noise
-        for fast in (False, True):
-            score = _scorer(fast)
-            out = np.zeros((n, len(norm)))
-            score(tp[:1].copy(), off, nn[:1].copy(), cs, cc, vrot, coef, amp, group,
-                  scene.cloud, out[:1].copy())  # fmt: skip
-            t = time.perf_counter()
-            score(tp, off, nn, cs, cc, vrot, coef, amp, group, scene.cloud, out)
-            key = "exp_neg" if fast else "libm_exp"
-            rates[key] = max(rates.get(key, 0.0), n / (time.perf_counter() - t))
+    out = np.zeros((n, len(norm)))
+    _score(tp[:1].copy(), off, nn[:1].copy(), cs, cc, vrot, coef, amp, group, scene.cloud,
+           out[:1].copy())  # fmt: skip
+    t = time.perf_counter()
+    _score(tp, off, nn, cs, cc, vrot, coef, amp, group, scene.cloud, out)
+    t_score = time.perf_counter() - t
     print(f"default kitchen, {len(scene.cloud):,} points, {n} test points, {len(off):,} cells")
     print(f"whole kernel {n / t_full:.1f} test points/s; search only {n / t_search:.1f}; "
-          f"scoring only {rates['libm_exp']:.0f} (libm exp) / {rates['exp_neg']:.0f} "
-          "(exp_neg)")  # fmt: skip
+          f"scoring only {n / t_score:.0f}")  # fmt: skip
     mag = np.linalg.norm(vrot, axis=1)
     shortest = np.full(len(desc.counts), np.inf)
     np.minimum.at(shortest, desc.entry_cells, mag)
@@ -130,7 +118,8 @@ def main() -> None:
                                  "ns_per_search": ns}  # fmt: skip
     print(json.dumps({"bench": "profile_multi_kernel", "test_points": n, "cells": len(off),
                       "kernel_points_per_s": n / t_full, "search_points_per_s": n / t_search,
-                      "scoring_points_per_s": rates, "by_shortest_vector": classes}))  # fmt: skip
+                      "scoring_points_per_s": n / t_score,
+                      "by_shortest_vector": classes}))  # fmt: skip
 
 
 if __name__ == "__main__":

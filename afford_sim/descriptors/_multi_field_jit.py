@@ -17,7 +17,7 @@ os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
 import numpy as np
 from numba import njit, prange
 
-from afford_sim.descriptors._multi_jit import exp_neg, nearest
+from afford_sim.descriptors._multi_jit import nearest
 
 __all__ = ["score_points_field"]
 
@@ -115,5 +115,5 @@ def score_points_field(
                 dz = tz - vrot[e, 2]
                 u = (dx * dx + dy * dy + dz * dz) * inv_mag2[e] * rate[e]
                 if u < 40.0:
-                    out[i, group[e]] += amp[e] * exp_neg(u)
+                    out[i, group[e]] += amp[e] * np.exp(-u)
         n_exact[i] = exact

@@ -17,35 +17,7 @@ os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["exp_neg", "nearest_many", "score_points"]
-
-_POW2_NEG = np.array([2.0**-k for k in range(64)])
-"""2^-k for k = 0..63 (read by :func:`exp_neg` for the integer part of its exponent)."""
-
-
-@njit(inline="always", cache=True)
-def exp_neg(u):
-    # exp(-u) for 0 <= u < 40 (every caller skips u >= 40): 2^-z with z = u log2(e) split
-    # into its integer part (a table) and its fraction f, whose 2^-f = exp(-f ln 2) is the
-    # degree-11 Taylor polynomial on [0, ln 2]. Relative error below 1e-10 (measured over
-    # [0, 40] in tests/descriptors/test_multi_detection.py), about 2.5x faster than libm's
-    # exp alone; in the scoring loop no gain was measured (validation/profile_multi_kernel.py)
-    z = u * 1.4426950408889634
-    k = int(z)
-    x = (z - k) * 0.6931471805599453
-    p = -1.0 / 39916800.0
-    p = p * x + 1.0 / 3628800.0
-    p = p * x - 1.0 / 362880.0
-    p = p * x + 1.0 / 40320.0
-    p = p * x - 1.0 / 5040.0
-    p = p * x + 1.0 / 720.0
-    p = p * x - 1.0 / 120.0
-    p = p * x + 1.0 / 24.0
-    p = p * x - 1.0 / 6.0
-    p = p * x + 0.5
-    p = p * x - 1.0
-    p = p * x + 1.0
-    return p * _POW2_NEG[k]
+__all__ = ["nearest_many", "score_points"]
 
 
 @njit(inline="always", cache=True)
@@ -207,5 +179,5 @@ def score_points(
                 dz = tz - vrot[e, 2]
                 u = (dx * dx + dy * dy + dz * dz) * inv_mag2[e] * rate[e]
                 if u < 40.0:  # beyond, the term is below 4.3e-18 of its amplitude: dropped
-                    out[i, group[e]] += amp[e] * exp_neg(u)
+                    out[i, group[e]] += amp[e] * np.exp(-u)
         n_found[i] = found

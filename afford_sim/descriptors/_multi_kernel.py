@@ -34,10 +34,7 @@ What the kernel computes, and why each shortcut is exact or has a bounded error:
 4. **Fused scoring.** The test vector ``t = x - y`` is compared with the cell's entries at once
    and the terms are summed per (affordance, orientation); the formulas are those of
    :func:`afford_sim.descriptors.scoring.entry_terms` rewritten as
-   ``amp * exp(-u)``, ``u = |t - v|^2 / |v|^2 * rate`` (equal up to rounding, ~1e-16), with
-   ``exp(-u)`` a table-and-polynomial evaluation (relative error below 1e-10; 2.5x libm's ``exp``
-   alone, but no measurable gain in this loop, ``validation/profile_multi_kernel.py``); a term
-   with
+   ``amp * exp(-u)``, ``u = |t - v|^2 / |v|^2 * rate`` (equal up to rounding, ~1e-16); a term with
    ``u >= 40`` is below ``4.3e-18 amp`` and is skipped, which moves no score by more than that.
 """
 

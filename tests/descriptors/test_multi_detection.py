@@ -105,7 +105,7 @@ def _compiled_matches_reference(
     )
     assert got.shape == ref.shape == (8, 2, 8)
     assert ref.max() > 0.05
-    assert np.all(got <= ref + 1e-9)  # exp_neg's relative error is below 1e-10
+    assert np.all(got <= ref + 1e-12)
     assert np.all(ref - got < np.exp(-(bound_sigmas**2) / 2.0))
     for threshold in (0.3, 0.5, 0.7):
         np.testing.assert_array_equal(got >= threshold, ref >= threshold)
@@ -161,26 +161,6 @@ def test_compiled_detections_equal_reference_detections(desc: AgglomeratedDescri
     assert score_multi(scene, np.zeros((0, 3)), desc, small, grid=grid).shape == (0, 2, 8)
 
 
-def test_kernel_exp_is_exp_within_1e_10_relative() -> None:
-    """The scoring loop's exp(-u) (table and polynomial) against numpy over its whole domain."""
-    pytest.importorskip("numba")
-    from numba import njit
-
-    from afford_sim.descriptors._multi_jit import exp_neg
-
-    @njit(cache=False)
-    def many(u: np.ndarray) -> np.ndarray:
-        out = np.empty_like(u)
-        for i in range(len(u)):
-            out[i] = exp_neg(u[i])
-        return out
-
-    u = np.concatenate([np.linspace(0.0, 40.0, 400_001), [0.0, 1e-300, 39.999999999]])
-    rel = np.abs(many(u) / np.exp(-u) - 1.0)
-    assert rel.max() < 1e-10
-    assert many(np.array([0.0]))[0] == 1.0
-
-
 def test_compiled_path_honours_the_crop() -> None:
     """A nearer point just outside the crop must not be used (the crop rule binds)."""
     pytest.importorskip("numba")
@@ -195,7 +175,7 @@ def test_compiled_path_honours_the_crop() -> None:
     test_points[:, 0] = np.clip(test_points[:, 0], 0.1, None)  # crops that reach ``far``
     ref = score_multi(scene, test_points, one, MultiDetectionConfig(method="reference"))
     got = score_multi(scene, test_points, one, MultiDetectionConfig(method="compiled"))
-    assert np.all(got <= ref + 1e-9)  # exp_neg's relative error is below 1e-10
+    assert np.all(got <= ref + 1e-12)
     assert np.all(ref - got < np.exp(-8.0))
 
 
