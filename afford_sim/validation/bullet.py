@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from afford_sim._checks import check_pose
-from afford_sim._typing import Points3, Pose, Vector3
+from afford_sim._typing import Array, Points3, Pose, Vector3
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.bullet_scene import (
     CONTACT_MARGIN_M,
@@ -159,6 +159,9 @@ class _BulletEngine:
             if z <= z_low + config.rest_contact_band_m and normal_z >= config.rest_normal_min_z:
                 return name
         return ""
+
+    def scene_below(self, origins_world: Points3, max_distance_m: float) -> Array:
+        return self.scene.scene_below(origins_world, max_distance_m)
 
 
 def _divergence(scene: BulletScene, config: ValidationConfig) -> str:

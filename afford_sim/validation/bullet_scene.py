@@ -31,6 +31,8 @@ CONTACT_MARGIN_M = 0.002
 of this order); not a validation tolerance, only the range of ``getClosestPoints`` queries."""
 
 
+_AWAY_M = 1000.0
+"""How far up the object is moved while rays are cast under it, metres."""
 _COLLISION_MARGIN_M = 1e-4
 """Bullet pads every convex shape by its collision margin (default 1 mm); a thin pad keeps the
 contact geometry within 0.2 mm of MuJoCo's, and :meth:`BulletScene.closest` adds both pads back
@@ -190,6 +192,32 @@ class BulletScene:
             sign = 1.0 if self.body < int(c[2]) else -1.0
             force = float(c[9]) * np.array(c[7]) + sign * friction
             out.append((name, np.array(c[6], dtype=np.float64), force.astype(np.float64)))
+        return out
+
+    def scene_below(self, origins_world: np.ndarray, max_distance_m: float) -> np.ndarray:
+        """Distance straight down from each (m, 3) origin to a scene body, metres (inf: none).
+
+        The object is moved out of the rays' way while they are cast (a ray cast cannot skip
+        a body), then put back with its velocity.
+        """
+        p, c = self.p, self.client
+        origins = np.asarray(origins_world, dtype=np.float64).reshape(-1, 3)
+        out = np.full(len(origins), np.inf)
+        if not len(origins):
+            return out
+        pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=c)
+        lin, ang = p.getBaseVelocity(self.body, physicsClientId=c)
+        p.resetBasePositionAndOrientation(self.body, [pos[0], pos[1], pos[2] + _AWAY_M], orn,
+                                          physicsClientId=c)  # fmt: skip
+        try:
+            ends = origins - np.array([0.0, 0.0, max_distance_m])
+            hits = p.rayTestBatch(origins.tolist(), ends.tolist(), physicsClientId=c)
+        finally:
+            p.resetBasePositionAndOrientation(self.body, pos, orn, physicsClientId=c)
+            p.resetBaseVelocity(self.body, lin, ang, physicsClientId=c)
+        for i, hit in enumerate(hits):
+            if int(hit[0]) in self.scene_bodies:
+                out[i] = float(hit[2]) * max_distance_m
         return out
 
     def closest(self, distance_m: float) -> list[tuple[str, float, float, float]]:

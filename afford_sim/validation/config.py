@@ -73,7 +73,10 @@ class ValidationConfig:
     max_settle_rotation_rad : float
         Largest rotation of the settled pose from the predicted pose, radians (5 degrees).
     hang_settle_time_s : float
-        Longest settle phase of a Hang, seconds (a bag on a hook swings for a while).
+        Longest settle phase of a Hang, seconds (a bag on a hook swings for a while: a
+        handbag's 30 cm pendulum, released a little off its balance, still swung after 4 s,
+        which left 4 of 33 right Hang detections of ``validation/room_physics.py`` unstable;
+        8 s; the settle ends as soon as the object rests, so it costs only the swinging ones).
     max_hang_settle_translation_m : float
         A Hang's largest settled distance from the predicted pose, metres (3 cm: it slides
         along the hook's arm to the saddle; the ground truth's ``hang_reach_m`` too). It must
@@ -96,6 +99,19 @@ class ValidationConfig:
     com_footprint_margin_m : float
         Largest distance of the centre of mass, seen from above, outside the convex hull of the
         support's contact points at the end of the hold, metres.
+    support_sample_step_m : float
+        Place: spacing of the rays cast down over the object's footprint (its outline and its
+        inside) to check that the support lies under all of it, metres
+        (:func:`~afford_sim.validation.criteria.footprint_origins`).
+    support_inset_m : float
+        Place: the outline's rays start this far inside the footprint's outline, metres: an
+        object whose edge is flush with a table's edge is on the table.
+    max_support_gap_m : float
+        Place: a ray counts as supported when it meets the scene at most this far below the
+        object's lowest point (and its origin is this far above it), metres.
+    max_unsupported_fraction : float
+        Place: the largest share of the footprint's rays that may meet nothing (0: the whole
+        footprint on a support, the ground truth's rule; dimensionless).
     max_fill_tilt_rad : float
         For Fill, the largest angle between the object's +z (its opening axis) and world +z,
         radians (30 degrees).
@@ -154,7 +170,7 @@ class ValidationConfig:
     max_settle_translation_m: float = 0.005
     max_settle_drop_m: float = 0.015
     max_settle_rotation_rad: float = math.radians(5.0)
-    hang_settle_time_s: float = 4.0
+    hang_settle_time_s: float = 8.0
     max_hang_settle_translation_m: float = 0.03
     max_hang_settle_rotation_rad: float = math.radians(15.0)
     hold_time_s: float = 2.0
@@ -163,6 +179,10 @@ class ValidationConfig:
     max_final_speed_m_s: float = 0.003
     support_force_ratio_range: tuple[float, float] = (0.8, 1.25)
     com_footprint_margin_m: float = 0.005
+    support_sample_step_m: float = 0.02
+    support_inset_m: float = 0.002
+    max_support_gap_m: float = 0.01
+    max_unsupported_fraction: float = 0.0
     max_fill_tilt_rad: float = math.radians(30.0)
     fill_rim_band_m: float = 0.005
     rest_contact_band_m: float = 0.003

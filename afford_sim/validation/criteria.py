@@ -5,7 +5,8 @@ stable only when the conditions that simulation benchmarks of placement converge
 (each with a named tolerance of :class:`~afford_sim.validation.config.ValidationConfig`):
 
 - **at rest**: its linear speed at the end of the hold is under ``max_final_speed_m_s``;
-- **carried**: the contact forces its support exerts on it add up to an upward force of about
+- **carried**: the contact forces its support exerts on it (and any other piece under its base:
+  a book across two counter tops that meet at one height) add up to an upward force of about
   its weight (``support_force_ratio_range`` times ``m g``). The whole contact force counts,
   normal and friction: where cells of a height field or pieces of a scan meet, an object at
   rest also touches their side walls, whose near-horizontal normals carry part of the weight
@@ -17,6 +18,17 @@ stable only when the conditions that simulation benchmarks of placement converge
   object is balanced when its centre of mass hangs below the highest contact that pushes it up
   (it may lean on the wall behind its hook, which then holds it away from the point under the
   hook: a saucepan hung by its handle against a wall);
+
+- **on its support** (Place): the support lies under the object's whole footprint, the convex
+  hull of its collision vertices seen from above: the engine casts rays down from every
+  ``support_sample_step_m`` of the outline (taken ``support_inset_m`` inside it) and of the
+  inside, and each must meet the scene within ``max_support_gap_m`` below the object's lowest
+  point (:func:`footprint_origins`, :func:`unsupported_fraction`). A bowl whose centre of mass
+  is on a counter but whose rim hangs 5 cm over the sink is at rest and balanced, yet not
+  placed: a nudge puts it in the sink. This is the generated rooms' ground truth rule
+  (:mod:`afford_sim.evaluation.truth`: the footprint on the support polygon) measured on the
+  simulated scene instead of its annotations, so it holds on scans (height-field patches) as
+  on rooms;
 
 and then the affordance's own criterion (:func:`affordance_failure`): touching its support and
 not the floor; Hang: not standing on anything below; Fill: the opening within
@@ -46,8 +58,10 @@ __all__ = [
     "fill_opening",
     "fill_source_failure",
     "footprint_distance",
+    "footprint_origins",
     "measure_stability",
     "stability_failure",
+    "unsupported_fraction",
 ]
 
 GRAVITY_M_S2 = 9.81
@@ -166,6 +180,81 @@ def footprint_distance(point_xy: Array, contacts_xy: Array) -> float:
     return best
 
 
+def footprint_origins(points_world: Points3, config: ValidationConfig) -> Points3:
+    """Ray origins over an object's footprint, for the "on its support" condition.
+
+    Parameters
+    ----------
+    points_world : (n, 3) float64
+        The object's collision vertices at its final pose, world frame, metres.
+    config : ValidationConfig
+        Supplies ``support_sample_step_m``, ``support_inset_m`` and ``max_support_gap_m``.
+
+    Returns
+    -------
+    origins : (k, 3) float64
+        Points of the footprint (the xy convex hull of the vertices): its hull vertices and
+        its outline every ``support_sample_step_m``, each moved ``support_inset_m`` towards
+        the hull's centroid, and a grid of the same step inside; all at the height of the
+        object's lowest vertex plus ``max_support_gap_m`` (rays start above the base, so a
+        support that the object sinks into a little is still met), world frame, metres.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    pts = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+    xy = pts[:, :2]
+    step = max(config.support_sample_step_m, 1e-3)
+    try:
+        ring = xy[ConvexHull(xy).vertices]
+    except QhullError:  # a flat or one-point footprint (a rod seen end-on): its extremes
+        ring = xy[[int(np.argmin(xy[:, 0] + xy[:, 1])), int(np.argmax(xy[:, 0] + xy[:, 1]))]]
+    centre = ring.mean(axis=0)
+    outline = []
+    for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
+        n = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
+        outline.append(a + (b - a) * (np.arange(n) / n)[:, None])
+    edge = np.concatenate(outline)
+    radial = np.linalg.norm(edge - centre, axis=1)
+    shrink = np.clip(1.0 - config.support_inset_m / np.maximum(radial, 1e-12), 0.0, 1.0)
+    edge = centre + (edge - centre) * shrink[:, None]
+    lo, hi = ring.min(axis=0), ring.max(axis=0)
+    gx, gy = (np.arange(lo[i] + step / 2, hi[i], step) for i in range(2))
+    grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+    if len(grid) and len(ring) >= 3:
+        inside = np.ones(len(grid), dtype=bool)  # left of every counter-clockwise hull edge
+        for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
+            inside &= (b[0] - a[0]) * (grid[:, 1] - a[1]) - (b[1] - a[1]) * (grid[:, 0] - a[0]) \
+                >= 0.0  # fmt: skip
+        grid = grid[inside]
+    else:
+        grid = grid[:0]
+    foot = np.concatenate([edge, grid])
+    z = float(pts[:, 2].min()) + config.max_support_gap_m
+    return np.column_stack([foot, np.full(len(foot), z)])
+
+
+def unsupported_fraction(distances_m: Array, config: ValidationConfig) -> float:
+    """Share of the footprint's rays that met no scene within ``max_support_gap_m`` of the base.
+
+    Parameters
+    ----------
+    distances_m : (k,) float64
+        Distance down from each origin of :func:`footprint_origins` to the scene, metres
+        (``inf``: none within ``2 max_support_gap_m``).
+    config : ValidationConfig
+        Supplies ``max_support_gap_m``.
+
+    Returns
+    -------
+    fraction : float
+        In [0, 1]; 0 when the support lies under the whole footprint (and for no rays).
+    """
+    d = np.asarray(distances_m, dtype=np.float64)
+    if not len(d):
+        return 0.0
+    return float(np.mean(~(d <= 2.0 * config.max_support_gap_m)))
+
+
 def measure_stability(
     contacts: Sequence[ContactForce],
     com_world: Vector3,
@@ -175,6 +264,8 @@ def measure_stability(
     inferred: bool,
     *,
     hanging: bool = False,
+    base_z_m: float | None = None,
+    base_band_m: float = 0.003,
 ) -> Stability:
     """Measure the stability conditions from the support's contacts (see the module docstring).
 
@@ -195,12 +286,23 @@ def measure_stability(
     hanging : bool
         A Hang: balanced when the centre of mass hangs below the highest contact that pushes
         up (it may lean on a wall behind the hook); otherwise it must lie over the footprint.
+    base_z_m : float, optional
+        Height of the object's lowest point, world frame, metres. When given (a standing
+        object), a contact within ``base_band_m`` above it that pushes the object up carries
+        it too, whatever part it belongs to: a book across two counter tops that meet at the
+        same height rests on both (the inferred support is the one under its lowest points).
+    base_band_m : float
+        See ``base_z_m``, metres.
 
     Returns
     -------
     stability : Stability
     """
-    carried = [c for c in contacts if carries(c.geom, support, inferred)]
+    def under_base(c: ContactForce) -> bool:
+        return base_z_m is not None and not hanging and c.force[2] > 0.0 \
+            and float(c.position[2]) <= base_z_m + base_band_m  # fmt: skip
+
+    carried = [c for c in contacts if carries(c.geom, support, inferred) or under_base(c)]
     pushing = [c for c in carried if float(np.linalg.norm(c.force)) > 0.0]
     force_z = float(sum(c.force[2] for c in pushing))
     xy = np.array([c.position[:2] for c in pushing]).reshape(-1, 2)

@@ -25,7 +25,9 @@ speeds, penetration and contacts. The judgement, with every threshold of
    off).
 3. **Hold** ``hold_time_s``; the drift must stay under ``max_hold_*``.
 4. **Judge** (:mod:`afford_sim.validation.criteria`): touching the support as the affordance
-   requires; at rest, carried and balanced on the support; Fill also under a known source. A
+   requires; at rest, carried and balanced on the support; Place also with the support under
+   its whole footprint (rays cast down by the engine, :meth:`Simulation.scene_below`); Fill
+   also under a known source. A
    Fill with no source known is ``"not_checkable"`` (never stable; nothing is simulated).
 """
 
@@ -36,7 +38,7 @@ from typing import Protocol
 
 import numpy as np
 
-from afford_sim._typing import Points3, Pose, Vector3
+from afford_sim._typing import Array, Points3, Pose, Vector3
 from afford_sim.kinds import CheckableKind
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.criteria import (
@@ -45,8 +47,10 @@ from afford_sim.validation.criteria import (
     affordance_failure,
     fill_opening,
     fill_source_failure,
+    footprint_origins,
     measure_stability,
     stability_failure,
+    unsupported_fraction,
 )
 from afford_sim.validation.result import PoseValidation
 from afford_sim.validation.support import SceneHulls, infer_support
@@ -110,6 +114,13 @@ class Simulation(Protocol):
 
     def standing_on(self, T_world_object: Pose, config: ValidationConfig) -> str:
         """Return the name of a scene geom that carries the object from below ('' if none)."""
+
+    def scene_below(self, origins_world: Points3, max_distance_m: float) -> Array:
+        """Distance straight down (world -z) from each origin to the scene, the object ignored.
+
+        ``origins_world`` is (m, 3) float64, world frame, metres; returns (m,) float64 metres,
+        ``inf`` where no scene geometry lies within ``max_distance_m`` below.
+        """
 
 
 def motion(T_a: Pose, T_b: Pose) -> tuple[float, float]:
@@ -391,9 +402,12 @@ def _settle_and_judge(
     ht, hr = motion(T_settled, T_held)
     dt, dr = settled_error(T_world_object, T_held, lift_m, config.max_settle_drop_m)
     contacts = engine.touching()
+    points_held = engine.points_object @ T_held[:3, :3].T + T_held[:3, 3]
     stability = measure_stability(engine.contact_forces(), engine.centre_of_mass(),
                                   engine.mass_kg, engine.velocities()[0], support,
-                                  inferred, hanging=kind == "hang")  # fmt: skip
+                                  inferred, hanging=kind == "hang",
+                                  base_z_m=float(points_held[:, 2].min()),
+                                  base_band_m=config.rest_contact_band_m)  # fmt: skip
     held = PoseValidation(
         "unstable", "", dt, dr, t_settle, ht, hr, contacts, depth_m, release_lift_m=lift_m,
         final_speed_m_s=stability.final_speed_m_s,
@@ -414,6 +428,16 @@ def _settle_and_judge(
         return replace(held, reason=failure)
     if failure := stability_failure(stability, config):
         return replace(held, reason=f"{kind}: {failure}")
+    if kind == "place":
+        origins = footprint_origins(points_held, config)
+        off = unsupported_fraction(engine.scene_below(origins, 2.0 * config.max_support_gap_m),
+                                   config)  # fmt: skip
+        held = replace(held, unsupported_fraction=off)
+        if off > config.max_unsupported_fraction:
+            return replace(held, reason=(
+                f"place: {off:.0%} of its footprint has no support within "
+                f"{config.max_support_gap_m * 1e3:.0f} mm under it (limit "
+                f"{config.max_unsupported_fraction:.0%}): it overhangs its support's edge"))
     if kind == "fill" and sources is not None:
         opening = opening or fill_opening(engine.points_object, config)
         if failure := fill_source_failure(opening, T_held, sources):

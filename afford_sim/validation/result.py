@@ -66,6 +66,9 @@ class PoseValidation:
     footprint_distance_m : float
         Distance of the centre of mass outside the convex hull of the support's contacts, seen
         from above, at the end of the hold, metres (0 inside; NaN when there was no hold).
+    unsupported_fraction : float
+        Place: share of the footprint with no support under it at the end of the hold
+        (:func:`~afford_sim.validation.criteria.unsupported_fraction`; NaN when not measured).
     """
 
     verdict: Verdict
@@ -83,6 +86,7 @@ class PoseValidation:
     final_speed_m_s: float = float("nan")
     support_force_ratio: float = float("nan")
     footprint_distance_m: float = float("nan")
+    unsupported_fraction: float = float("nan")
 
     def __post_init__(self) -> None:
         if self.verdict not in VERDICTS:
@@ -108,7 +112,8 @@ class PoseValidation:
             ``settle_time_s``, ``hold_translation_m``, ``hold_rotation_deg``, ``contacts``,
             ``max_penetration_m``, ``support`` (``None`` when any geom would do),
             ``support_inferred``, ``release_lift_m``, ``final_speed_m_s``,
-            ``support_force_ratio`` and ``footprint_distance_m``; non-finite numbers become
+            ``support_force_ratio``, ``footprint_distance_m`` and ``unsupported_fraction``;
+            non-finite numbers become
             ``None``.
         """
 
@@ -132,4 +137,5 @@ class PoseValidation:
             "final_speed_m_s": num(self.final_speed_m_s),
             "support_force_ratio": num(self.support_force_ratio),
             "footprint_distance_m": num(self.footprint_distance_m),
+            "unsupported_fraction": num(self.unsupported_fraction),
         }

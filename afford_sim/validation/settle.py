@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from afford_sim._checks import check_points, check_pose
-from afford_sim._typing import Points3, Pose, Vector3
+from afford_sim._typing import Array, Points3, Pose, Vector3
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.kinds import CHECKABLE_KINDS, checkable_kind
 from afford_sim.validation.config import ValidationConfig
@@ -300,6 +300,21 @@ class _MujocoEngine:
 
     def standing_on(self, T_world_object: Pose, config: ValidationConfig) -> str:
         return _standing_on(self.physics, T_world_object, config)
+
+    def scene_below(self, origins_world: Points3, max_distance_m: float) -> Array:
+        import mujoco
+
+        physics = self.physics
+        model, data = physics.model, physics.data
+        body = int(model.geom_bodyid[physics.n_scene_geoms])  # the object's free body
+        down = np.array([0.0, 0.0, -1.0])
+        geom = np.zeros(1, dtype=np.int32)
+        out = np.full(len(origins_world), np.inf)
+        for i, origin in enumerate(np.asarray(origins_world, dtype=np.float64)):
+            d = mujoco.mj_ray(model, data, origin, down, None, True, body, geom)
+            if 0.0 <= d <= max_distance_m:
+                out[i] = d
+        return out
 
 
 def _divergence(physics: PhysicsScene, config: ValidationConfig) -> str:

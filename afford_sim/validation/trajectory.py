@@ -168,5 +168,9 @@ class RecordingSimulation:
         """Return the wrapped engine's answer."""
         return self._engine.standing_on(T_world_object, config)
 
+    def scene_below(self, origins_world: Points3, max_distance_m: float) -> Array:
+        """Return the wrapped engine's distances down to the scene."""
+        return self._engine.scene_below(origins_world, max_distance_m)
+
     def _record(self) -> None:
         self._trajectory.append(self._count * self._dt, self._engine.object_pose())

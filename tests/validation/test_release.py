@@ -21,7 +21,9 @@ from afford_sim.validation import ValidationConfig, validate_pose
 from afford_sim.validation.criteria import (
     Stability,
     footprint_distance,
+    footprint_origins,
     stability_failure,
+    unsupported_fraction,
 )
 from afford_sim.validation.protocol import settled_error
 from afford_sim.validation.scan_check import ScanChecker
@@ -122,11 +124,71 @@ def test_box_5cm_above_a_scan_falls_and_is_unstable(engine: str, bumpy: np.ndarr
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_stability_conditions_are_measured_on_a_table(engine: str) -> None:
-    result = _validate(engine, TABLE, make_pose(None, np.array([0.47, 0.0, TABLE_TOP])))
+    # the box's side 3 mm inside the table's edge (within support_inset_m of flush)
+    result = _validate(engine, TABLE, make_pose(None, np.array([0.457, 0.0, TABLE_TOP])))
     assert result.stable, result.reason
     assert result.support_force_ratio == pytest.approx(1.0, abs=0.02)
-    assert result.footprint_distance_m < 1e-6  # centre of mass over the table's edge
+    assert result.footprint_distance_m < 1e-6  # centre of mass over the table's contacts
     assert result.final_speed_m_s < 1e-3
+    assert result.unsupported_fraction == 0.0
+    assert result.to_dict()["unsupported_fraction"] == 0.0
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_box_over_the_table_edge_rests_but_is_not_placed(engine: str) -> None:
+    """Centre of mass 2 cm inside the edge, 2 cm of the 8 cm box over it: at rest and balanced
+    (no earlier condition fails), but a quarter of its footprint has no support under it."""
+    result = _validate(engine, TABLE, make_pose(None, np.array([0.48, 0.0, TABLE_TOP])))
+    assert result.verdict == "unstable"
+    assert "overhangs its support" in result.reason
+    assert result.footprint_distance_m < 1e-6 and result.final_speed_m_s < 1e-3
+    # 2 cm of 8, less the 2 mm inset: between an eighth and a third of the rays miss
+    assert 0.12 < result.unsupported_fraction < 0.34
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_box_across_two_tables_of_one_height_is_carried_by_both(engine: str) -> None:
+    """The seam under the box's middle: the inferred support (the table under its lowest
+    points) carries half of it, the other table the rest; both count."""
+    pieces = {"floor/0": TABLE["floor/0"],
+              "table_0/0": box_vertices([-0.5, -0.5, 0.7], [0.0, 0.5, TABLE_TOP]),
+              "table_1/0": box_vertices([0.0, -0.5, 0.7], [0.5, 0.5, TABLE_TOP])}  # fmt: skip
+    result = _validate(engine, pieces, make_pose(None, np.array([0.01, 0.0, TABLE_TOP])))
+    assert result.stable, result.reason
+    assert result.support_force_ratio == pytest.approx(1.0, abs=0.05)
+    assert set(result.contacts) == {"table_0/0", "table_1/0"}
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_box_over_a_scanned_table_edge_is_not_placed(engine: str) -> None:
+    # a table top ending at x = 0, and the floor seen beyond its edge (an unseen region
+    # within ScanPatchConfig.fill_distance_m of the top would be filled at its height)
+    rng = np.random.default_rng(3)
+    xy = rng.uniform([-0.3, -0.3], [0.0, 0.3], (40_000, 2))
+    floor = rng.uniform([0.0, -0.3], [0.3, 0.3], (40_000, 2))
+    scan = np.r_[np.c_[xy, rng.normal(0.75, 0.001, len(xy))], np.c_[floor, np.zeros(len(xy))]]
+    with ScanChecker(scan, BOX, engine=engine) as checker:
+        inside = checker.check(make_pose(None, np.array([-0.1, 0.0, 0.75])), "Place")
+        over = checker.check(make_pose(None, np.array([-0.02, 0.0, 0.75])), "Place")
+    assert inside.stable, inside.reason
+    assert inside.unsupported_fraction == 0.0
+    assert not over.stable and "overhangs" in over.reason, over.reason
+
+
+def test_footprint_origins_cover_the_footprint_inside_its_outline() -> None:
+    config = ValidationConfig(support_sample_step_m=0.02, support_inset_m=0.005,
+                              max_support_gap_m=0.01)  # fmt: skip
+    box = box_mesh([0.1, -0.04, 0.3], [0.18, 0.04, 0.4]).vertices
+    origins = footprint_origins(box, config)
+    assert np.allclose(origins[:, 2], 0.3 + 0.01)
+    # 4 sides of 8 cm at 2 cm: 16 outline points; a 4 x 4 grid at 1, 3, 5, 7 cm inside
+    assert len(origins) == 32
+    x, y = origins[:, 0] - 0.14, origins[:, 1]
+    assert np.all(np.abs(x) < 0.04) and np.all(np.abs(y) < 0.04)
+    corner = np.hypot(0.04, 0.04) - 0.005  # a corner moved 5 mm towards the centre
+    assert np.hypot(x, y).max() == pytest.approx(corner)
+    assert unsupported_fraction(np.array([0.0, 0.015, 0.021, np.inf]), config) == 0.5
+    assert unsupported_fraction(np.zeros(0), config) == 0.0
 
 
 def test_a_tight_speed_limit_fails_a_held_pose() -> None:
