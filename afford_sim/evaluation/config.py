@@ -37,9 +37,12 @@ class TruthConfig:
         Hang: a test point within this distance of an annotated hook point can carry the loop
         of the object (the descriptor's anchor is the hook's saddle), metres.
     hang_inside_margin_m : float
-        Hang: the depth that counts as cutting a solid, metres (1 mm, the physics check's
-        ``max_penetration_m``: an object on a hook touches its arm, so the truth must not let
-        through what physics calls penetrating).
+        Hang: the depth that counts as cutting a solid, metres (0: the object's mesh may touch
+        the arm, not cut it). Physics collides the object's pieces, which stand up to 1 mm
+        (``ValidationConfig.collision_tolerance_m``) proud of the mesh, and tolerates 1 mm
+        (``max_penetration_m``): what the truth lets through, physics does too. Until
+        2026-12-17 this was 1 mm, which let through meshes cutting the arm by up to 1 mm,
+        whose pieces then cut it by 1.2-2.4 mm ("penetrating").
     hang_lift_m : float
         Hang: an object that cuts a solid where it is placed counts as free when lifting it by
         at most this frees it, metres (6 mm, the physics check's ``max_solid_lift_m``: the
@@ -84,7 +87,7 @@ class TruthConfig:
     cylinder_angles: int = 16
     inside_margin_m: float = 0.002
     hang_reach_m: float = 0.03
-    hang_inside_margin_m: float = 0.001
+    hang_inside_margin_m: float = 0.0
     hang_lift_m: float = 0.006
     hang_drop_m: float = 0.03
     hang_drop_step_m: float = 0.002

@@ -14,9 +14,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from afford_sim._checks import check_points
-from afford_sim._typing import Points3, Vector3
+from afford_sim._typing import Array, Points3, Vector3
 from afford_sim.descriptors.catalogue import CatalogueEntry
 from afford_sim.descriptors.catalogue_placement import entry_pose
 from afford_sim.geometry.sampling import sample_surface
@@ -56,6 +57,9 @@ class ObjectFootprint:
         Centre of the opening, anchor frame, metres (the ``cavity`` part's centre, else the
         centre of the top points' bounding box at the top): a tap must be above this, which for
         a pitcher is not above its bottom-mid (the handle widens the bounding box).
+    outline_xy : (k, 2) float64
+        The object seen from above: the convex hull of its points' xy, counter-clockwise,
+        relative to ``base_anchor``, metres (at yaw 0; a Place label turns it with the yaw).
     """
 
     name: str
@@ -66,6 +70,7 @@ class ObjectFootprint:
     height_m: float
     opening_radius_m: float
     opening_anchor: Vector3
+    outline_xy: Array
 
 
 def footprint_from_points(
@@ -104,6 +109,11 @@ def footprint_from_points(
         radius = float(np.linalg.norm(rim[:, :2] - centre[:2], axis=1).max())
     else:
         centre, radius = np.asarray(opening[0], dtype=np.float64).reshape(3), float(opening[1])
+    rel = pts[:, :2] - base[:2]
+    try:
+        outline = rel[ConvexHull(rel).vertices]
+    except QhullError:  # a flat or one-point view from above: its bounding box's extremes
+        outline = np.array([rel.min(axis=0), rel.max(axis=0)])
     return ObjectFootprint(
         name=name,
         kind=name.split("-", 1)[0],
@@ -113,6 +123,7 @@ def footprint_from_points(
         height_m=float(hi[2] - lo[2]),
         opening_radius_m=radius,
         opening_anchor=centre,
+        outline_xy=outline,
     )
 
 

@@ -8,9 +8,15 @@ interaction of that kind:
 
 - **Place**: the object's bottom-mid ``q = p + R_z base`` lies on an annotated support polygon
   (any kind: floor, table, counter, shelf, seat, basin) at the support's height (within
-  ``height_tol_m``), at least the footprint radius inside its outline and holes, and the
-  vertical cylinder of that radius from the surface up to the object's height holds no scene
-  solid (the exact convex pieces of the room, not the annotation's coarse ``clear_above_m``).
+  ``height_tol_m``), the object's footprint seen from above (the convex hull of its points,
+  turned by the yaw: :attr:`~afford_sim.evaluation.footprint.ObjectFootprint.outline_xy`) lies
+  on supports of that height (sampled every ``cylinder_step_m`` along its outline, with no
+  hole's corner inside it), and the vertical prism over the footprint from the surface up to
+  the object's height holds no scene solid (the exact convex pieces of the room, not the
+  annotation's coarse ``clear_above_m``). *Deviation from issue 12's wording* ("at least the
+  footprint radius from its edges"): until 2026-12-17 the footprint was the disc of the
+  object's largest radius, which calls a book or a laptop whose corners are all on a table
+  wrong because the disc around them is not; the same for a round object.
 - **Hang**: ``p`` is within ``hang_reach_m`` of an annotated hook point, and the object placed
   there cuts no scene solid, the hook's own arm included (deeper than ``hang_inside_margin_m``,
   the physics check's tolerance; or lifted by at most ``hang_lift_m``, as the physics check's
@@ -35,6 +41,7 @@ legs' room (the human mesh is not checked for collisions).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -49,7 +56,7 @@ from afford_sim.evaluation.footprint import ObjectFootprint
 from afford_sim.evaluation.regions import boundary_distance, on_support
 from afford_sim.evaluation.solids import ConvexSolids, cylinder_offsets
 from afford_sim.geometry.rotations import yaw_matrices
-from afford_sim.scenes.rooms.annotations import SceneAnnotations
+from afford_sim.scenes.rooms.annotations import SceneAnnotations, SupportSurface
 
 if TYPE_CHECKING:
     from afford_sim.scenes.rooms.generate import Scene
@@ -85,10 +92,45 @@ class TruthScene:
 
     @classmethod
     def from_scene(cls, scene: Scene) -> TruthScene:
-        """Truth of a generated room (its annotations and its exact convex pieces)."""
+        """Truth of a generated room (its annotations and its exact convex pieces).
+
+        The free floor's holes become the footprints of the pieces that stand on the floor
+        (a table's legs, a cabinet's body) instead of the annotation's box around each piece
+        of furniture: the floor between a table's legs carries a bowl as well as any, and the
+        free prism above it (the table top) decides what fits there.
+        """
         pieces = {f"{part.name}/{k}": np.asarray(piece, dtype=np.float64)
                   for part in scene.parts for k, piece in enumerate(part.pieces)}  # fmt: skip
-        return cls(scene.annotations, ConvexSolids.from_pieces(pieces))
+        supports = tuple(_standing_holes(s, pieces.values()) if s.kind == "floor" else s
+                         for s in scene.annotations.supports)  # fmt: skip
+        annotations = SceneAnnotations(supports, scene.annotations.hooks,
+                                       scene.annotations.taps, scene.annotations.seats)  # fmt: skip
+        return cls(annotations, ConvexSolids.from_pieces(pieces))
+
+
+_STANDS_ON_M = 0.01
+"""A piece whose bottom is this close to a floor's height (and whose top is higher) stands on it."""
+
+
+def _standing_holes(floor: SupportSurface, pieces: Iterable[NDArray[np.float64]]) -> SupportSurface:
+    """Return the floor with the footprints of the pieces standing on it as its holes."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    bare = SupportSurface(floor.name, floor.part, floor.kind, floor.height_m, floor.polygon_xy)
+    holes = []
+    for piece in pieces:
+        lo, hi = float(piece[:, 2].min()), float(piece[:, 2].max())
+        if abs(lo - floor.height_m) > _STANDS_ON_M or hi <= floor.height_m + _STANDS_ON_M:
+            continue
+        xy = piece[:, :2]
+        if not bare.contains_xy(xy).any() and not bare.contains_xy(xy.mean(axis=0)[None])[0]:
+            continue  # the walls round the room
+        try:
+            holes.append(xy[ConvexHull(xy).vertices])
+        except QhullError:
+            continue
+    return SupportSurface(floor.name, floor.part, floor.kind, floor.height_m, floor.polygon_xy,
+                          tuple(holes), floor.clear_above_m)  # fmt: skip
 
 
 def _free(
@@ -109,23 +151,118 @@ def _rotations(fp: ObjectFootprint, opening: bool) -> tuple[NDArray[np.float64],
     return rot, centred
 
 
+def _outline_samples(outline_xy: NDArray[np.float64], step_m: float) -> NDArray[np.float64]:
+    """Points along a closed convex outline ((k, 2), metres), at most ``step_m`` apart."""
+    ring = np.asarray(outline_xy, dtype=np.float64).reshape(-1, 2)
+    if len(ring) < 2:
+        return ring
+    out = []
+    for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
+        n = max(int(np.ceil(np.linalg.norm(b - a) / step_m)), 1)
+        out.append(a + (b - a) * (np.arange(n) / n)[:, None])
+    return np.concatenate(out)
+
+
+def _inside_convex(points_xy: NDArray[np.float64], ring: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which (n, 2) points lie strictly inside a counter-clockwise convex polygon (k, 2)."""
+    inside = np.ones(len(points_xy), dtype=bool)
+    if len(ring) < 3:
+        return ~inside
+    for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
+        inside &= (b[0] - a[0]) * (points_xy[:, 1] - a[1]) \
+            - (b[1] - a[1]) * (points_xy[:, 0] - a[0]) > 0.0  # fmt: skip
+    return inside
+
+
+def _prism_offsets(fp: ObjectFootprint, height_m: float, config: TruthConfig) -> Points3:
+    """Points filling the vertical prism over the footprint's outline (yaw 0), from the base."""
+    step = config.cylinder_step_m
+    edge = _outline_samples(fp.outline_xy, step)
+    lo, hi = fp.outline_xy.min(axis=0), fp.outline_xy.max(axis=0)
+    gx, gy = (np.arange(lo[i] + step / 2, hi[i], step) for i in range(2))
+    grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+    disc = np.concatenate([edge, grid[_inside_convex(grid, fp.outline_xy)], np.zeros((1, 2))])
+    z = np.linspace(0.0, height_m, max(1, int(np.ceil(height_m / step))) + 1)
+    return np.concatenate([np.column_stack([disc, np.full(len(disc), zk)]) for zk in z])
+
+
+def _symmetric(fp: ObjectFootprint, rot: NDArray[np.float64], tol_m: float) -> bool:
+    """Whether every yaw puts the footprint's outline in the same place (a round object)."""
+    if np.linalg.norm(fp.base_anchor[:2]) >= _CENTRED_M:
+        return False
+    edge = _outline_samples(fp.outline_xy, tol_m)
+    turned = edge @ rot[1, :2, :2].T
+    radial = np.linalg.norm(edge, axis=1)
+    return bool(radial.max() - radial.min() <= tol_m) and bool(
+        np.abs(np.linalg.norm(turned, axis=1) - radial).max() <= tol_m)
+
+
+def _outline_off(
+    supports: list, q: NDArray[np.float64], ring_xy: NDArray[np.float64], config: TruthConfig,
+    height_m: float,
+) -> NDArray[np.float64]:
+    """How far each outline sample lies off the supports at ``height_m`` (0 when on one), m.
+
+    ``q``: (n, 3) bases; ``ring_xy``: (k, 2) outline samples already turned by the yaw.
+    Returns (n, k) distances: 0 on a support, else the distance to the nearest edge.
+    """
+    pts = (q[:, None, :2] + ring_xy[None]).reshape(-1, 2)
+    same = [s for s in supports if abs(s.height_m - height_m) <= config.height_tol_m]
+    on = np.zeros(len(pts), dtype=bool)
+    for s in same:
+        on |= s.contains_xy(pts)
+    off = np.zeros(len(pts))
+    idx = np.flatnonzero(~on)
+    if len(idx):
+        d = np.full(len(idx), np.inf)
+        for s in same:
+            d = np.minimum(d, boundary_distance(pts[idx], s.polygon_xy, s.holes_xy))
+        off[idx] = d
+    return off.reshape(len(q), len(ring_xy))
+
+
+def _holes_inside(
+    supports: list, q: NDArray[np.float64], ring: NDArray[np.float64], config: TruthConfig,
+    height_m: float,
+) -> NDArray[np.bool_]:
+    """Whether a hole's corner lies inside the turned outline ``ring`` (k, 2) at each base."""
+    corners = [np.asarray(hole, dtype=np.float64).reshape(-1, 2) for s in supports
+               if abs(s.height_m - height_m) <= config.height_tol_m for hole in s.holes_xy]
+    if not corners or not len(q):
+        return np.zeros(len(q), dtype=bool)
+    c = np.concatenate(corners)
+    rel = (c[None] - q[:, None, :2]).reshape(-1, 2)
+    return np.asarray(_inside_convex(rel, ring).reshape(len(q), len(c)).any(axis=1))
+
+
 def _place(
     truth: TruthScene, points: Points3, fp: ObjectFootprint, config: TruthConfig
 ) -> NDArray[np.bool_]:
     height = max(fp.height_m - config.support_lift_m, 0.0)
-    offsets = cylinder_offsets(fp.radius_m, height, config.cylinder_step_m, config.cylinder_angles)
-    rot, centred = _rotations(fp, opening=False)
+    prism = _prism_offsets(fp, height, config)
+    edge = _outline_samples(fp.outline_xy, config.cylinder_step_m)
+    rot = yaw_matrices(N_ORIENTATIONS)
+    symmetric = _symmetric(fp, rot, config.inside_margin_m)
+    supports = list(truth.annotations.supports)
     out = np.zeros((len(points), N_ORIENTATIONS), dtype=bool)
-    for o, r in enumerate(rot[:1] if centred else rot):
+    for o, r in enumerate(rot[:1] if symmetric else rot):
         q = points + r @ fp.base_anchor
-        for s in truth.annotations.supports:
-            idx = np.flatnonzero(on_support(q, s, fp.radius_m, config.height_tol_m) & ~out[:, o])
+        r2 = r[:2, :2]
+        ring, turned = edge @ r2.T, fp.outline_xy @ r2.T
+        offsets = prism @ r.T
+        for s in supports:
+            idx = np.flatnonzero(on_support(q, s, 0.0, config.height_tol_m) & ~out[:, o])
+            if not len(idx):
+                continue
+            ok = (_outline_off(supports, q[idx], ring, config, s.height_m) == 0.0).all(axis=1)
+            ok &= ~_holes_inside(supports, q[idx], turned, config, s.height_m)
+            idx = idx[ok]
             if len(idx):
                 base = np.column_stack(
                     [q[idx, :2], np.full(len(idx), s.height_m + config.support_lift_m)]
                 )
                 out[idx[_free(truth.solids, base, offsets, config)], o] = True
-    if centred:
+    if symmetric:
         out[:] = out[:, :1]
     return out
 
@@ -140,9 +277,9 @@ def place_failure(
     """Why a Place label is False at one test point and orientation ('' when it is True).
 
     For reading disagreements (``validation/room_physics.py``), in the order the rule tests:
-    no annotated support at the base's height under the base's centre; the footprint reaches
-    past the support's edge or into a hole (and by how much); something solid in the cylinder
-    above it.
+    no annotated support at the base's height under the base's centre; the footprint (the
+    object seen from above, turned by the yaw) reaches past the support's edge or into a hole
+    (and by how much); something solid in the prism above it.
 
     Parameters
     ----------
@@ -159,21 +296,25 @@ def place_failure(
     """
     config = TruthConfig() if config is None else config
     r = yaw_matrices(N_ORIENTATIONS)[orientation]
-    q = check_points(np.asarray(point, dtype=np.float64).reshape(1, 3), "point") + \
-        r @ footprint.base_anchor  # fmt: skip
-    under = [s for s in truth.annotations.supports if on_support(q, s, 0.0, config.height_tol_m)[0]]
+    p = check_points(np.asarray(point, dtype=np.float64).reshape(1, 3), "point")
+    q = p + r @ footprint.base_anchor
+    supports = list(truth.annotations.supports)
+    under = [s for s in supports if on_support(q, s, 0.0, config.height_tol_m)[0]]
     if not under:
         return "no support under the base"
+    if _place(truth, p, footprint, config)[0, orientation]:
+        return ""
+    ring = _outline_samples(footprint.outline_xy, config.cylinder_step_m) @ r[:2, :2].T
     short = []
     for s in under:
-        if on_support(q, s, footprint.radius_m, config.height_tol_m)[0]:
-            if _place(truth, q - r @ footprint.base_anchor, footprint, config)[0, orientation]:
-                return ""
-            return f"something in the free cylinder above {s.name}"
-        edge = float(boundary_distance(q, s.polygon_xy, s.holes_xy)[0])
-        past = (footprint.radius_m - edge) * 100
-        short.append(f"the footprint ({footprint.radius_m * 100:.1f} cm) reaches {past:.1f} cm "
-                     f"past {s.name}'s edge")  # fmt: skip
+        past = float(_outline_off(supports, q, ring, config, s.height_m).max())
+        if past > 0.0:
+            short.append(f"the footprint reaches {past * 100:.1f} cm past {s.name}'s edge")
+        elif _holes_inside(supports, q, footprint.outline_xy @ r[:2, :2].T, config,
+                           s.height_m)[0]:  # fmt: skip
+            short.append(f"a hole of {s.name} lies under the footprint")
+        else:
+            short.append(f"something in the free prism above {s.name}")
     return "; ".join(short)
 
 

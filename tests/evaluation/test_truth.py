@@ -14,6 +14,7 @@ from afford_sim.evaluation import (
 )
 from afford_sim.evaluation.solids import ConvexSolids
 from afford_sim.evaluation.truth import TruthScene, place_failure
+from afford_sim.scenes.rooms.assembly import box_vertices
 
 T = 0.75  # table top height of the tiny room
 
@@ -39,7 +40,7 @@ def test_place_failure_says_which_rule_failed(tiny_room, can) -> None:
 
     assert why((1.6, 1.3, T)) == "" and why((0.5, 1.5, 0.0)) == ""
     assert "reaches 4.0 cm past" in why((1.99, 1.3, T))  # radius 5 cm, 1 cm from the edge
-    assert "free cylinder" in why((1.15, 1.3, T))  # under the board
+    assert "free prism" in why((1.15, 1.3, T))  # under the board
     assert why((1.6, 1.3, T + 0.05)) == "no support under the base"
 
 
@@ -49,6 +50,55 @@ def test_place_under_the_board_fits_a_flat_object(tiny_room) -> None:
     flat = footprint_from_points("Place-coaster", np.vstack([disc, disc * [1, 1, 0]]))
     assert flat.height_m == pytest.approx(0.02)
     assert _labels(tiny_room, [(1.15, 1.3, T)], flat) == [True]
+
+
+def test_place_judges_the_footprint_not_its_disc(tiny_room) -> None:
+    """A 30 x 4 cm book lying along x, its centre 3 cm from the table's edge at y = 1.6: every
+    corner is on the table (the disc of its 15 cm half-length is not); turned 90 degrees it
+    reaches 12 cm past the edge, turned 45 degrees (15 + 2) / sqrt(2) - 3 = 9.0 cm."""
+    book = footprint_from_points(
+        "Place-book", box_vertices([-0.15, -0.02, 0.0], [0.15, 0.02, 0.03])
+    )
+    assert book.radius_m == pytest.approx(np.hypot(0.15, 0.02))
+    point = np.array([[1.6, 1.57, T]])
+    yaws = orientation_labels(tiny_room, point, book)[0]
+    assert yaws[0] and yaws[4] and not yaws[2] and not yaws[6]
+    assert not yaws[1] and not yaws[3]
+    assert place_failure(tiny_room, point[0], book, 0) == ""
+    assert "reaches 12.0 cm past table/top's edge" in place_failure(tiny_room, point[0], book, 2)
+    assert "reaches 9.0 cm past" in place_failure(tiny_room, point[0], book, 1)
+
+
+def test_place_over_a_hole_in_the_floor_is_wrong(tiny_room) -> None:
+    """A 1.3 x 2 m rug-like slab on the floor, its centre on free floor beside the table: its
+    whole outline is on the free floor, but the floor's hole round the table's foot lies inside
+    the outline; a 60 cm one in the free corner is placed."""
+    big = footprint_from_points(
+        "Place-slab", box_vertices([-0.65, -1.0, 0.0], [0.65, 1.0, 0.005])
+    )
+    small = footprint_from_points("Place-mat", box_vertices([-0.3, -0.3, 0.0], [0.3, 0.3, 0.005]))
+    assert _labels(tiny_room, [(1.5, 1.9, 0.0)], big) == [False]
+    assert _labels(tiny_room, [(0.5, 2.2, 0.0)], small) == [True]
+    why = place_failure(tiny_room, np.array([1.5, 1.9, 0.0]), big, 0)
+    assert why == "a hole of floor/free lies under the footprint"
+
+
+def test_the_floor_under_a_table_is_free_between_its_legs(can) -> None:
+    """The annotation's free floor has a hole the size of the whole coffee table; the truth's
+    floor has holes only where pieces stand on it. A 10 cm can fits under the 45 cm top."""
+    from afford_sim.scenes.rooms.generate import generate_scene
+
+    scene = generate_scene("living", np.random.default_rng(300))
+    top = next(s for s in scene.annotations.supports if s.name == "coffee_table_0/top")
+    middle = np.r_[top.polygon_xy.mean(axis=0), 0.0]
+    as_annotated = TruthScene(scene.annotations, TruthScene.from_scene(scene).solids)
+    assert _labels(as_annotated, [middle], can) == [False]
+    truth = TruthScene.from_scene(scene)
+    assert _labels(truth, [middle], can) == [True]
+    floor = next(s for s in truth.annotations.supports if s.kind == "floor")
+    legs = [h for h in floor.holes_xy if top.contains_xy(h.mean(axis=0)[None])[0]]
+    assert len(legs) == 4  # the table's legs, each a hole of its own
+    assert _labels(truth, [np.r_[legs[0].mean(axis=0), 0.0]], can) == [False]
 
 
 def test_place_height_tolerance(tiny_room, can) -> None:
