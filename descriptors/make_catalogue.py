@@ -193,12 +193,17 @@ def _pose_entry(aff, obj, scene, anchor, pose, note, extra="") -> tuple[str, flo
 
 
 PLACE_SETTLED = {
-    "umbrella": "released upright on its ferrule (the object frame's pose), which no umbrella "
-    "keeps: it topples",
+    "umbrella": "released upright on its ferrule (the object frame's pose) 35 cm before the "
+    "anchor, which no umbrella keeps: it topples onto the table",
     "marker": "released lying on the shelf (the object frame's pose); its cap is wider than its "
     "barrel, so it rolls in a circle before it stops",
 }
 """Place examples whose object-frame pose is no equilibrium; they rest where they settle."""
+PLACE_START_M = {"umbrella": (-0.35, 0.0, 0.0)}
+"""Where such an example is released, from its anchor (world frame, metres): the umbrella
+topples towards +x, and released over the anchor a third of its 0.84 m hung past the table's
+edge at x = 0.6 m, a placement the physics check's "support under the whole footprint" rejects
+(issue 11); released 35 cm before the anchor it comes to rest on the table."""
 SETTLED_NOTE = "; then let come to rest under gravity in MuJoCo (damped) and lifted clear"
 
 
@@ -354,6 +359,7 @@ def main() -> None:
                 anchor = ANCHOR_OF[scene]
                 start = place_on_anchor(build_object(obj).vertices,
                                         build_furniture(scene)[1].points()[anchor], LIFT)
+                start[:3, 3] += PLACE_START_M.get(obj, (0.0, 0.0, 0.0))
                 pose = _settled(obj, scene, start)
                 texts[f"Place-{obj}"], gaps[f"Place-{obj}"] = _pose_entry(
                     "Place", obj, scene, anchor, pose, PLACE_SETTLED[obj] + SETTLED_NOTE

@@ -20,10 +20,11 @@ stable only when the conditions that simulation benchmarks of placement converge
   hook: a saucepan hung by its handle against a wall);
 
 - **on its support** (Place): the support lies under the object's whole footprint, the convex
-  hull of its collision vertices seen from above: the engine casts rays down from every
-  ``support_sample_step_m`` of the outline (taken ``support_inset_m`` inside it) and of the
-  inside, and each must meet the scene within ``max_support_gap_m`` below the object's lowest
-  point (:func:`footprint_origins`, :func:`unsupported_fraction`). A bowl whose centre of mass
+  hull of its collision vertices seen from above (those not hanging below the support's
+  surface, the height of its highest contact that pushes up): the engine casts rays down from
+  every ``support_sample_step_m`` of the outline (taken ``support_inset_m`` inside it) and of
+  the inside, and each must meet the scene within ``max_support_gap_m`` of that surface
+  (:func:`footprint_origins`, :func:`unsupported_fraction`). A bowl whose centre of mass
   is on a counter but whose rim hangs 5 cm over the sink is at rest and balanced, yet not
   placed: a nudge puts it in the sink. This is the generated rooms' ground truth rule
   (:mod:`afford_sim.evaluation.truth`: the footprint on the support polygon) measured on the
@@ -180,7 +181,9 @@ def footprint_distance(point_xy: Array, contacts_xy: Array) -> float:
     return best
 
 
-def footprint_origins(points_world: Points3, config: ValidationConfig) -> Points3:
+def footprint_origins(
+    points_world: Points3, config: ValidationConfig, support_z_m: float | None = None
+) -> Points3:
     """Ray origins over an object's footprint, for the "on its support" condition.
 
     Parameters
@@ -189,19 +192,28 @@ def footprint_origins(points_world: Points3, config: ValidationConfig) -> Points
         The object's collision vertices at its final pose, world frame, metres.
     config : ValidationConfig
         Supplies ``support_sample_step_m``, ``support_inset_m`` and ``max_support_gap_m``.
+    support_z_m : float, optional
+        Height of the support's surface under the object (its highest contact that pushes the
+        object up), world frame, metres; the object's lowest vertex by default. Only the
+        vertices at most ``max_support_gap_m`` below it make the footprint: a part that hangs
+        down beside the support (an umbrella's crook hooked over a table's edge) is not over
+        it, nor meant to be.
 
     Returns
     -------
     origins : (k, 3) float64
-        Points of the footprint (the xy convex hull of the vertices): its hull vertices and
+        Points of the footprint (the xy convex hull of those vertices): its hull vertices and
         its outline every ``support_sample_step_m``, each moved ``support_inset_m`` towards
-        the hull's centroid, and a grid of the same step inside; all at the height of the
-        object's lowest vertex plus ``max_support_gap_m`` (rays start above the base, so a
-        support that the object sinks into a little is still met), world frame, metres.
+        the hull's centroid, and a grid of the same step inside; all ``max_support_gap_m``
+        above the support's height (rays start above the base, so a support that the object
+        sinks into a little is still met), world frame, metres.
     """
     from scipy.spatial import ConvexHull, QhullError
 
     pts = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+    z0 = float(pts[:, 2].min()) if support_z_m is None else float(support_z_m)
+    above = pts[pts[:, 2] >= z0 - config.max_support_gap_m]
+    pts = above if len(above) else pts
     xy = pts[:, :2]
     step = max(config.support_sample_step_m, 1e-3)
     try:
@@ -229,7 +241,7 @@ def footprint_origins(points_world: Points3, config: ValidationConfig) -> Points
     else:
         grid = grid[:0]
     foot = np.concatenate([edge, grid])
-    z = float(pts[:, 2].min()) + config.max_support_gap_m
+    z = z0 + config.max_support_gap_m
     return np.column_stack([foot, np.full(len(foot), z)])
 
 

@@ -403,7 +403,8 @@ def _settle_and_judge(
     dt, dr = settled_error(T_world_object, T_held, lift_m, config.max_settle_drop_m)
     contacts = engine.touching()
     points_held = engine.points_object @ T_held[:3, :3].T + T_held[:3, 3]
-    stability = measure_stability(engine.contact_forces(), engine.centre_of_mass(),
+    forces = engine.contact_forces()
+    stability = measure_stability(forces, engine.centre_of_mass(),
                                   engine.mass_kg, engine.velocities()[0], support,
                                   inferred, hanging=kind == "hang",
                                   base_z_m=float(points_held[:, 2].min()),
@@ -429,7 +430,8 @@ def _settle_and_judge(
     if failure := stability_failure(stability, config):
         return replace(held, reason=f"{kind}: {failure}")
     if kind == "place":
-        origins = footprint_origins(points_held, config)
+        pushing = [float(c.position[2]) for c in forces if c.force[2] > 0.0]
+        origins = footprint_origins(points_held, config, max(pushing) if pushing else None)
         off = unsupported_fraction(engine.scene_below(origins, 2.0 * config.max_support_gap_m),
                                    config)  # fmt: skip
         held = replace(held, unsupported_fraction=off)

@@ -119,6 +119,20 @@ def test_placement_kinds_follow_the_affordance(catalogue: Catalogue) -> None:
     assert anchors["Sit"] == "seat"
 
 
+def test_place_examples_lie_within_their_support(catalogue: Catalogue) -> None:
+    """Every Place example is over its scene object's top, seen from above: the physics check
+    wants the support under the whole footprint (the umbrella, released over the table's
+    centre, once came to rest with a third of it past the edge)."""
+    for entry in catalogue:
+        if entry.affordance != "Place":
+            continue
+        T, _ = entry_pose(entry)
+        placed = build_object(entry.object_name).vertices @ T[:3, :3].T + T[:3, 3]
+        scene = build_furniture(entry.scene)[0].vertices
+        lo, hi = scene[:, :2].min(axis=0), scene[:, :2].max(axis=0)
+        assert np.all(placed[:, :2] >= lo - 1e-6) and np.all(placed[:, :2] <= hi + 1e-6), entry.name
+
+
 def test_fill_containers_stand_under_the_tap(catalogue: Catalogue) -> None:
     from afford_sim.geometry.transforms import transform_points
     from afford_sim.scenes import object_spec
