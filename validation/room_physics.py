@@ -109,7 +109,9 @@ def room(job: tuple[str, int, int]) -> dict[str, Any]:
                                         detectors.footprints[j], int(orient[i]))  # fmt: skip
                 failures.append({"room": scene.name, "affordance": name, "truth": truth,
                                  "verdict": r.verdict, "reason": r.reason[:160],
-                                 "truth_reason": why, "score": float(best[i])})  # fmt: skip
+                                 "truth_reason": why, "score": float(best[i]),
+                                 "point": [round(float(v), 4) for v in scene.test_points[i]],
+                                 "contacts": list(r.contacts)[:6]})  # fmt: skip
     return {"room": scene.name, "tallies": dict(tallies), "disagreements": failures,
             "wall_s": time.perf_counter() - t0}  # fmt: skip
 

@@ -81,6 +81,37 @@ def load_scene(name: str, seed: int) -> np.ndarray:
     return points @ rotation_to_z_up(up)[:3, :3].T
 
 
+def free_surface(points: np.ndarray, tree: Any, p: np.ndarray, radius: float, height: float,
+                 max_tilt_deg: float = 10.0) -> float | None:  # fmt: skip
+    """Height of the free upward plane under a footprint at ``p``, or None (module docstring).
+
+    ``points`` (n, 3) scan points (world, z up, m); ``tree`` a cKDTree of their xy; ``p`` (3,)
+    the footprint's centre and the height near which the surface is looked for (m); ``radius``
+    and ``height`` the object's footprint radius and height (m).
+    """
+    nb = points[tree.query_ball_point(p[:2], radius + 0.01)]
+    near = nb[np.abs(nb[:, 2] - p[2]) < 0.02]
+    if len(near) < 50:
+        return None
+    c = near.mean(axis=0)
+    _, s, vt = np.linalg.svd(near - c, full_matrices=False)
+    normal = vt[2] if vt[2, 2] > 0 else -vt[2]
+    if normal[2] < np.cos(np.radians(max_tilt_deg)) or s[2] / np.sqrt(len(near)) > 0.003:
+        return None
+    z_plane = c[2] - (normal[:2] @ (p[:2] - c[:2])) / normal[2]
+    d = nb[:, :2] - p[:2]
+    rel = nb[:, 2] - (c[2] - (d + p[:2] - c[:2]) @ normal[:2] / normal[2])
+    cells = {tuple(x) for x in np.floor(d[np.abs(rel) < 0.01] / 0.01).astype(int)}
+    k = np.floor(np.arange(-radius, radius, 0.01) / 0.01).astype(int)
+    disc = [(i, j) for i in k for j in k
+            if (i + 0.5) ** 2 + (j + 0.5) ** 2 <= (radius / 0.01) ** 2]  # fmt: skip
+    if sum(cell in cells for cell in disc) < 0.9 * len(disc):
+        return None
+    if np.count_nonzero((rel > 0.01) & (rel < height + 0.02)) > 3:
+        return None
+    return float(z_plane)
+
+
 def drop_poses(points: np.ndarray, mesh: TriangleMesh, n: int, rng: np.random.Generator,
                max_tilt_deg: float = 10.0, tries: int = 20_000) -> list[np.ndarray]:  # fmt: skip
     """Poses of ``mesh`` on random free upward surface points (see the module docstring)."""
@@ -94,31 +125,13 @@ def drop_poses(points: np.ndarray, mesh: TriangleMesh, n: int, rng: np.random.Ge
     radius = float(np.linalg.norm(v[:, :2] - centre_xy, axis=1).max())
     height = float(np.ptp(v[:, 2]))
     tree = cKDTree(points[:, :2])
-    cos_tilt = np.cos(np.radians(max_tilt_deg))
     poses: list[np.ndarray] = []
     for _ in range(tries):
         if len(poses) >= n:
             break
         p = points[rng.integers(len(points))]
-        nb = points[tree.query_ball_point(p[:2], radius + 0.01)]
-        near = nb[np.abs(nb[:, 2] - p[2]) < 0.02]
-        if len(near) < 50:
-            continue
-        c = near.mean(axis=0)
-        _, s, vt = np.linalg.svd(near - c, full_matrices=False)
-        normal = vt[2] if vt[2, 2] > 0 else -vt[2]
-        if normal[2] < cos_tilt or s[2] / np.sqrt(len(near)) > 0.003:
-            continue
-        z_plane = c[2] - (normal[:2] @ (p[:2] - c[:2])) / normal[2]
-        d = nb[:, :2] - p[:2]
-        rel = nb[:, 2] - (c[2] - (d + p[:2] - c[:2]) @ normal[:2] / normal[2])
-        cells = {tuple(x) for x in np.floor(d[np.abs(rel) < 0.01] / 0.01).astype(int)}
-        k = np.floor(np.arange(-radius, radius, 0.01) / 0.01).astype(int)
-        disc = [(i, j) for i in k for j in k
-                if (i + 0.5) ** 2 + (j + 0.5) ** 2 <= (radius / 0.01) ** 2]  # fmt: skip
-        if sum(cell in cells for cell in disc) < 0.9 * len(disc):
-            continue
-        if np.count_nonzero((rel > 0.01) & (rel < height + 0.02)) > 3:
+        z_plane = free_surface(points, tree, p, radius, height, max_tilt_deg)
+        if z_plane is None:
             continue
         T = make_pose(yaw_matrix(rng.uniform(0.0, 2.0 * np.pi)), np.r_[p[:2], z_plane])
         T[:2, 3] -= T[:2, :2] @ centre_xy  # footprint centre on the point
