@@ -116,12 +116,23 @@ class _BulletEngine:
         self.scene = scene
         self.mass_kg = scene.mass_kg
         self.points_object = scene.points_object
+        self._speeds = (0.0, 0.0)
+        params = scene.p.getPhysicsEngineParameters(physicsClientId=scene.client)
+        self._dt = float(params["fixedTimeStep"])
 
     def set_pose(self, T_world_object: Pose) -> None:
         self.scene.set_pose(T_world_object)
+        self._speeds = (0.0, 0.0)
 
     def step(self, n: int) -> None:
+        before = self.scene.object_pose()
+        com = self.centre_of_mass()
         self.scene.step(n)
+        after = self.scene.object_pose()
+        dt = max(n, 1) * self._dt
+        turn = float(np.clip((np.trace(before[:3, :3].T @ after[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))
+        self._speeds = (float(np.linalg.norm(self.centre_of_mass() - com)) / dt,
+                        float(np.arccos(turn)) / dt)  # fmt: skip
 
     def object_pose(self) -> Pose:
         return self.scene.object_pose()
@@ -143,7 +154,18 @@ class _BulletEngine:
         return [ContactForce(name, pos, force) for name, pos, force in self.scene.contacts()]
 
     def velocities(self) -> tuple[float, float]:
-        return self.scene.velocities()
+        """Speeds from how far the object moved over the last :meth:`step`, not Bullet's own.
+
+        Bullet reports a resting body's velocity after its contact solve, which the position
+        correction then cancels: a 71 g spoon at rest on a scan patch kept "0.12 mm/s and
+        0.018 rad/s" for 3 s while its pose moved 0.0001 mm and 0.0001 deg, so it never came
+        "to rest" (MuJoCo's velocities are the integrated ones). A diverging body still shows
+        its speed.
+        """
+        lin, ang = self._speeds
+        if not (np.isfinite(lin) and np.isfinite(ang)):
+            return self.scene.velocities()
+        return lin, ang
 
     def divergence(self, config: ValidationConfig) -> str:
         return _divergence(self.scene, config)

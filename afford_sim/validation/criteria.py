@@ -21,10 +21,11 @@ stable only when the conditions that simulation benchmarks of placement converge
 
 - **on its support** (Place): the support lies under the object's whole footprint, the convex
   hull of its collision vertices seen from above (those not hanging below the support's
-  surface, the height of its highest contact that pushes up): the engine casts rays down from
-  every ``support_sample_step_m`` of the outline (taken ``support_inset_m`` inside it) and of
-  the inside, and each must meet the scene within ``max_support_gap_m`` of that surface
-  (:func:`footprint_origins`, :func:`unsupported_fraction`). A bowl whose centre of mass
+  surface, the plane through its contacts that push up, :func:`support_plane`): the engine
+  casts rays down from every ``support_sample_step_m`` of the outline (taken
+  ``support_inset_m`` inside it) and of the inside, and each must meet the scene within
+  ``max_support_gap_m`` of that surface (:func:`footprint_origins`,
+  :func:`unsupported_fraction`). A bowl whose centre of mass
   is on a counter but whose rim hangs 5 cm over the sink is at rest and balanced, yet not
   placed: a nudge puts it in the sink. This is the generated rooms' ground truth rule
   (:mod:`afford_sim.evaluation.truth`: the footprint on the support polygon) measured on the
@@ -62,12 +63,16 @@ __all__ = [
     "footprint_origins",
     "measure_stability",
     "stability_failure",
+    "support_plane",
     "unsupported_fraction",
 ]
 
 GRAVITY_M_S2 = 9.81
 """Gravity of both engines' worlds (``-z``), m/s^2."""
 
+_PLANE_SPAN_M = 1e-3
+"""Contacts whose spread across their narrowest direction is under this (RMS, metres) lie on a
+line: no plane is fitted through them."""
 _COLLINEAR_EPS_M2 = 1e-12
 """Twice a triangle's area under which hull points are collinear, m^2 (numerical only)."""
 
@@ -181,8 +186,50 @@ def footprint_distance(point_xy: Array, contacts_xy: Array) -> float:
     return best
 
 
+def support_plane(contacts_world: Array) -> tuple[float, float, float]:
+    """Plane ``z = a x + b y + c`` of the support under an object, from its contacts.
+
+    Parameters
+    ----------
+    contacts_world : (k, 3) float64
+        The contact points that push the object up, world frame, metres.
+
+    Returns
+    -------
+    a, b, c : float
+        The least-squares plane through them when they span an area (three or more, not on a
+        line); through a line of contacts, the plane tilted along it and level across it (a
+        box on a slope may rest on two); the level plane at their highest (``a = b = 0``) for
+        one spot or a fit steeper than 30 degrees. ``c`` is NaN when ``k = 0``.
+    """
+    pts = np.asarray(contacts_world, dtype=np.float64).reshape(-1, 3)
+    if not len(pts):
+        return 0.0, 0.0, float("nan")
+    level = (0.0, 0.0, float(pts[:, 2].max()))
+    mean = pts[:, :2].mean(axis=0)
+    centred = pts[:, :2] - mean
+    _, spread, axes = np.linalg.svd(centred, full_matrices=False)
+    span = _PLANE_SPAN_M * np.sqrt(len(pts))
+    if spread[0] < span:
+        return level  # one spot
+    if spread[-1] < span:  # on a line (a box on a slope may rest on two contacts): tilted along
+        u = axes[0]  # it, level across it
+        (c0, slope), *_ = np.linalg.lstsq(np.column_stack([np.ones(len(pts)), centred @ u]),
+                                          pts[:, 2], rcond=None)  # fmt: skip
+        a, b = slope * u
+        c = c0 - a * mean[0] - b * mean[1]
+    else:
+        design = np.column_stack([pts[:, 0], pts[:, 1], np.ones(len(pts))])
+        (a, b, c), *_ = np.linalg.lstsq(design, pts[:, 2], rcond=None)
+    if math.hypot(a, b) > math.tan(math.radians(30.0)):
+        return level
+    return float(a), float(b), float(c)
+
+
 def footprint_origins(
-    points_world: Points3, config: ValidationConfig, support_z_m: float | None = None
+    points_world: Points3,
+    config: ValidationConfig,
+    plane: tuple[float, float, float] | None = None,
 ) -> Points3:
     """Ray origins over an object's footprint, for the "on its support" condition.
 
@@ -192,27 +239,30 @@ def footprint_origins(
         The object's collision vertices at its final pose, world frame, metres.
     config : ValidationConfig
         Supplies ``support_sample_step_m``, ``support_inset_m`` and ``max_support_gap_m``.
-    support_z_m : float, optional
-        Height of the support's surface under the object (its highest contact that pushes the
-        object up), world frame, metres; the object's lowest vertex by default. Only the
-        vertices at most ``max_support_gap_m`` below it make the footprint: a part that hangs
-        down beside the support (an umbrella's crook hooked over a table's edge) is not over
-        it, nor meant to be.
+    plane : (a, b, c), optional
+        The support's surface ``z = a x + b y + c`` under the object (:func:`support_plane` of
+        its contacts), world frame, metres; by default the level plane of its lowest vertex.
+        Only the vertices at most ``max_support_gap_m`` below it make the footprint: a part that
+        hangs down beside the support (an umbrella's crook hooked over a table's edge) is not
+        over it, nor meant to be.
 
     Returns
     -------
     origins : (k, 3) float64
         Points of the footprint (the xy convex hull of those vertices): its hull vertices and
         its outline every ``support_sample_step_m``, each moved ``support_inset_m`` towards
-        the hull's centroid, and a grid of the same step inside; all ``max_support_gap_m``
-        above the support's height (rays start above the base, so a support that the object
-        sinks into a little is still met), world frame, metres.
+        the hull's centroid, and a grid of the same step inside; each ``max_support_gap_m``
+        above the plane (rays start above the base, so a support that the object sinks into a
+        little is still met), world frame, metres.
     """
     from scipy.spatial import ConvexHull, QhullError
 
     pts = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
-    z0 = float(pts[:, 2].min()) if support_z_m is None else float(support_z_m)
-    above = pts[pts[:, 2] >= z0 - config.max_support_gap_m]
+    if plane is None or not math.isfinite(plane[2]):
+        plane = (0.0, 0.0, float(pts[:, 2].min()))
+    a, b, c = plane
+    height = pts[:, 2] - (a * pts[:, 0] + b * pts[:, 1] + c)
+    above = pts[height >= -config.max_support_gap_m]
     pts = above if len(above) else pts
     xy = pts[:, :2]
     step = max(config.support_sample_step_m, 1e-3)
@@ -222,9 +272,9 @@ def footprint_origins(
         ring = xy[[int(np.argmin(xy[:, 0] + xy[:, 1])), int(np.argmax(xy[:, 0] + xy[:, 1]))]]
     centre = ring.mean(axis=0)
     outline = []
-    for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
-        n = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
-        outline.append(a + (b - a) * (np.arange(n) / n)[:, None])
+    for p0, p1 in zip(ring, np.roll(ring, -1, axis=0), strict=True):
+        n = max(int(np.ceil(np.linalg.norm(p1 - p0) / step)), 1)
+        outline.append(p0 + (p1 - p0) * (np.arange(n) / n)[:, None])
     edge = np.concatenate(outline)
     radial = np.linalg.norm(edge - centre, axis=1)
     shrink = np.clip(1.0 - config.support_inset_m / np.maximum(radial, 1e-12), 0.0, 1.0)
@@ -234,15 +284,15 @@ def footprint_origins(
     grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
     if len(grid) and len(ring) >= 3:
         inside = np.ones(len(grid), dtype=bool)  # left of every counter-clockwise hull edge
-        for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
-            inside &= (b[0] - a[0]) * (grid[:, 1] - a[1]) - (b[1] - a[1]) * (grid[:, 0] - a[0]) \
-                >= 0.0  # fmt: skip
+        for p0, p1 in zip(ring, np.roll(ring, -1, axis=0), strict=True):
+            inside &= (p1[0] - p0[0]) * (grid[:, 1] - p0[1]) \
+                - (p1[1] - p0[1]) * (grid[:, 0] - p0[0]) >= 0.0  # fmt: skip
         grid = grid[inside]
     else:
         grid = grid[:0]
     foot = np.concatenate([edge, grid])
-    z = z0 + config.max_support_gap_m
-    return np.column_stack([foot, np.full(len(foot), z)])
+    z = a * foot[:, 0] + b * foot[:, 1] + c + config.max_support_gap_m
+    return np.column_stack([foot, z])
 
 
 def unsupported_fraction(distances_m: Array, config: ValidationConfig) -> float:

@@ -50,6 +50,7 @@ from afford_sim.validation.criteria import (
     footprint_origins,
     measure_stability,
     stability_failure,
+    support_plane,
     unsupported_fraction,
 )
 from afford_sim.validation.result import PoseValidation
@@ -430,8 +431,8 @@ def _settle_and_judge(
     if failure := stability_failure(stability, config):
         return replace(held, reason=f"{kind}: {failure}")
     if kind == "place":
-        pushing = [float(c.position[2]) for c in forces if c.force[2] > 0.0]
-        origins = footprint_origins(points_held, config, max(pushing) if pushing else None)
+        pushing = np.array([c.position for c in forces if c.force[2] > 0.0]).reshape(-1, 3)
+        origins = footprint_origins(points_held, config, support_plane(pushing))
         off = unsupported_fraction(engine.scene_below(origins, 2.0 * config.max_support_gap_m),
                                    config)  # fmt: skip
         held = replace(held, unsupported_fraction=off)

@@ -103,7 +103,10 @@ class ScanPatchConfig:
         ``ValidationConfig.noslip_iterations``). The no-slip solver projects every constraint
         on every other (a dense square matrix), and a height field gives a resting object one
         contact per touching prism (72 for an 8 cm box on a flat patch of 1.5 cm cells): with
-        it a check took 3.5 times longer. ``impratio`` stops the creep instead.
+        it a check took 3.5 times longer, so until 2026-12-17 it was 0 and ``impratio`` alone
+        held boxes and cups. Round and rolling objects still crept without it: the library's
+        football, at rest after 0.24 s on a Kinect table, turned 8 deg in the 2 s hold, a nail
+        rolled 12 deg, both still in PyBullet (``validation/scan_detections.py``); 5 holds them.
     impratio : float
         MuJoCo's ratio of frictional to normal constraint impedance in the patch models
         (dimensionless): 10 makes friction stiff enough that a box or a cup held on a noisy
@@ -125,7 +128,7 @@ class ScanPatchConfig:
     smooth_step_m: float = 0.006
     merge_tolerance_m: float = 0.003
     base_m: float = 0.05
-    noslip_iterations: int = 0
+    noslip_iterations: int = 5
     impratio: float = 10.0
 
     def __post_init__(self) -> None:

@@ -29,7 +29,7 @@ def physics() -> PhysicsScene:
 
 
 def _poses() -> list[np.ndarray]:
-    xs_dz = [(0.0, 0.0), (0.53, 0.0), (0.47, 0.0), (0.0, 0.05), (0.0, -0.01), (0.2, 0.001)]
+    xs_dz = [(0.0, 0.0), (0.53, 0.0), (0.447, 0.0), (0.0, 0.05), (0.0, -0.01), (0.2, 0.001)]
     return [make_pose(None, np.array([x, 0.0, TABLE_TOP + dz])) for x, dz in xs_dz]
 
 

@@ -54,7 +54,8 @@ CASES = {
     "resting": (on_table(), "stable"),
     "in the air": (on_table(dz=0.05), "unstable"),
     "over the edge": (on_table(x=0.53), "unstable"),
-    "mostly on the table": (on_table(x=0.47), "stable"),
+    "mostly on the table": (on_table(x=0.447), "stable"),
+    "a fifth over the edge": (on_table(x=0.47), "unstable"),
     "penetrating": (on_table(dz=-0.01), "penetrating"),
 }
 

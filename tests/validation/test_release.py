@@ -257,3 +257,80 @@ def test_a_hanging_object_may_lean_on_the_wall_behind_its_hook() -> None:
     above = measure_stability([hook], com + np.array([0, 0, 0.2]), 1.0, 0.0, "wall_hook", True,
                               hanging=True)  # fmt: skip
     assert above.footprint_distance_m == pytest.approx(0.02)
+
+
+def _noisy_scan(seed: int, tilt_deg: float = 0.0) -> np.ndarray:
+    """A 60 x 60 cm scanned floor with 2 mm depth noise, tilted about y by ``tilt_deg``."""
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-0.3, 0.3, (60_000, 2))
+    z = xy[:, 0] * math.tan(math.radians(tilt_deg)) + rng.normal(0.0, 0.002, len(xy))
+    return np.c_[xy, z]
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_football_holds_on_a_scan_tilted_a_third_of_a_degree(engine: str) -> None:
+    """A polyhedral ball cannot roll over its facets on a 0.3 deg slope. Without MuJoCo's
+    no-slip solver on the patch (ScanPatchConfig.noslip_iterations = 0) it crept 8 deg in the
+    hold, at rest by its speed yet turning; PyBullet held it."""
+    from afford_sim.scenes import build_object, object_spec
+
+    ball = build_object("football")
+    with ScanChecker(_noisy_scan(0, 0.3), ball, engine=engine,
+                     density_kg_m3=object_spec("football").density_kg_m3) as checker:  # fmt: skip
+        result = checker.check(make_pose(None, np.zeros(3)), "Place")
+    assert result.stable, result.reason
+    assert math.degrees(result.hold_rotation_rad) < 0.1
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_banana_comes_to_rest_on_a_noisy_scan(engine: str) -> None:
+    """PyBullet reports a resting body's velocity before its position correction: a banana at
+    rest kept 'moving' and never came to rest (2 of these 4 poses, before speeds were measured
+    from the pose)."""
+    from afford_sim.geometry.rotations import yaw_matrix
+    from afford_sim.scenes import build_object, object_spec
+
+    banana = build_object("banana")
+    with ScanChecker(_noisy_scan(1), banana, engine=engine,
+                     density_kg_m3=object_spec("banana").density_kg_m3) as checker:  # fmt: skip
+        results = [checker.check(make_pose(yaw_matrix(k * 0.7), np.array([0.05 * k - 0.1, 0, 0])),
+                                 "Place") for k in range(4)]  # fmt: skip
+    assert all(r.stable for r in results), [r.reason for r in results]
+
+
+@pytest.mark.skipif(__import__("importlib").util.find_spec("pybullet") is None,
+                    reason="pybullet not installed")  # fmt: skip
+def test_bullet_speeds_are_measured_from_the_motion() -> None:
+    """A box released 5 cm above a table: over its first 10 steps of 2 ms it moves on average
+    at g dt (n + 1) / 2 = 0.108 m/s (Bullet's semi-implicit Euler: the step's velocity first,
+    then the position); at rest on the table at 0."""
+    from afford_sim.validation.bullet import _BulletEngine
+    from afford_sim.validation.bullet_scene import build_bullet_scene
+
+    with build_bullet_scene(TABLE, BOX, ValidationConfig()) as scene:
+        scene.p.setPhysicsEngineParameter(fixedTimeStep=0.002, physicsClientId=scene.client)
+        engine = _BulletEngine(scene)
+        engine.set_pose(make_pose(None, np.array([0.0, 0.0, TABLE_TOP + 0.05])))
+        assert engine.velocities() == (0.0, 0.0)
+        engine.step(10)
+        lin, ang = engine.velocities()
+        assert lin == pytest.approx(9.81 * 0.002 * 11 / 2, rel=0.01) and ang < 1e-6
+        engine.step(1000)  # falls, lands, rests
+        engine.step(50)
+        assert engine.velocities()[0] < 1e-4 and engine.velocities()[1] < 1e-3
+
+
+def test_support_plane_from_contacts_by_hand() -> None:
+    from afford_sim.validation.criteria import support_plane
+
+    t = math.tan(math.radians(10.0))
+    corners = np.array([[x, y, 0.5 - t * x] for x in (-0.05, 0.05) for y in (-0.05, 0.05)])
+    assert support_plane(corners) == pytest.approx((-t, 0.0, 0.5), abs=1e-12)
+    line = corners[[0, 3]]  # two contacts, along the diagonal
+    a, b, c = support_plane(line)
+    assert a * 0.05 + b * 0.05 + c == pytest.approx(0.5 - t * 0.05, abs=1e-12)
+    assert a * -0.05 + b * -0.05 + c == pytest.approx(0.5 + t * 0.05, abs=1e-12)
+    assert support_plane(corners[:1]) == (0.0, 0.0, corners[0, 2])
+    wall = np.array([[0.0, y, z] for y in (0.0, 0.1) for z in (0.0, 0.1)])
+    assert support_plane(wall)[:2] == pytest.approx((0.0, 0.0), abs=1e-12)  # no tilt from a wall
+    assert math.isnan(support_plane(np.zeros((0, 3)))[2])

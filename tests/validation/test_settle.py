@@ -73,8 +73,14 @@ def test_box_over_the_table_edge_falls(table_physics: PhysicsScene) -> None:
 
 
 def test_box_mostly_on_the_table_stays(table_physics: PhysicsScene) -> None:
-    result = validate_pose_in(table_physics, on_table(x=0.47), "Place", support="table_0")
+    # its side 3 mm inside the table's edge
+    result = validate_pose_in(table_physics, on_table(x=0.447), "Place", support="table_0")
     assert result.stable, result.reason
+
+
+def test_box_a_fifth_over_the_edge_rests_but_is_not_placed(table_physics: PhysicsScene) -> None:
+    result = validate_pose_in(table_physics, on_table(x=0.47), "Place", support="table_0")
+    assert result.verdict == "unstable" and "overhangs its support" in result.reason
 
 
 def _slope_scene(angle_rad: float) -> tuple[dict[str, np.ndarray], np.ndarray]:

@@ -150,7 +150,11 @@ def test_predicted_on_one_table_but_carried_by_another_is_unstable() -> None:
     assert result.support == "table_0"
     assert result.translation_m < 0.002 and result.contacts == ("table_1/0",)
     assert result.verdict == "unstable" and "not touching its support 'table_0'" in result.reason
-    assert validate_pose_in(physics, T, "Place", support="table_1").stable
+    # on the table that carries it, it rests, but a quarter of the block is over the lower
+    # table beside it (the peg hangs there): at rest, yet not placed on table_1
+    carried = validate_pose_in(physics, T, "Place", support="table_1")
+    assert carried.verdict == "unstable" and "overhangs its support" in carried.reason
+    assert carried.footprint_distance_m == 0.0 and 0.15 < carried.unsupported_fraction < 0.4
 
 
 def test_hang_infers_the_hook_not_the_floor(box: TriangleMesh) -> None:
