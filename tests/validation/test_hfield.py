@@ -128,10 +128,16 @@ def test_boxes_dropped_on_a_real_table_capture_hold(engine: str, real_data_dir) 
     free = points[np.abs(points[:, 2] - table) < 0.01]
     centre = np.median(free[:, :2], axis=0)
     with ScanChecker(points, BOX, engine=engine) as checker:
-        for dx in (-0.05, 0.0, 0.05):
+        for dx in (-0.05, 0.0, 0.05, 0.1):
             xy = centre + np.array([dx, 0.0])
             near = free[np.linalg.norm(free[:, :2] - xy, axis=1) < 0.06]
             T = make_pose(yaw_matrix(dx), np.r_[xy, np.median(near[:, 2])])
             result = checker.check(T, "Place")
+            if dx < 0.0:
+                # 5 cm to the left, 2 of the footprint's 5 cell columns were never seen (the
+                # sensor's shadow beside a tall object, wider than the 3 cm the patch fills):
+                # an unseen region is not assumed to carry the box
+                assert result.verdict == "unstable" and "overhangs" in result.reason
+                continue
             assert result.stable, result.reason
             assert result.release_lift_m < 0.01
