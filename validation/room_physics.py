@@ -15,7 +15,7 @@ sources. The stable fraction is reported for right and for wrong detections, per
 
 Usage::
 
-    python validation/room_physics.py [--rooms 12] [--seed 300] [--workers 2]
+    python validation/room_physics.py [--rooms 12] [--seed 300] [--workers 2] [--hook-points 16]
 
 Prints a table and ends with one JSON line; writes ``validation/results/room_physics.json``.
 """
@@ -57,7 +57,7 @@ def _detectors() -> Any:
     return _DETECTORS
 
 
-def room(job: tuple[str, int, int]) -> dict[str, Any]:
+def room(job: tuple[str, int, int, dict[str, int]]) -> dict[str, Any]:
     """Scan, label, detect and check one room; return its tallies and verdict reasons."""
     from afford_sim.evaluation import TruthConfig, room_scene
     from afford_sim.evaluation.detectors import score_variants
@@ -66,11 +66,11 @@ def room(job: tuple[str, int, int]) -> dict[str, Any]:
     from afford_sim.validation.criteria import FillOpening
     from afford_sim.validation.engine import CollisionScene, make_engine
 
-    kind, seed, views = job
+    kind, seed, views, counts = job
     t0 = time.perf_counter()
     detectors = _detectors()
     rng = np.random.default_rng([seed, 11])
-    scene = room_scene(kind, seed, "dev", views, COUNTS, detectors, rng, TruthConfig())
+    scene = room_scene(kind, seed, "dev", views, counts, detectors, rng, TruthConfig())
     scores = score_variants(scene, detectors, ["single"], rng)[0]["single"]
     from afford_sim.evaluation.truth import TruthScene, place_failure
     from afford_sim.scenes.rooms.generate import generate_scene
@@ -123,10 +123,14 @@ def main() -> None:
                     "dev rooms are 0-29, its held-out ones 2000+)")
     ap.add_argument("--views", type=int, default=8)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--hook-points", type=int, default=COUNTS["hook"],
+                    help=f"test points near hooks per room ({COUNTS['hook']}; more for a finer "
+                    "Hang figure)")  # fmt: skip
     ap.add_argument("--out", type=Path, default=_ROOT / "validation" / "results")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    jobs = [(KINDS[k % 3], args.seed + k, args.views) for k in range(args.rooms)]
+    counts = COUNTS | {"hook": args.hook_points}
+    jobs = [(KINDS[k % 3], args.seed + k, args.views, counts) for k in range(args.rooms)]
     if args.workers > 1:
         with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
             rows = pool.map(room, jobs, chunksize=1)
@@ -149,7 +153,7 @@ def main() -> None:
         print(f"{aff:6s} {row['right']['n']:9d} {fr['right']:>8s} {row['wrong']['n']:9d} "
               f"{fr['wrong']:>8s}")  # fmt: skip
     doc = {"summary": summary, "rooms": rows, "config": vars(args) | {"out": str(args.out)},
-           "threshold": THRESHOLD, "affordances": AFFORDANCES, "counts": COUNTS,
+           "threshold": THRESHOLD, "affordances": AFFORDANCES, "counts": counts,
            "wall_s": time.perf_counter() - t0}  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
     from afford_sim.io.atomic import atomic_open
