@@ -55,6 +55,7 @@ from afford_sim.evaluation.config import TruthConfig
 from afford_sim.evaluation.footprint import ObjectFootprint
 from afford_sim.evaluation.regions import boundary_distance, on_support
 from afford_sim.evaluation.solids import ConvexSolids, cylinder_offsets
+from afford_sim.geometry.convex2d import grid_in_convex, inside_convex, outline_samples
 from afford_sim.geometry.rotations import yaw_matrices
 from afford_sim.scenes.rooms.annotations import SceneAnnotations, SupportSurface
 
@@ -151,37 +152,11 @@ def _rotations(fp: ObjectFootprint, opening: bool) -> tuple[NDArray[np.float64],
     return rot, centred
 
 
-def _outline_samples(outline_xy: NDArray[np.float64], step_m: float) -> NDArray[np.float64]:
-    """Points along a closed convex outline ((k, 2), metres), at most ``step_m`` apart."""
-    ring = np.asarray(outline_xy, dtype=np.float64).reshape(-1, 2)
-    if len(ring) < 2:
-        return ring
-    out = []
-    for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
-        n = max(int(np.ceil(np.linalg.norm(b - a) / step_m)), 1)
-        out.append(a + (b - a) * (np.arange(n) / n)[:, None])
-    return np.concatenate(out)
-
-
-def _inside_convex(points_xy: NDArray[np.float64], ring: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Which (n, 2) points lie strictly inside a counter-clockwise convex polygon (k, 2)."""
-    inside = np.ones(len(points_xy), dtype=bool)
-    if len(ring) < 3:
-        return ~inside
-    for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
-        inside &= (b[0] - a[0]) * (points_xy[:, 1] - a[1]) \
-            - (b[1] - a[1]) * (points_xy[:, 0] - a[0]) > 0.0  # fmt: skip
-    return inside
-
-
 def _prism_offsets(fp: ObjectFootprint, height_m: float, config: TruthConfig) -> Points3:
     """Points filling the vertical prism over the footprint's outline (yaw 0), from the base."""
     step = config.cylinder_step_m
-    edge = _outline_samples(fp.outline_xy, step)
-    lo, hi = fp.outline_xy.min(axis=0), fp.outline_xy.max(axis=0)
-    gx, gy = (np.arange(lo[i] + step / 2, hi[i], step) for i in range(2))
-    grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
-    disc = np.concatenate([edge, grid[_inside_convex(grid, fp.outline_xy)], np.zeros((1, 2))])
+    disc = np.concatenate([outline_samples(fp.outline_xy, step),
+                           grid_in_convex(fp.outline_xy, step), np.zeros((1, 2))])  # fmt: skip
     z = np.linspace(0.0, height_m, max(1, int(np.ceil(height_m / step))) + 1)
     return np.concatenate([np.column_stack([disc, np.full(len(disc), zk)]) for zk in z])
 
@@ -190,7 +165,7 @@ def _symmetric(fp: ObjectFootprint, rot: NDArray[np.float64], tol_m: float) -> b
     """Whether every yaw puts the footprint's outline in the same place (a round object)."""
     if np.linalg.norm(fp.base_anchor[:2]) >= _CENTRED_M:
         return False
-    edge = _outline_samples(fp.outline_xy, tol_m)
+    edge = outline_samples(fp.outline_xy, tol_m)
     turned = edge @ rot[1, :2, :2].T
     radial = np.linalg.norm(edge, axis=1)
     return bool(radial.max() - radial.min() <= tol_m) and bool(
@@ -232,7 +207,7 @@ def _holes_inside(
         return np.zeros(len(q), dtype=bool)
     c = np.concatenate(corners)
     rel = (c[None] - q[:, None, :2]).reshape(-1, 2)
-    return np.asarray(_inside_convex(rel, ring).reshape(len(q), len(c)).any(axis=1))
+    return np.asarray(inside_convex(rel, ring, strict=True).reshape(len(q), len(c)).any(axis=1))
 
 
 def _place(
@@ -240,7 +215,7 @@ def _place(
 ) -> NDArray[np.bool_]:
     height = max(fp.height_m - config.support_lift_m, 0.0)
     prism = _prism_offsets(fp, height, config)
-    edge = _outline_samples(fp.outline_xy, config.cylinder_step_m)
+    edge = outline_samples(fp.outline_xy, config.cylinder_step_m)
     rot = yaw_matrices(N_ORIENTATIONS)
     symmetric = _symmetric(fp, rot, config.inside_margin_m)
     supports = list(truth.annotations.supports)
@@ -304,7 +279,7 @@ def place_failure(
         return "no support under the base"
     if _place(truth, p, footprint, config)[0, orientation]:
         return ""
-    ring = _outline_samples(footprint.outline_xy, config.cylinder_step_m) @ r[:2, :2].T
+    ring = outline_samples(footprint.outline_xy, config.cylinder_step_m) @ r[:2, :2].T
     short = []
     for s in under:
         past = float(_outline_off(supports, q, ring, config, s.height_m).max())

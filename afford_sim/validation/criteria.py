@@ -47,6 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from afford_sim._typing import Array, Points3, Pose, Vector3
+from afford_sim.geometry.convex2d import grid_in_convex, outline_samples
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.support import in_part, part_of
 
@@ -271,25 +272,11 @@ def footprint_origins(
     except QhullError:  # a flat or one-point footprint (a rod seen end-on): its extremes
         ring = xy[[int(np.argmin(xy[:, 0] + xy[:, 1])), int(np.argmax(xy[:, 0] + xy[:, 1]))]]
     centre = ring.mean(axis=0)
-    outline = []
-    for p0, p1 in zip(ring, np.roll(ring, -1, axis=0), strict=True):
-        n = max(int(np.ceil(np.linalg.norm(p1 - p0) / step)), 1)
-        outline.append(p0 + (p1 - p0) * (np.arange(n) / n)[:, None])
-    edge = np.concatenate(outline)
+    edge = outline_samples(ring, step)
     radial = np.linalg.norm(edge - centre, axis=1)
     shrink = np.clip(1.0 - config.support_inset_m / np.maximum(radial, 1e-12), 0.0, 1.0)
     edge = centre + (edge - centre) * shrink[:, None]
-    lo, hi = ring.min(axis=0), ring.max(axis=0)
-    gx, gy = (np.arange(lo[i] + step / 2, hi[i], step) for i in range(2))
-    grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
-    if len(grid) and len(ring) >= 3:
-        inside = np.ones(len(grid), dtype=bool)  # left of every counter-clockwise hull edge
-        for p0, p1 in zip(ring, np.roll(ring, -1, axis=0), strict=True):
-            inside &= (p1[0] - p0[0]) * (grid[:, 1] - p0[1]) \
-                - (p1[1] - p0[1]) * (grid[:, 0] - p0[0]) >= 0.0  # fmt: skip
-        grid = grid[inside]
-    else:
-        grid = grid[:0]
+    grid = grid_in_convex(ring, step)
     foot = np.concatenate([edge, grid])
     z = a * foot[:, 0] + b * foot[:, 1] + c + config.max_support_gap_m
     return np.column_stack([foot, z])
