@@ -81,6 +81,22 @@ def _digest(verdicts: list[str]) -> str:
     return hashlib.sha256(json.dumps(verdicts).encode()).hexdigest()[:16]
 
 
+def _footprint_ray_ms(poses: list[np.ndarray]) -> float:
+    """Milliseconds per pose of the Place "support under the footprint" rays, on its own."""
+    from afford_sim.validation import ValidationConfig
+    from afford_sim.validation.criteria import footprint_origins
+    from afford_sim.validation.settle import _MujocoEngine
+
+    assert _PHYSICS is not None
+    engine, config = _MujocoEngine(_PHYSICS), ValidationConfig()
+    placed = [_PHYSICS.points_object @ T[:3, :3].T + T[:3, 3] for T in poses]
+    t0 = time.perf_counter()
+    for T, points in zip(poses, placed, strict=True):
+        engine.set_pose(T)
+        engine.scene_below(footprint_origins(points, config), 2.0 * config.max_support_gap_m)
+    return (time.perf_counter() - t0) * 1e3 / max(1, len(poses))
+
+
 def main() -> None:
     """Run the benchmark and print its figures."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -128,6 +144,7 @@ def main() -> None:
         pool.close()
         pool.join()
     load_after = os.getloadavg()
+    ray_ms = _footprint_ray_ms(poses)
     med = {m: float(np.median(r)) for m, r in rates.items()}
     equal = results["threads"] == results["serial"] == results["processes"]
     counts = collections.Counter(results["serial"])
@@ -140,6 +157,8 @@ def main() -> None:
     digest = _digest(results["serial"])
     print(f"verdicts {dict(counts)}; equal across modes: {equal}; digest {digest}")
     print(f"load average before {load_before[0]:.2f}, after {load_after[0]:.2f}")
+    print(f"the Place footprint rays (footprint_origins + scene_below) at the {args.n} poses: "
+          f"{ray_ms:.2f} ms per check, {ray_ms * med['serial'] / 10:.1f} % of a serial check")
     print(json.dumps({
         "bench": "physics", "machine": platform.machine(), "cpus": os.cpu_count(),
         "n_checks": args.n, "scene_pieces": scene.n_pieces, "compile_s": round(t_build, 4),
@@ -150,6 +169,7 @@ def main() -> None:
         "workers": workers, "repeat": args.repeat, "verdicts": dict(counts),
         "verdicts_digest": digest, "modes_equal": equal,
         "load_avg_before": round(load_before[0], 2), "load_avg_after": round(load_after[0], 2),
+        "footprint_rays_ms_per_check": round(ray_ms, 3),
         "target_checks_per_s": 100, "meets_target": med["threads"] >= 100,
     }))  # fmt: skip
 

@@ -173,7 +173,8 @@ def _symmetric(fp: ObjectFootprint, rot: NDArray[np.float64], tol_m: float) -> b
 
 
 def _outline_off(
-    supports: list, q: NDArray[np.float64], ring_xy: NDArray[np.float64], config: TruthConfig,
+    supports: list[SupportSurface], q: NDArray[np.float64], ring_xy: NDArray[np.float64],
+    config: TruthConfig,
     height_m: float,
 ) -> NDArray[np.float64]:
     """How far each outline sample lies off the supports at ``height_m`` (0 when on one), m.
@@ -197,7 +198,8 @@ def _outline_off(
 
 
 def _holes_inside(
-    supports: list, q: NDArray[np.float64], ring: NDArray[np.float64], config: TruthConfig,
+    supports: list[SupportSurface], q: NDArray[np.float64], ring: NDArray[np.float64],
+    config: TruthConfig,
     height_m: float,
 ) -> NDArray[np.bool_]:
     """Whether a hole's corner lies inside the turned outline ``ring`` (k, 2) at each base."""

@@ -126,13 +126,13 @@ class _BulletEngine:
 
     def step(self, n: int) -> None:
         before = self.scene.object_pose()
-        com = self.centre_of_mass()
         self.scene.step(n)
         after = self.scene.object_pose()
         dt = max(n, 1) * self._dt
+        com = self.scene.com_object
+        travel = (after[:3, :3] - before[:3, :3]) @ com + after[:3, 3] - before[:3, 3]
         turn = float(np.clip((np.trace(before[:3, :3].T @ after[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))
-        self._speeds = (float(np.linalg.norm(self.centre_of_mass() - com)) / dt,
-                        float(np.arccos(turn)) / dt)  # fmt: skip
+        self._speeds = (float(np.linalg.norm(travel)) / dt, float(np.arccos(turn)) / dt)
 
     def object_pose(self) -> Pose:
         return self.scene.object_pose()
