@@ -136,3 +136,38 @@ def test_a_cloud_scene_is_checked_without_the_recon_extra(
     assert not any("no physics check" in n for n in summary["notes"])
     for name in DEMO_FILES:
         assert (tmp_path / "out" / name).is_file(), name
+
+
+SALIENCY = Path(__file__).resolve().parents[1] / "descriptors" / "saliency" / "saliency-1cm.npz"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not SALIENCY.is_file(), reason="shipped saliency descriptor missing")
+def test_demo_with_a_built_descriptor_detects_at_its_threshold_and_says_which(
+    tmp_path: Path,
+) -> None:
+    from afford_sim.geometry.mesh import PointCloud
+    from afford_sim.geometry.primitives import box_mesh
+    from afford_sim.geometry.sampling import sample_surface
+    from afford_sim.io import write_points
+    from afford_sim.pipeline import demo as demo_run
+
+    table = box_mesh((-0.6, -0.4, 0.70), (0.6, 0.4, 0.74))
+    write_points(tmp_path / "table.ply",
+                 PointCloud(sample_surface(table, 150_000, np.random.default_rng(0)).points))
+    summary = demo_run.run_demo(tmp_path / "out", scene=tmp_path / "table.ply", n_points=6,
+                                descriptor=SALIENCY, max_checks=2)  # fmt: skip
+    assert summary["threshold"] == 0.5 and "saliency" in summary["descriptor"]
+    doc = json.loads((tmp_path / "out" / "detections.json").read_text())
+    assert "saliency" in doc["meta"]["descriptor"]
+    assert all(d["score"] >= 0.5 for d in doc["detections"])
+
+
+def test_demo_refuses_a_descriptor_that_is_not_one(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    code, _, err = run(capsys, "demo", "--out", tmp_path / "o", "--descriptor", bad)
+    assert_one_line_error(code, err, str(bad))
+    assert not (tmp_path / "o").exists()  # refused before any work

@@ -237,8 +237,11 @@ def load_models(
             descs[v] = agglomerate(all_tensors, AGGLOMERATED[v])
             log(f"{v}: {descs[v].meta['n_cells']:,} cells ({time.perf_counter() - t0:.1f} s)")
         elif v in SALIENCY:
-            descs[v] = read_agglomerated(resources.data_folder("descriptors") / SALIENCY[v])
-            log(f"{v}: {descs[v].n_cells:,} cells (shipped)")
+            path = Path(SALIENCY[v])
+            if not path.is_absolute():
+                path = resources.data_folder("descriptors") / path
+            descs[v] = read_agglomerated(path)
+            log(f"{v}: {descs[v].n_cells:,} cells ({path})")
     entries = {e.name: e for e in read_catalogue(default_catalogue_path()).entries}
     footprints = [footprint_from_entry(entries[n]) for n in names]
     examples = [
@@ -258,6 +261,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--views", type=int, default=8, help="simulated depth views per room")
     ap.add_argument("--physics-k", type=int, default=8)
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS))
+    ap.add_argument("--saliency", nargs="+", default=[], metavar="NAME=DESC.npz",
+                    help="more saliency descriptors to evaluate beside the shipped one, as "
+                    "variants named NAME (threshold 0.5), e.g. saliency_1cm_truth=s.npz")
     ap.add_argument("--no-sensor", action="store_true", help="skip the real captures")
     ap.add_argument("--library", type=Path, default=_ROOT / "descriptors" / "library")
     ap.add_argument("--out", type=Path, default=_ROOT / "validation" / "results")
@@ -267,6 +273,15 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--workers", type=int, default=1, help="worker processes (local) or CPUs")
     ap.add_argument("--address", default=None, help="Ray cluster address (ray://host:10001)")
     args = ap.parse_args(argv)
+    for spec in args.saliency:
+        name, sep, path = spec.partition("=")
+        if not sep or not name.startswith("saliency") or not Path(path).is_file():
+            ap.error(f"--saliency {spec!r}: expected NAME=PATH with NAME starting with "
+                     "'saliency' and PATH an existing descriptor file")  # fmt: skip
+        SALIENCY[name] = str(Path(path).resolve())
+        THRESHOLDS[name] = 0.5
+        if name not in args.variants:
+            args.variants.append(name)
     mode = "quick" if args.quick else "full"
     n_dev = args.rooms if args.rooms is not None else (3 if args.quick else 30)
     n_held = args.held_out if args.held_out is not None else (2 if args.quick else 12)

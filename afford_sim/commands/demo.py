@@ -51,11 +51,13 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     summary = run_demo(
         out=Path(args.out), seed=args.seed, force=args.force, scene=args.scene,
         n_points=args.points, per_affordance=args.per_affordance, max_checks=args.max_checks,
+        descriptor=args.descriptor,
         scene_options=scene_options(args), device=args.device, say=say,
         progress=_progress(args.quiet),
     )  # fmt: skip
     t = summary["timings_s"]
     print(f"afford-sim demo: what can I do here? {summary['scene']} (seed {summary['seed']})")
+    print(f"  descriptor: {summary['descriptor']}, threshold {summary['threshold']:g}")
     for note in summary["notes"]:
         print(f"  note: {note}")
     rows = [(k, r) for k, r in summary["affordances"].items()]
@@ -96,6 +98,10 @@ def register(subparsers: Any) -> None:
     dm.add_argument("--out", default="afford-sim-out", help="output folder (./afford-sim-out)")
     dm.add_argument("--scene", default=None, metavar="PATH",
                     help="a scan or mesh file instead of the default kitchen (e.g. kitchen5.ply)")
+    dm.add_argument("--descriptor", default=None, metavar="DESC.npz",
+                    help="a built multi-affordance descriptor instead of the library "
+                    "agglomerated at 1 cm, e.g. descriptors/saliency/saliency-1cm.npz (the "
+                    "saliency descriptor; detection takes its own threshold, 0.5)")
     dm.add_argument("--points", type=positive_int, default=800, metavar="N",
                     help="test points (800)")
     dm.add_argument("--per-affordance", type=positive_int, default=1, metavar="K",

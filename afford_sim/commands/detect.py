@@ -99,15 +99,12 @@ def _progress(
 
 def _threshold(args: argparse.Namespace, descriptor: Any, multi: bool) -> float:
     """``--threshold``, or the descriptor's own default (0.7 agglomerated, 0.5 single iT)."""
+    from afford_sim.pipeline.detect import descriptor_threshold
+
+    if args.threshold is not None:
+        return float(args.threshold)
     # a descriptor may carry its own threshold (the saliency descriptor's is 0.5)
-    default = descriptor.meta.get("detection_threshold", 0.7) if multi else 0.5
-    if isinstance(default, bool) or not isinstance(default, int | float) or not 0 < default <= 1:
-        raise InputFileError(
-            f"{args.descriptor}: meta.detection_threshold must be a number in (0, 1], found "
-            f"{default!r}; pass --threshold or rebuild the descriptor",
-            path=str(args.descriptor),
-        )
-    return args.threshold if args.threshold is not None else float(default)
+    return descriptor_threshold(descriptor, str(args.descriptor)) if multi else 0.5
 
 
 def _meta(

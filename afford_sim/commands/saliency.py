@@ -30,8 +30,14 @@ __all__ = ["register"]
 
 log = logging.getLogger(__name__)
 
-LABELLERS = ("agglomerated", "single")
-"""Ground truth of the data set: an agglomerated 0.5 cm descriptor (fast) or every single iT."""
+LABELLERS = ("agglomerated", "single", "truth")
+"""Ground truth of the data set: an agglomerated 0.5 cm descriptor (fast), every single iT (the
+authors'), or the independent truth of generated rooms (annotations and exact solids)."""
+ROOM_KINDS = ("kitchen", "living", "office")
+"""Room kinds of ``--rooms mixed:A-B`` (cycled by seed, as the evaluation does)."""
+ROOM_TEST_POINTS = {"uniform": 60, "support": 30, "hook": 16, "tap": 12, "seat": 12}
+"""Shares of a generated room's test points per tag: the full evaluation's mix
+(``validation/eval_detection_jobs.py``), scaled to ``--test-points``."""
 NETWORKS = ("small", "paper")
 """Architectures: the reduced CPU network (shipped) or the one of §5.2."""
 
@@ -46,14 +52,23 @@ def register(subparsers: Any) -> None:
     )  # fmt: skip
     sub = sp.add_subparsers(dest="saliency_command", required=True, metavar="STEP")
     d = sub.add_parser("dataset", help="build the multi-label data set from scanned scenes")
-    d.add_argument("--scenes", nargs="+", required=True, metavar="SCENE",
-                   help="scene clouds (.ply/.pcd, e.g. from `afford-sim scene scan`), or folders "
-                   "holding scan.ply")
+    src = d.add_mutually_exclusive_group(required=True)
+    src.add_argument("--scenes", nargs="+", metavar="SCENE",
+                     help="scene clouds (.ply/.pcd, e.g. from `afford-sim scene scan`), or "
+                     "folders holding scan.ply")
+    src.add_argument("--rooms", nargs="+", metavar="KIND:SEEDS",
+                     help="generated rooms, made and scanned here as the evaluation does (8 views "
+                     "and a view into each sink), e.g. kitchen:500 office:501-503 mixed:500-519 "
+                     "(mixed cycles kitchen, living, office); test points mix uniform ones with "
+                     "ones near supports, hooks, taps and seats; needed by --labeller truth")
     d.add_argument("--library", default=None, metavar="DIR",
                    help="single iT library (default: the shipped descriptors/library)")
     d.add_argument("--labeller", choices=LABELLERS, default="agglomerated",
-                   help="ground truth: agglomerated 0.5 cm descriptor (default, ~10x faster) "
-                   "or every single iT (the authors')")
+                   help="ground truth: agglomerated 0.5 cm descriptor (default, ~10x faster), "
+                   "every single iT (the authors'), or the rooms' independent truth "
+                   "(annotations; with --rooms)")
+    d.add_argument("--views", type=positive_int, default=8,
+                   help="depth views per generated room (8, as the evaluation)")
     d.add_argument("--test-points", type=positive_int, default=200, metavar="N",
                    help="test points per scene (default 200)")
     d.add_argument("--points", type=positive_int, default=2048, help="points per crop (2048)")
@@ -131,6 +146,51 @@ def _scene_points(path: str) -> np.ndarray:
     return np.asarray(geometry.points, dtype=np.float64)
 
 
+def _parse_rooms(specs: list[str]) -> list[tuple[str, int]]:
+    """``KIND:SEED`` or ``KIND:FIRST-LAST`` (``mixed`` cycles the kinds) to (kind, seed) pairs."""
+    rooms: list[tuple[str, int]] = []
+    for spec in specs:
+        kind, sep, seeds = spec.partition(":")
+        lo, _, hi = seeds.partition("-")
+        try:
+            first, last = int(lo), int(hi) if hi else int(lo)
+        except ValueError:
+            first, last = 0, -1
+        if not sep or kind not in (*ROOM_KINDS, "mixed") or first < 0 or last < first:
+            raise ConfigError(
+                f"--rooms {spec!r}: expected KIND:SEED or KIND:FIRST-LAST with KIND one of "
+                f"{', '.join((*ROOM_KINDS, 'mixed'))} and seeds >= 0, e.g. mixed:500-519"
+            )
+        for seed in range(first, last + 1):
+            rooms.append((ROOM_KINDS[seed % len(ROOM_KINDS)] if kind == "mixed" else kind, seed))
+    return rooms
+
+
+def _room_counts(n: int) -> dict[str, int]:
+    """``ROOM_TEST_POINTS`` scaled to ``n`` test points (the remainder goes to uniform)."""
+    total = sum(ROOM_TEST_POINTS.values())
+    counts = {k: int(n * v // total) for k, v in ROOM_TEST_POINTS.items()}
+    counts["uniform"] += n - sum(counts.values())
+    return counts
+
+
+def _room_detectors(files: list[Path], tensors: list[Any]) -> Any:
+    """Return the library's affordances with their footprints (what the truth labels need)."""
+    from afford_sim.evaluation import DetectorSet, footprint_from_entry
+    from afford_sim.io.project.catalogue import default_catalogue_path, read_catalogue
+
+    entries = {e.name: e for e in read_catalogue(default_catalogue_path()).entries}
+    missing = [f.stem for f in files if f.stem not in entries]
+    if missing:
+        raise ConfigError(
+            f"--labeller truth: {', '.join(missing[:5])} not in the catalogue "
+            f"({default_catalogue_path()}); the truth needs each affordance's catalogue entry "
+            "(its query object and pose)"
+        )
+    names = [f.stem for f in files]
+    return DetectorSet(names, tensors, [footprint_from_entry(entries[n]) for n in names], {}, [])
+
+
 def _cmd_dataset(args: argparse.Namespace) -> int:
     from afford_sim._version import __version__
     from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
@@ -144,40 +204,73 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
         build_examples,
         concatenate_datasets,
         label_predictions,
+        label_truth,
     )
 
+    if args.labeller == "truth" and not args.rooms:
+        raise ConfigError("--labeller truth: needs --rooms (the truth comes from a generated "
+                          "room's annotations; scans from elsewhere have none)")  # fmt: skip
     output = check_output_file(args.output, ".npz", args.force)
+    rooms = _parse_rooms(args.rooms) if args.rooms else []
     files, tensors = _library(args.library)
     names = [(t.affordance, t.object_name) for t in tensors]
     radius = max(t.crop_radius_m for t in tensors)
     config = DatasetConfig(n_points=args.points, crop_radius_m=radius,
                            max_per_affordance=args.per_affordance)  # fmt: skip
-    multi = agglomerate(tensors, AgglomerationConfig(cell_m=0.005))
+    multi = agglomerate(tensors, AgglomerationConfig(cell_m=0.005)) \
+        if args.labeller == "agglomerated" else None  # fmt: skip
+    detectors = _room_detectors(files, tensors) if rooms else None
+    sources: list[Any] = list(rooms) if rooms else list(args.scenes)
     parts, scenes = [], []
     t0 = time.perf_counter()
-    for k, scene_path in enumerate(args.scenes):
+    for k, source in enumerate(sources):
         rng = np.random.default_rng([args.seed, k])
-        cloud = _scene_points(scene_path)
-        index = SceneIndex(cloud)
-        tp = cloud[rng.choice(len(cloud), size=min(args.test_points, len(cloud)), replace=False)]
         t1 = time.perf_counter()
-        if args.labeller == "single":
+        truth = None
+        if rooms:
+            from afford_sim.evaluation.scenes import room_scene
+
+            kind, seed = source
+            assert detectors is not None
+            room = room_scene(kind, seed, "train", args.views, _room_counts(args.test_points),
+                              detectors, rng)  # fmt: skip
+            cloud, tp = room.cloud, room.test_points
+            truth = np.stack([room.orientation_labels[n] for n in detectors.names], axis=1)
+            label = f"{kind}:{seed}"
+            scenes.append({"room": kind, "seed": seed, "views": args.views})
+        else:
+            cloud = _scene_points(source)
+            tp = cloud[rng.choice(len(cloud), size=min(args.test_points, len(cloud)),
+                                  replace=False)]  # fmt: skip
+            label = str(source)
+            p = Path(source)
+            p = p / "scan.ply" if p.is_dir() else p
+            scenes.append({"path": str(p), "sha256": file_sha256(p)})
+        t2 = time.perf_counter()
+        floor_z = float(cloud[:, 2].min())
+        if args.labeller == "truth":
+            assert truth is not None
+            labels = label_truth(truth, tp, floor_z, config)
+        elif args.labeller == "single":
+            index = SceneIndex(cloud)
             cfg = DetectionConfig(sampler="weighted")
             scores = np.stack([score_test_points(index, tp, t, cfg) for t in tensors], axis=1)
+            labels = label_predictions(scores, tp, floor_z, config)
         else:
-            scores = score_multi(index, tp, multi, MultiDetectionConfig(method="compiled"))
-        labels = label_predictions(scores, tp, float(cloud[:, 2].min()), config)
+            assert multi is not None
+            scores = score_multi(SceneIndex(cloud), tp, multi,
+                                 MultiDetectionConfig(method="compiled"))  # fmt: skip
+            labels = label_predictions(scores, tp, floor_z, config)
         part = build_examples(cloud, tp, labels, names, config, rng, scene_id=k)
-        print(f"{scene_path}: {len(part)} examples from {len(tp)} test points "
-              f"(scored in {time.perf_counter() - t1:.1f} s)", file=sys.stderr)
+        print(f"{label}: {len(part)} examples from {len(tp)} test points (scene {t2 - t1:.1f} s, "
+              f"labels {time.perf_counter() - t2:.1f} s)", file=sys.stderr)  # fmt: skip
         parts.append(part)
-        p = Path(scene_path)
-        p = p / "scan.ply" if p.is_dir() else p
-        scenes.append({"path": str(p), "sha256": file_sha256(p)})
     meta = {"afford_sim_version": __version__, "scenes": scenes, "seed": args.seed,
             "labeller": args.labeller, "test_points_per_scene": args.test_points,
             "library": [f.name for f in files], "config": vars(config) | {},
             "units": "m"}  # fmt: skip
+    if rooms:
+        meta["room_test_points"] = _room_counts(args.test_points)
     data = concatenate_datasets(parts, meta)
     write_dataset(output, data)
     per = data.examples_per_label()

@@ -63,6 +63,7 @@ __all__ = [
     "AgglomeratedDescriptor",
     "AgglomerationConfig",
     "agglomerate",
+    "select_affordances",
 ]
 
 CENTROID_RULES = ("all", "selected")
@@ -399,3 +400,81 @@ def agglomerate(
         meta=meta,
         **arrays,
     )
+
+
+def select_affordances(
+    descriptor: AgglomeratedDescriptor, names: Sequence[tuple[str, str]]
+) -> AgglomeratedDescriptor:
+    """Keep only some affordances of a multi-affordance descriptor, in the order given.
+
+    Entries of the other affordances are dropped, then the cells left without entries (in the
+    block layout a cell is kept in every block if it has entries in one: the blocks hold the
+    same cells, rotated). Scores of the kept affordances are unchanged: each affordance's
+    score reads only its own entries.
+
+    Parameters
+    ----------
+    descriptor : AgglomeratedDescriptor
+        Any layout (an agglomeration or a saliency descriptor).
+    names : sequence of (str, str)
+        ``(affordance, object)`` pairs of ``descriptor.names``, distinct; new id ``k`` is
+        ``names[k]``.
+
+    Returns
+    -------
+    descriptor : AgglomeratedDescriptor
+        The same meta, with its per-affordance lists subset alike and ``n_cells`` /
+        ``n_entries`` / ``n_affordances`` updated.
+
+    Raises
+    ------
+    ConfigError
+        A name the descriptor does not have, a repeated name, or none at all.
+    """
+    wanted = [tuple(n) for n in names]
+    have = {tuple(n): a for a, n in enumerate(descriptor.names)}
+    unknown = [f"{a}-{o}" for a, o in wanted if (a, o) not in have]
+    if not wanted or unknown or len(set(wanted)) != len(wanted):
+        raise ConfigError(
+            f"names: expected distinct affordances of the descriptor, found "
+            f"{'none' if not wanted else ', '.join(unknown) or 'repeats'}; it has "
+            f"{', '.join(f'{a}-{o}' for a, o in descriptor.names[:6])}..."
+        )
+    old_ids = np.array([have[n] for n in wanted], dtype=np.int64)
+    remap = np.full(descriptor.n_affordances, -1, dtype=np.int64)
+    remap[old_ids] = np.arange(len(old_ids))
+    keep_entry = remap[descriptor.affordance_ids] >= 0
+    cells = descriptor.entry_cells
+    kept_per_cell = np.bincount(cells[keep_entry], minlength=len(descriptor.counts))
+    if descriptor.layout == "joint":
+        keep_cell = kept_per_cell > 0
+    else:
+        n_o = descriptor.n_orientations
+        per_block = kept_per_cell.reshape(n_o, -1)
+        keep_cell = np.tile(per_block.max(axis=0) > 0, n_o)
+    keep_entry &= keep_cell[cells]
+    counts = np.bincount(cells[keep_entry], minlength=len(descriptor.counts))[keep_cell]
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    meta = dict(descriptor.meta)
+    for key, value in descriptor.meta.items():
+        if isinstance(value, list | tuple | np.ndarray) and len(value) == descriptor.n_affordances:
+            meta[key] = [value[a] for a in old_ids]
+    meta.update(n_affordances=len(old_ids), n_entries=int(keep_entry.sum()),
+                n_cells=int(keep_cell.sum()) if descriptor.layout == "joint"
+                else int(keep_cell.sum()) // descriptor.n_orientations)  # fmt: skip
+    blocked = [descriptor.blocked_voxels[a] for a in old_ids] if descriptor.blocked_voxels else []
+    voxel = np.asarray(descriptor.voxel_m)
+    voxel = voxel[old_ids] if len(voxel) else voxel
+    return AgglomeratedDescriptor(
+        names=[descriptor.names[a] for a in old_ids],
+        centroids=descriptor.centroids[keep_cell], counts=counts.astype(np.int64), starts=starts,
+        points=descriptor.points[keep_entry], vectors=descriptor.vectors[keep_entry],
+        weights=descriptor.weights[keep_entry],
+        affordance_ids=remap[descriptor.affordance_ids[keep_entry]],
+        orientations=descriptor.orientations[keep_entry],
+        keypoint_ids=descriptor.keypoint_ids[keep_entry],
+        T_anchor_object=descriptor.T_anchor_object[old_ids],
+        query_diagonal_m=np.asarray(descriptor.query_diagonal_m)[old_ids],
+        blocked_voxels=blocked, voxel_m=voxel, n_orientations=descriptor.n_orientations,
+        meta=meta,
+    )  # fmt: skip

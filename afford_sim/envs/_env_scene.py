@@ -50,6 +50,7 @@ __all__ = [
     "default_library_dir",
     "generated_bounds",
     "generated_env_scene",
+    "load_built_descriptor",
     "load_descriptor",
 ]
 
@@ -119,6 +120,47 @@ def _cached_descriptor(
     desc = agglomerate(tensors, AgglomerationConfig(cell_m=cell_m))
     log.debug("agglomerated %d affordances into %d cells", len(tensors), desc.n_cells)
     return desc
+
+
+def load_built_descriptor(
+    affordances: Sequence[str], path: str | Path
+) -> tuple[AgglomeratedDescriptor, float]:
+    """Read a built multi-affordance descriptor and keep ``affordances``, in that order.
+
+    Parameters
+    ----------
+    affordances : sequence of str
+        Library names (``"Place-bowl"``, ...), distinct, all in the descriptor.
+    path : str or Path
+        An agglomerated or saliency descriptor (``.npz``).
+
+    Returns
+    -------
+    descriptor : AgglomeratedDescriptor
+        Its entries of those affordances
+        (:func:`~afford_sim.descriptors.agglomeration.select_affordances`: their scores are
+        those of the whole descriptor).
+    threshold : float
+        The descriptor's own acceptance threshold (``meta["detection_threshold"]``; 0.7 without).
+
+    Raises
+    ------
+    InputFileError
+        A missing or unreadable file.
+    ConfigError
+        An affordance the descriptor does not hold.
+    """
+    from afford_sim.descriptors.agglomeration import select_affordances
+    from afford_sim.io.project.agglomerated import read_agglomerated
+    from afford_sim.pipeline.detect import descriptor_threshold
+
+    names = [affordance_object(str(a)) for a in affordances]
+    whole = read_agglomerated(path)
+    try:
+        part = select_affordances(whole, names)
+    except ConfigError as err:
+        raise ConfigError(f"descriptor_path {path}: {err}") from err
+    return part, descriptor_threshold(whole, str(path))
 
 
 def load_descriptor(

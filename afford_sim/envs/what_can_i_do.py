@@ -29,6 +29,7 @@ from afford_sim.envs._env_scene import (
     check_kind,
     generated_bounds,
     generated_env_scene,
+    load_built_descriptor,
     load_descriptor,
 )
 from afford_sim.envs._env_settings import EnvSettings
@@ -135,6 +136,10 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
     | `scene_voxel_m` | float or None | None                  | thin a scan to this voxel, m       |
     | `affordances`   | list of str   | the five above        | library names (Place/Hang/Fill)    |
     | `library_dir`   | str or None   | descriptors/library   | folder of the library `.npz` files |
+    | `descriptor_path` | str or None | None                  | a built multi-affordance `.npz`    |
+    |                 |               |                       | (e.g. the saliency descriptor)     |
+    |                 |               |                       | instead of agglomerating the       |
+    |                 |               |                       | library; its own threshold         |
     | `n_points`      | int           | 2048                  | N                                  |
     | `n_crop`        | int           | 256                   | M                                  |
     | `surface_density_m2` | float    | 100000                | points/m^2 scored against          |
@@ -175,6 +180,7 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
         scene_voxel_m: float | None = None,
         affordances: Sequence[str] = DEFAULT_AFFORDANCES,
         library_dir: str | None = None,
+        descriptor_path: str | None = None,
         n_points: int = 2048,
         n_crop: int = 256,
         surface_density_m2: float = 100_000.0,
@@ -203,14 +209,24 @@ class WhatCanIDoHereEnv(gym.Env[ObsType, NDArray[np.int64]]):
         )  # fmt: skip
         self.kind = check_kind(kind)
         self.affordances: tuple[str, ...] = tuple(str(a) for a in affordances)
-        self.descriptor = load_descriptor(self.affordances, library_dir)
+        if descriptor_path is not None and library_dir is not None:
+            raise ConfigError(
+                f"library_dir={library_dir!r} and descriptor_path={descriptor_path!r}: expected "
+                "at most one; descriptor_path is a built descriptor, library_dir the iTs to "
+                "agglomerate"
+            )
+        threshold = MultiDetectionConfig().threshold
+        if descriptor_path is None:
+            self.descriptor = load_descriptor(self.affordances, library_dir)
+        else:
+            self.descriptor, threshold = load_built_descriptor(self.affordances, descriptor_path)
         self._objects = [affordance_object(a)[1] for a in self.affordances]
         self._fixed = None
         if scene_path is not None:
             self._fixed = load_fixed_scene(scene_path, scene_options(scene_up, scene_voxel_m))
         lo, hi = self._fixed.bounds() if self._fixed is not None else generated_bounds()
         self._centre = ((lo + hi) / 2).astype(np.float32)
-        self.detection_config = MultiDetectionConfig()
+        self.detection_config = MultiDetectionConfig(threshold=threshold)
         self.validation_config = ValidationConfig()
 
         s, n_aff, n_o = self.settings, len(self.affordances), self.descriptor.n_orientations

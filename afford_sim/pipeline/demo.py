@@ -28,7 +28,13 @@ from typing import Any
 import numpy as np
 
 from afford_sim.errors import ConfigError, DependencyNotInstalled
-from afford_sim.pipeline.report import DEMO_FILES, DemoRun, claim_out, write_demo_files
+from afford_sim.pipeline.report import (
+    DEFAULT_DESCRIPTOR,
+    DEMO_FILES,
+    DemoRun,
+    claim_out,
+    write_demo_files,
+)
 
 __all__ = ["DEMO_FILES", "run_demo"]
 
@@ -49,6 +55,7 @@ def run_demo(
     per_affordance: int = 1,
     max_checks: int = 24,
     library: str | Path | None = None,
+    descriptor: str | Path | None = None,
     scene_options: Any = None,
     device: str = "cpu",
     say: Callable[[str], None] = lambda text: None,
@@ -74,6 +81,11 @@ def run_demo(
         Most physics checks in all.
     library : str or Path, optional
         Descriptor library folder; the shipped ``descriptors/library/`` by default.
+    descriptor : str or Path, optional
+        A built multi-affordance descriptor (``.npz`` from ``afford-sim agglomerate`` or
+        ``afford-sim saliency descriptor``, e.g. ``descriptors/saliency/saliency-1cm.npz``)
+        instead of agglomerating ``library``; detection uses its ``meta["detection_threshold"]``
+        (0.5 for the saliency kind), 0.7 without one.
     scene_options : afford_sim.io.scene_frame.SceneOptions, optional
         How to read ``scene``: up (a camera-frame capture is turned z-up for detection and
         physics; detections are written in the file's frame), thinning voxel, coordinate bound.
@@ -98,6 +110,11 @@ def run_demo(
     from afford_sim.gpu import resolve_device
 
     gpu, device_note = resolve_device(device)  # refuses a bad name before anything is written
+    built = None
+    if descriptor is not None:  # a bad file is refused before any work
+        from afford_sim.io.project.agglomerated import read_agglomerated
+
+        built = read_agglomerated(descriptor)
     claim_out(out, force)
     run = DemoRun(out=out, seed=seed, rng=np.random.default_rng(seed))
     run.device = gpu or "cpu"
@@ -105,7 +122,7 @@ def run_demo(
     if device_note:
         run.scene.notes.append(device_note)
         say(f"      note: {device_note}")
-    _descriptor_stage(run, library, say)
+    _descriptor_stage(run, library, descriptor, built, say)
     _detect_stage(run, say, progress, gpu)
     _verify_stage(run, per_affordance, max_checks, say, progress)
     say("[5/5] writing detections, verdicts, the rerun recording and the picture")
@@ -126,20 +143,30 @@ def _scene_stage(run: DemoRun, scene: str | Path | None, n_points: int, options:
     say(f"      {run.scene.label}")
 
 
-def _descriptor_stage(run: DemoRun, library: str | Path | None, say: Callable[[str], None]) -> None:
-    from afford_sim.pipeline.detect import library_descriptor
+def _descriptor_stage(run: DemoRun, library: str | Path | None, descriptor: str | Path | None,
+                      built: Any, say: Callable[[str], None]) -> None:  # fmt: skip
+    from afford_sim.pipeline.detect import descriptor_threshold, library_descriptor
 
-    say("[2/5] descriptor: agglomerating the committed library at 1 cm, one grid for all "
-        "orientations")  # fmt: skip
     t0 = time.perf_counter()
-    run.descriptor = desc = library_descriptor(library)
+    if descriptor is None:
+        say(f"[2/5] descriptor: {DEFAULT_DESCRIPTOR}")
+        run.descriptor = desc = library_descriptor(library)
+        run.descriptor_label = DEFAULT_DESCRIPTOR
+    else:
+        run.descriptor = desc = built
+        kind = desc.meta.get("kind", "agglomerated")
+        run.descriptor_label = f"{descriptor} ({kind})"
+        say(f"[2/5] descriptor: {run.descriptor_label}")
+    run.threshold = descriptor_threshold(desc, str(descriptor or "the library's descriptor"))
     run.timings["descriptor"] = time.perf_counter() - t0
     say(f"      {desc.n_affordances} affordances x {desc.n_orientations} orientations, "
-        f"{desc.n_cells:,} cells, {len(desc.weights):,} entries")  # fmt: skip
+        f"{desc.n_cells:,} cells, {len(desc.weights):,} entries; threshold "
+        f"{run.threshold:g}")  # fmt: skip
 
 
 def _detect_stage(run: DemoRun, say: Callable[[str], None], progress: ProgressFactory,
                   gpu: str | None) -> None:  # fmt: skip
+    from afford_sim.descriptors.multi_detection import MultiDetectionConfig
     from afford_sim.pipeline.detect import detect
 
     n = len(run.scene.test_points)
@@ -147,7 +174,8 @@ def _detect_stage(run: DemoRun, say: Callable[[str], None], progress: ProgressFa
     say(f"[3/5] detecting every affordance at {n} test points{where}")
     update, close = progress(n, "detect")
     try:
-        run.result = detect(run.prepared, run.descriptor, progress=update, gpu=gpu)
+        config = MultiDetectionConfig(method="compiled", threshold=run.threshold)
+        run.result = detect(run.prepared, run.descriptor, config, progress=update, gpu=gpu)
     finally:
         close()
     run.timings["detect"] = run.result.stats["score_time_s"]

@@ -138,6 +138,27 @@ def _agglomeration_cache(files: list[Path], config: object) -> Path:
     return cache_dir() / "agglomerated" / f"{h.hexdigest()[:32]}.npz"
 
 
+def descriptor_threshold(descriptor: AgglomeratedDescriptor, source: str) -> float:
+    """Return the acceptance threshold a multi-affordance descriptor carries (0.7 without one).
+
+    The saliency descriptor stores ``meta["detection_threshold"] = 0.5`` (the paper's for that
+    kind); plain agglomeration has none and takes the paper's 0.7.
+
+    Raises
+    ------
+    InputFileError
+        If the stored threshold is not a number in (0, 1] (``source`` names the file).
+    """
+    value = descriptor.meta.get("detection_threshold", 0.7)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value <= 1:
+        raise InputFileError(
+            f"{source}: meta.detection_threshold must be a number in (0, 1], found {value!r}; "
+            "pass a threshold or rebuild the descriptor",
+            path=source,
+        )
+    return float(value)
+
+
 def detect(
     prepared: PreparedScene,
     descriptor: AgglomeratedDescriptor,

@@ -31,6 +31,12 @@ DEMO_FILES = ("detections.json", "verdicts.json", "demo.rrd", "demo.png", "summa
 _MARKER = ".afford-sim-demo"
 
 
+DEFAULT_DESCRIPTOR = "descriptors/library agglomerated at 1 cm (joint grid)"
+"""The demo's descriptor unless ``--descriptor`` names another: the best variant of the
+independent evaluation (``validation/eval_detection.py``, ``validation/RESULTS.md``) that scores
+in seconds."""
+
+
 @dataclass
 class DemoRun:
     """Everything one demo run produced, stage by stage (filled in as the stages run)."""
@@ -46,6 +52,10 @@ class DemoRun:
     timings: dict[str, float] = field(default_factory=dict)
     device: str = "cpu"
     """Where detection scored: ``"cpu"`` (compiled) or the torch device of the GPU path."""
+    descriptor_label: str = ""
+    """What the descriptor is (recorded in ``detections.json`` and ``summary.json``)."""
+    threshold: float = 0.7
+    """Acceptance threshold detection ran with (the descriptor's own)."""
 
     @property
     def scene(self) -> ObservedScene:
@@ -96,7 +106,8 @@ def write_demo_files(run: DemoRun) -> dict[str, Any]:
     out, scene, detections = run.out, run.scene, run.result.detections
     meta: dict[str, Any] = {
         "scene": scene.label,
-        "descriptor": "descriptors/library agglomerated at 1 cm (joint grid)",
+        "descriptor": run.descriptor_label or DEFAULT_DESCRIPTOR,
+        "threshold": run.threshold,
         "seed": run.seed, "units": "m", "afford_sim_version": __version__,
         "pose_convention": "T_world_object, 4x4 row-major, column vectors",
     }  # fmt: skip
@@ -193,6 +204,8 @@ def _summary(run: DemoRun, entries: list[dict[str, Any]]) -> dict[str, Any]:
         "notes": scene.notes,
         "n_test_points": len(scene.test_points),
         "n_affordances": run.descriptor.n_affordances,
+        "descriptor": run.descriptor_label or DEFAULT_DESCRIPTOR,
+        "threshold": run.threshold,
         "n_detections": len(result.detections),
         "n_checked": len(entries),
         "n_stable": sum(e["verdict"] == "stable" for e in entries),

@@ -15,6 +15,13 @@ for speed) and passes the ``(n, n_aff, n_o)`` scores here.
    multi-hot over every affordance positive there plus a background slot, with the orientation
    of each positive label (-1 elsewhere). Then ``floor(mean examples per affordance)``
    background examples (skipped, not padded with noise, when a crop is too small).
+
+A second labelling, which the paper could not make (deviation, issue 13 item 1):
+:func:`label_truth` takes the *independent* ground truth of generated rooms (annotations and
+exact solids, :func:`afford_sim.evaluation.truth.orientation_labels`) instead of iT scores.
+Every point the truth accepts is a positive (there is no score to take a percentile of); its
+orientation is the centre of the longest circular run of accepted yaws (the yaw with the most
+margin either side), and it ranks by the fraction of accepted yaws.
 """
 
 from __future__ import annotations
@@ -38,6 +45,7 @@ __all__ = [
     "build_examples",
     "concatenate_datasets",
     "label_predictions",
+    "label_truth",
     "split_mask",
 ]
 
@@ -202,6 +210,79 @@ def label_predictions(
     orientation = np.where(positive, best_o, -1)
     background = high & ~(best > config.threshold).any(axis=1)
     return PredictionLabels(positive, orientation, best, background)
+
+
+def _central_yaw(accepted: NDArray[np.bool_]) -> int:
+    """Centre of the longest circular run of True in an (n_o,) row (-1 when none is True).
+
+    An even run has two middles; the first one (counter-clockwise order) is taken.
+    """
+    n = len(accepted)
+    if not accepted.any():
+        return -1
+    if accepted.all():
+        return 0
+    start = int(np.flatnonzero(~accepted)[0]) + 1  # a run never wraps past this False
+    best_len, best_mid, run = 0, -1, 0
+    for k in range(n):
+        o = (start + k) % n
+        run = run + 1 if accepted[o] else 0
+        if run > best_len:
+            best_len, best_mid = run, (o - run // 2) % n
+    return best_mid
+
+
+def label_truth(
+    orientation_truth: NDArray[np.bool_],
+    test_points: Points3,
+    floor_z: float,
+    config: DatasetConfig | None = None,
+) -> PredictionLabels:
+    """Label a scene's test points from independent ground truth instead of iT scores.
+
+    Parameters
+    ----------
+    orientation_truth : (n, n_aff, n_o) bool
+        True where affordance ``a`` holds at test point ``i`` with the object turned by
+        orientation ``o`` (:func:`afford_sim.evaluation.truth.orientation_labels` per
+        affordance, stacked on axis 1).
+    test_points : (n, 3) float64
+        Test points, world frame (z up), metres.
+    floor_z : float
+        Lowest z of the scene, metres.
+    config : DatasetConfig, optional
+        Only ``min_height_m`` is used (the same height bound as :func:`label_predictions`).
+
+    Returns
+    -------
+    labels : PredictionLabels
+        Positives where the truth holds at some orientation (above the height bound), the
+        central accepted yaw as orientation, the fraction of accepted yaws as score;
+        background where no affordance holds.
+
+    Raises
+    ------
+    ShapeError
+        If ``orientation_truth`` is not ``(n, n_aff, n_o)`` for the ``n`` test points.
+    """
+    config = DatasetConfig() if config is None else config
+    pts = check_points(test_points, "test_points")
+    truth = np.asarray(orientation_truth)
+    if truth.ndim != 3 or len(truth) != len(pts) or truth.dtype != np.bool_:
+        raise ShapeError(
+            f"orientation_truth: expected a bool array of shape ({len(pts)}, n_aff, n_o), "
+            f"found {truth.dtype} {truth.shape}; stack orientation_labels() of every affordance "
+            "on axis 1",
+            name="orientation_truth", expected=(len(pts), None, None), actual=truth.shape,
+        )  # fmt: skip
+    high = pts[:, 2] >= floor_z + config.min_height_m
+    positive = truth.any(axis=2) & high[:, None]
+    orientation = np.full(positive.shape, -1, dtype=np.int64)
+    for i, a in zip(*np.nonzero(positive), strict=True):
+        orientation[i, a] = _central_yaw(truth[i, a])
+    score = truth.mean(axis=2).astype(np.float64)
+    background = high & ~truth.any(axis=(1, 2))
+    return PredictionLabels(positive, orientation, score, background)
 
 
 def _crop(

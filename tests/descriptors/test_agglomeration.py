@@ -418,3 +418,25 @@ def test_crop_radii_survive_the_file(tensors: list[InteractionTensor], tmp_path)
     wide = [*tensors[:2], dataclasses.replace(tensors[2], crop_override_m=0.45)]
     write_agglomerated(tmp_path / "a.npz", agglomerate(wide, AgglomerationConfig(cell_m=CELL_M)))
     assert read_agglomerated(tmp_path / "a.npz").crop_radius_m == pytest.approx(0.45)
+
+
+@pytest.mark.parametrize("layout", ["blocks", "joint"])
+def test_selected_affordances_score_as_in_the_whole_descriptor(
+    tensors: list[InteractionTensor], table: TriangleMesh, layout: str
+) -> None:
+    from afford_sim.descriptors.agglomeration import select_affordances
+
+    whole = agglomerate(tensors, AgglomerationConfig(cell_m=CELL_M, layout=layout))
+    part = select_affordances(whole, [("Fill", "bowl"), ("Place", "bowl")])
+    assert part.names == [("Fill", "bowl"), ("Place", "bowl")]
+    assert len(part.weights) < len(whole.weights) and len(part.counts) <= len(whole.counts)
+    assert part.starts[-1] + part.counts[-1] == len(part.weights)
+    rng = np.random.default_rng(4)
+    scene = SceneIndex(sample_surface(table, 20_000, rng).points)
+    tp = np.column_stack([rng.uniform(-0.1, 0.1, (6, 2)), np.zeros(6)])
+    full = score_multi(scene, tp, whole, MultiDetectionConfig())
+    sub = score_multi(scene, tp, part, MultiDetectionConfig())
+    np.testing.assert_allclose(sub, full[:, [2, 0]], atol=1e-12)
+    assert full[:, [2, 0]].max() > 0.1  # the comparison is not between zeros
+    with pytest.raises(ConfigError, match="Sit-chair"):
+        select_affordances(whole, [("Sit", "chair")])

@@ -403,3 +403,33 @@ def test_fill_commits_are_judged_under_the_rooms_tap_outlets() -> None:
     assert taps, "a generated kitchen has a sink with a tap"
     np.testing.assert_allclose(env._physics.sources_world, [t.point for t in taps])
     env.close()
+
+
+SALIENCY = Path(__file__).resolve().parents[2] / "descriptors" / "saliency" / "saliency-1cm.npz"
+
+
+@pytest.mark.skipif(not SALIENCY.is_file(), reason="shipped saliency descriptor missing")
+def test_a_built_descriptor_scores_its_affordances_as_the_whole_file_does():
+    from afford_sim.io.project.agglomerated import read_agglomerated
+
+    env = small_env(affordances=["Place-book", "Fill-cup"], descriptor_path=str(SALIENCY))
+    assert env.descriptor.names == [("Place", "book"), ("Fill", "cup")]
+    assert env.detection_config.threshold == 0.5  # the saliency kind's own threshold
+    obs, _ = env.reset(seed=0)
+    i = floor_point_index(env)
+    obs, *_ = env.step(np.array([i, 0, 0, 0]))
+    assert env.scene is not None
+    whole = read_agglomerated(SALIENCY)
+    ids = [whole.names.index(("Place", "book")), whole.names.index(("Fill", "cup"))]
+    expected = score_multi(SceneIndex(env.neighbourhood(i)), env.scene.points[i][None], whole,
+                           env.detection_config)[0][ids]  # fmt: skip
+    np.testing.assert_allclose(obs["scores"], expected, rtol=0, atol=1e-6)
+
+
+def test_a_built_descriptor_without_the_affordance_is_refused():
+    if not SALIENCY.is_file():
+        pytest.skip("shipped saliency descriptor missing")
+    with pytest.raises(ConfigError, match="Place-nothing"):
+        small_env(affordances=["Place-nothing"], descriptor_path=str(SALIENCY))
+    with pytest.raises(ConfigError, match="at most one"):
+        small_env(descriptor_path=str(SALIENCY), library_dir="descriptors/library")

@@ -115,3 +115,52 @@ def test_shipped_descriptor_exports_to_the_legacy_format(tmp_path: Path) -> None
     assert np.array_equal(a.counts, b.counts)
     assert np.allclose(a.points, b.points, atol=1e-6)
     assert np.allclose(a.weights, b.weights, atol=1e-6)
+
+
+@pytest.mark.parametrize("spec", ["kitchen", "garage:1", "kitchen:5-2", "office:x"])
+def test_dataset_rooms_spec_errors_say_the_form(spec: str, tmp_path: Path) -> None:
+    from afford_sim.commands.saliency import _cmd_dataset
+
+    args = cli._build_parser().parse_args(
+        ["saliency", "dataset", "--rooms", spec, "-o", str(tmp_path / "d.npz")]
+    )
+    with pytest.raises(ConfigError, match="KIND:SEED"):
+        _cmd_dataset(args)
+
+
+def test_truth_labeller_needs_rooms(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cloud = tmp_path / "c.ply"
+    write_points(cloud, PointCloud(np.random.default_rng(0).uniform(0, 1, (100, 3))))
+    code = cli.main(["saliency", "dataset", "--scenes", str(cloud), "--labeller", "truth",
+                     "-o", str(tmp_path / "d.npz")])  # fmt: skip
+    assert code != 0 and "needs --rooms" in capsys.readouterr().err
+    assert not (tmp_path / "d.npz").exists()
+
+
+@pytest.mark.slow
+def test_truth_dataset_of_a_room_puts_place_positives_on_annotated_supports(
+    tmp_path: Path,
+) -> None:
+    """Independent check: every Place positive lies on an annotated support, at its height."""
+    import shutil
+
+    from afford_sim.io.project.saliency import read_dataset
+    from afford_sim.scenes.rooms.generate import generate_scene
+
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    for name in ("Place-bowl", "Fill-cup"):
+        shutil.copy(SHIPPED.parent / "library" / f"{name}.npz", lib / f"{name}.npz")
+    out = tmp_path / "d.npz"
+    assert cli.main(["saliency", "dataset", "--rooms", "kitchen:501", "--labeller", "truth",
+                     "--library", str(lib), "--test-points", "80", "--views", "4",
+                     "-o", str(out)]) == 0  # fmt: skip
+    data = read_dataset(out)
+    assert data.meta["labeller"] == "truth" and data.meta["scenes"][0]["seed"] == 501
+    place = [a for a, _ in data.names].index("Place")
+    pos = data.labels[:, place] == 1
+    assert pos.sum() >= 3
+    supports = generate_scene("kitchen", np.random.default_rng(501)).annotations.supports
+    for p in data.test_points[pos]:
+        assert any(abs(p[2] - s.height_m) < 0.03 and s.contains_xy(p[None])[0] for s in supports)
+    assert (data.orientations[pos, place] >= 0).all()

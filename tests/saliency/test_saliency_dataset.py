@@ -82,3 +82,28 @@ def test_concatenate_and_split(rng: np.random.Generator) -> None:
         split_mask(10, 1.5, rng)
     with pytest.raises(ConfigError):
         concatenate_datasets([])
+
+
+def test_truth_labels_every_accepted_point_with_its_central_yaw() -> None:
+    from afford_sim.saliency.dataset import label_truth
+
+    truth = np.zeros((4, 2, 8), dtype=bool)
+    truth[0, 0, [7, 0, 1]] = True  # a run wrapping past 0: its centre is 0
+    truth[1, 0, [2, 3, 4, 5, 6]] = True  # centre 4
+    truth[1, 1, [1, 5, 6]] = True  # longest run 5-6: centre 5
+    truth[2, 0, :] = True  # too low: below the height bound
+    tp = np.array([[0, 0, 1.0], [1, 0, 1], [2, 0, 0.1], [3, 0, 1]])
+    lab = label_truth(truth, tp, floor_z=0.0)
+    assert lab.positive.tolist() == [[True, False], [True, True], [False, False], [False, False]]
+    assert lab.orientation[0, 0] == 0 and lab.orientation[1, 0] == 4
+    assert lab.orientation[1, 1] == 5 and lab.orientation[0, 1] == -1
+    # no percentile cut: the truth is not a score, every accepted point is a positive
+    assert lab.score[1, 0] == pytest.approx(5 / 8)
+    assert lab.background.tolist() == [False, False, False, True]
+
+
+def test_truth_labels_refuse_scores() -> None:
+    from afford_sim.saliency.dataset import label_truth
+
+    with pytest.raises(ShapeError, match="bool array"):
+        label_truth(np.zeros((2, 1, 8)), np.zeros((2, 3)), 0.0)
