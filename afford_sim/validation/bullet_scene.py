@@ -38,8 +38,51 @@ _COLLISION_MARGIN_M = 1e-4
 contact geometry within 0.2 mm of MuJoCo's, and :meth:`BulletScene.closest` adds both pads back
 so its distances are those between the true surfaces."""
 
-_LINK_MASS_KG = 1e-6
-"""Mass of each fixed link carrying an extra convex piece of the object, kilograms."""
+
+
+def _obj_text(pieces: list[Points3]) -> str:
+    """Wavefront OBJ of convex pieces: one object (``o``) per piece, its hull's triangles."""
+    from scipy.spatial import ConvexHull
+
+    out, offset = [], 1
+    for k, v in enumerate(pieces):
+        faces = ConvexHull(v).simplices + offset
+        out.append(f"o piece{k}\n")
+        out.extend(f"v {x:.9g} {y:.9g} {z:.9g}\n" for x, y, z in v)
+        out.extend(f"f {a} {b} {c}\n" for a, b, c in faces)
+        offset += len(v)
+    return "".join(out)
+
+
+def _create_object(p: ModuleType, client: int, pieces: list[Points3], mass_kg: float) -> int:
+    """Create the object as one rigid body whose collision is a compound of all its pieces.
+
+    The pieces (inertial frame, metres) go to PyBullet as one OBJ file with an object per
+    piece, which it reads as a compound of convex hulls, of any number (the file is deleted
+    once read). The two other ways drop shapes without a word: ``createMultiBody`` keeps 127
+    links (one piece per link lost every piece past the 128th: a 278-piece cap lost half its
+    rim and tipped 5.8 deg on a flat floor where MuJoCo held it level) and
+    ``createCollisionShapeArray`` keeps 16 shapes; a URDF takes any number, but its hulls keep
+    a 1 mm collision margin that ``changeDynamics`` cannot thin. Every piece's presence is
+    checked.
+    """
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="afford-sim-bullet-") as tmp:
+        path = Path(tmp) / "object.obj"
+        path.write_text(_obj_text(pieces), encoding="ascii")
+        shape = p.createCollisionShape(p.GEOM_MESH, fileName=str(path), physicsClientId=client)
+    if shape < 0:
+        raise SimulationError(
+            f"PyBullet rejected the object's {len(pieces)} convex pieces; check the mesh"
+        )
+    body = int(p.createMultiBody(mass_kg, shape, -1, physicsClientId=client))
+    kept = len(p.getCollisionShapeData(body, -1, physicsClientId=client))
+    if kept != len(pieces):
+        raise SimulationError(
+            f"PyBullet kept {kept} of the object's {len(pieces)} convex pieces; expected all"
+        )
+    return body
 
 
 def require_pybullet() -> ModuleType:
@@ -325,29 +368,10 @@ def build_bullet_scene(
                 p.GEOM_MESH, vertices=mesh.vertices.tolist(), indices=mesh.faces.ravel().tolist(),
                 flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=client))  # fmt: skip
         local = [v @ T_inertial_object[:3, :3].T + T_inertial_object[:3, 3] for v in object_pieces]
-        shapes = [p.createCollisionShape(p.GEOM_MESH, vertices=v.tolist(), physicsClientId=client)
-                  for v in local]  # fmt: skip
-        if min(shapes) < 0:
-            raise SimulationError(
-                f"PyBullet rejected one of the object's {len(local)} convex pieces; check the mesh"
-            )
-        # Extra pieces ride on fixed links of negligible mass (createCollisionShapeArray takes
-        # no vertex lists); the base carries the mass and inertia of the whole closed mesh.
-        n_links = len(shapes) - 1
-        body = p.createMultiBody(
-            mass, shapes[0], -1,
-            linkMasses=[_LINK_MASS_KG] * n_links, linkCollisionShapeIndices=shapes[1:],
-            linkVisualShapeIndices=[-1] * n_links, linkPositions=[[0, 0, 0]] * n_links,
-            linkOrientations=[[0, 0, 0, 1]] * n_links,
-            linkInertialFramePositions=[[0, 0, 0]] * n_links,
-            linkInertialFrameOrientations=[[0, 0, 0, 1]] * n_links,
-            linkParentIndices=[0] * n_links, linkJointTypes=[p.JOINT_FIXED] * n_links,
-            linkJointAxis=[[0, 0, 1]] * n_links, physicsClientId=client,
-        )  # fmt: skip
-        for link in range(-1, n_links):
-            p.changeDynamics(body, link, lateralFriction=lateral, spinningFriction=spinning,
-                             rollingFriction=rolling, collisionMargin=_COLLISION_MARGIN_M,
-                             physicsClientId=client)  # fmt: skip
+        body = _create_object(p, client, local, mass)
+        p.changeDynamics(body, -1, lateralFriction=lateral, spinningFriction=spinning,
+                         rollingFriction=rolling, collisionMargin=_COLLISION_MARGIN_M,
+                         physicsClientId=client)  # fmt: skip
         p.changeDynamics(
             body, -1, localInertiaDiagonal=np.maximum(evals, 1e-12).tolist(),
             linearDamping=0.0, angularDamping=0.0, physicsClientId=client,

@@ -141,3 +141,47 @@ def test_bullet_records_a_trajectory(bullet_table: BulletScene) -> None:
     assert result.stable and len(times) > 10 and np.all(np.diff(times) > 0)
     assert poses[0][2, 3] == pytest.approx(TABLE_TOP + ValidationConfig().clearance_m)
     np.testing.assert_allclose(poses[-1], bullet_table.object_pose(), atol=1e-12)
+
+
+def test_an_object_of_more_than_127_convex_pieces_keeps_them_all(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A 2 m plank of 200 pieces across two blocks rests on both ends in both engines.
+
+    PyBullet's createMultiBody silently keeps 127 links: with the pieces on links, the plank
+    lost its far 73 pieces, rested on the near block only and tipped off it.
+    """
+    from afford_sim.validation import bullet_scene, mujoco_scene
+
+    plank = box_mesh([0.0, -0.05, 0.0], [2.0, 0.05, 0.02])
+    pieces = [box_vertices([0.01 * k, -0.05, 0.0], [0.01 * (k + 1), 0.05, 0.02])
+              for k in range(200)]  # fmt: skip
+    for module in (bullet_scene, mujoco_scene):
+        if hasattr(module, "collision_pieces"):
+            monkeypatch.setattr(module, "collision_pieces", lambda *a, **k: pieces)
+    blocks = {**FLOOR, "near/0": box_vertices([-0.05, -0.2, 0.0], [0.1, 0.2, 0.3]),
+              "far/0": box_vertices([1.9, -0.2, 0.0], [2.05, 0.2, 0.3])}  # fmt: skip
+    T = make_pose(None, np.array([0.0, 0.0, 0.3]))
+    with build_bullet_scene(blocks, plank) as scene:
+        scene.set_pose(T)
+        scene.step(1000)  # 2 s
+        moved = scene.object_pose()
+        touching = {name for name, _, _ in scene.contacts()}
+    assert np.linalg.norm(moved[:3, 3] - T[:3, 3]) < 0.002
+    assert moved[2, 2] > math.cos(math.radians(0.5))
+    assert {"near/0", "far/0"} <= touching
+
+
+def test_a_many_piece_object_rests_on_its_true_surface(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every piece carries the thin collision margin (a URDF's hulls keep 1 mm: 1.09 mm up)."""
+    from afford_sim.validation import bullet_scene
+
+    box = box_mesh([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1])
+    pieces = [box_vertices([-0.05 + 0.005 * k, -0.05, 0.0], [-0.045 + 0.005 * k, 0.05, 0.1])
+              for k in range(20)]  # fmt: skip
+    monkeypatch.setattr(bullet_scene, "collision_pieces", lambda *a, **k: pieces)
+    with build_bullet_scene(FLOOR, box) as scene:
+        scene.set_pose(make_pose(None, np.array([0.0, 0.0, 0.002])))
+        scene.step(500)
+        z = scene.object_pose()[2, 3]
+    assert 0.0 <= z < 0.0005
