@@ -70,6 +70,12 @@ __all__ = [
 
 AffordanceKind = CheckableKind
 
+OVERFLOW = "contact buffers overflowed"
+"""Marks a divergence message of an engine whose contact or constraint buffers filled up.
+
+At a pose set and not yet stepped this means the object overlaps the scene massively (MuJoCo
+met a chair 23.5 cm inside a scanned kitchen so; PyBullet, which has no such buffer, measured it
+"penetrating"): the pose is judged ``"penetrating"``, not ``"invalid"``."""
 _MIN_LIFT_STEP_M = 5e-4
 """Smallest step of the release lift, metres: bounds the loop when ``max_penetration_m`` is 0
 (numerical, not a validation tolerance)."""
@@ -346,6 +352,13 @@ def _check_pose(
         )
     engine.set_pose(T)
     if bad := engine.divergence(config):
+        if OVERFLOW in bad:  # nothing has moved yet: the start overlaps the scene massively
+            return PoseValidation(
+                "penetrating",
+                f"the predicted pose overlaps the scene so much that the engine's {bad}: it "
+                "starts deep inside the scene",
+                float("nan"), float("nan"), contacts=engine.touching(),
+            )  # fmt: skip
         return PoseValidation("invalid", bad, float("nan"), float("nan"))
     lift, depth, verdict = release_lift(engine, T, config)
     if verdict is not None:

@@ -47,7 +47,7 @@ from afford_sim.kinds import CHECKABLE_KINDS, checkable_kind
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.criteria import ContactForce, FillOpening
 from afford_sim.validation.mujoco_scene import PhysicsScene, build_physics_scene, scene_pieces
-from afford_sim.validation.protocol import AffordanceKind, resolve_support
+from afford_sim.validation.protocol import OVERFLOW, AffordanceKind, resolve_support
 from afford_sim.validation.protocol import check_pose as run_protocol
 from afford_sim.validation.result import PoseValidation
 from afford_sim.validation.trajectory import Trajectory
@@ -317,6 +317,10 @@ class _MujocoEngine:
         return out
 
 
+_BUFFER_WARNINGS = frozenset({"mjWARN_CONTACTFULL", "mjWARN_CNSTRFULL"})
+"""MuJoCo's warnings of full contact or constraint buffers (the arena)."""
+
+
 def _divergence(physics: PhysicsScene, config: ValidationConfig) -> str:
     """Why the state is invalid ('' when it is fine): warnings, NaN or runaway speed."""
     import mujoco
@@ -324,6 +328,8 @@ def _divergence(physics: PhysicsScene, config: ValidationConfig) -> str:
     data = physics.data
     warned = [mujoco.mjtWarning(i).name for i in range(int(mujoco.mjtWarning.mjNWARNING))
               if data.warning[i].number > 0]  # fmt: skip
+    if warned and set(warned) <= _BUFFER_WARNINGS:
+        return f"MuJoCo raised {', '.join(warned)}: its {OVERFLOW}"
     if warned:
         return f"MuJoCo raised {', '.join(warned)}; the simulation diverged or overflowed"
     if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):

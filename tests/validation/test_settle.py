@@ -242,6 +242,33 @@ def test_a_mujoco_warning_is_invalid(
     assert result.verdict == "invalid" and "mjWARN_BADQACC" in result.reason
 
 
+def test_a_start_that_overflows_the_contact_buffers_is_penetrating_not_invalid(
+    table_physics: PhysicsScene, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A pose set deep in a dense scan fills MuJoCo's arena before anything moves."""
+    import mujoco
+
+    forward, step = mujoco.mj_forward, mujoco.mj_step
+
+    def full(model: object, data: object) -> None:
+        forward(model, data)
+        data.warning[mujoco.mjtWarning.mjWARN_CNSTRFULL].number += 1  # type: ignore[attr-defined]
+
+    monkeypatch.setattr(mujoco, "mj_forward", full)
+    result = validate_pose_in(table_physics, on_table(dz=-0.05), "Place")
+    assert result.verdict == "penetrating" and "deep inside" in result.reason
+
+    # an overflow while it moves is still a breakdown of the simulation
+    monkeypatch.setattr(mujoco, "mj_forward", forward)
+
+    def full_later(model: object, data: object, nstep: int = 1) -> None:
+        step(model, data, nstep)
+        data.warning[mujoco.mjtWarning.mjWARN_CNSTRFULL].number += 1  # type: ignore[attr-defined]
+
+    monkeypatch.setattr(mujoco, "mj_step", full_later)
+    assert validate_pose_in(table_physics, on_table(), "Place").verdict == "invalid"
+
+
 # -- bad input raises typed errors ----------------------------------------------------------------
 
 
