@@ -116,6 +116,7 @@ class _BulletEngine:
         self.scene = scene
         self.mass_kg = scene.mass_kg
         self.points_object = scene.points_object
+        self.symmetry_axes = scene.symmetry_axes
         self._speeds = (0.0, 0.0)
         params = scene.p.getPhysicsEngineParameters(physicsClientId=scene.client)
         self._dt = float(params["fixedTimeStep"])

@@ -19,7 +19,7 @@ from afford_sim.errors import ConfigError, DependencyNotInstalled, SimulationErr
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.rotations import matrix_to_quat, quat_to_matrix
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.rigid_body import collision_pieces, mass_properties
+from afford_sim.validation.rigid_body import collision_pieces, mass_properties, object_symmetry
 from afford_sim.validation.support import SceneHulls
 
 __all__ = ["CONTACT_MARGIN_M", "BulletScene", "build_bullet_scene", "require_pybullet"]
@@ -141,8 +141,10 @@ class BulletScene:
         points_object: Points3,
         pieces_world: Mapping[str, Points3] | None = None,
         surface_names: frozenset[str] = frozenset(),
+        symmetry_axes: Points3 | None = None,
     ) -> None:
         self.p = p
+        self.symmetry_axes = np.zeros((0, 3)) if symmetry_axes is None else symmetry_axes
         self.client = client
         self.body = body
         self.scene_bodies = scene_bodies
@@ -382,6 +384,7 @@ def build_bullet_scene(
     points = np.concatenate(object_pieces)
     hull_pieces = {**pieces, **{n: m.vertices for n, m in (concave_pieces or {}).items()}}
     return BulletScene(p, client, body, scene_bodies, mass, T_object_inertial, points,
-                       hull_pieces, frozenset(concave_pieces or {}))  # fmt: skip
+                       hull_pieces, frozenset(concave_pieces or {}),
+                       object_symmetry(object_mesh))  # fmt: skip
 
 

@@ -29,7 +29,7 @@ from afford_sim.errors import ConfigError, SimulationError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.mujoco_scene import OBJECT_PREFIX, PhysicsScene
-from afford_sim.validation.rigid_body import collision_pieces, mass_properties
+from afford_sim.validation.rigid_body import collision_pieces, mass_properties, object_symmetry
 from afford_sim.validation.scan_patch import HeightPatch, ScanPatchConfig, patch_samples
 
 _MEMORY = "64M"
@@ -211,5 +211,6 @@ def build_scan_physics(
         ) from err
     names = tuple(f"{SCAN_PART}/{k}" for k in range(tiles * tiles))
     physics = PhysicsScene(model, mujoco.MjData(model), names, len(names), mass,
-                           np.concatenate(pieces), {}, frozenset(range(len(names))))  # fmt: skip
+                           np.concatenate(pieces), {}, frozenset(range(len(names))),
+                           object_symmetry(object_mesh))  # fmt: skip
     return ScanPhysics(physics, n, span, radius, centroid, tc)

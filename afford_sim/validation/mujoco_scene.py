@@ -28,7 +28,7 @@ from afford_sim.errors import ConfigError, SimulationError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.geometry.rotations import matrix_to_quat, quat_to_matrix
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.rigid_body import collision_pieces, mass_properties
+from afford_sim.validation.rigid_body import collision_pieces, mass_properties, object_symmetry
 from afford_sim.validation.support import SceneHulls
 
 if TYPE_CHECKING:
@@ -158,6 +158,9 @@ class PhysicsScene:
     surface_geoms : frozenset of int
         Ids of the scene geoms that are scanned surfaces rather than closed solids (a pose
         starting in them is lifted out, see :mod:`afford_sim.validation.protocol`).
+    symmetry_axes : (k, 3) float64
+        The object's axes of continuous rotational symmetry, object frame
+        (:func:`~afford_sim.validation.rigid_body.object_symmetry`; k = 0, 1 or 3).
     """
 
     model: Any
@@ -168,6 +171,7 @@ class PhysicsScene:
     points_object: Points3
     pieces_world: Mapping[str, Points3] = field(default_factory=dict)
     surface_geoms: frozenset[int] = frozenset()
+    symmetry_axes: Array = field(default_factory=lambda: np.zeros((0, 3)))
     _hulls: SceneHulls | None = field(default=None, init=False, repr=False)
 
     @property
@@ -195,7 +199,8 @@ class PhysicsScene:
 
         view = PhysicsScene(self.model, mujoco.MjData(self.model), self.scene_geom_names,
                             self.n_scene_geoms, self.mass_kg, self.points_object,
-                            self.pieces_world, self.surface_geoms)  # fmt: skip
+                            self.pieces_world, self.surface_geoms,
+                            self.symmetry_axes)  # fmt: skip
         view._hulls = self.hulls
         return view
 
@@ -285,4 +290,5 @@ def build_physics_scene(
     points = np.concatenate(object_pieces)
     names = tuple(pieces)
     surface = frozenset(k for k, name in enumerate(names) if name in set(surface_pieces))
-    return PhysicsScene(model, data, names, len(pieces), mass, points, pieces, surface)
+    return PhysicsScene(model, data, names, len(pieces), mass, points, pieces, surface,
+                        object_symmetry(object_mesh))

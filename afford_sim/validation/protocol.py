@@ -92,6 +92,10 @@ class Simulation(Protocol):
     def points_object(self) -> Points3:
         """(n, 3) float64 collision vertices of the object, object frame, metres."""
 
+    @property
+    def symmetry_axes(self) -> Points3:
+        """(k, 3) float64 the object's axes of continuous rotational symmetry, object frame."""
+
     def set_pose(self, T_world_object: Pose) -> None:
         """Put the object at ``T_world_object`` at rest (time and warnings cleared)."""
 
@@ -145,7 +149,8 @@ def _rotation(T_a: Pose, T_b: Pose) -> float:
 
 
 def settled_error(
-    T_predicted: Pose, T_settled: Pose, lift_m: float, drop_m: float = 0.0
+    T_predicted: Pose, T_settled: Pose, lift_m: float, drop_m: float = 0.0,
+    symmetry_axes: Points3 | None = None,
 ) -> tuple[float, float]:
     """Return how far a settled pose is from the predicted one (m, rad; NaN if not finite).
 
@@ -153,12 +158,20 @@ def settled_error(
     offset outside ``[-drop_m, lift_m]`` about the predicted height: ending up to the release
     lift higher, or up to ``drop_m`` lower, than predicted is no error (a scan's noise puts a
     detector's pose a few millimetres above the real surface); farther is.
+
+    The rotation is taken modulo the object's continuous symmetry (``symmetry_axes``, object
+    frame: :func:`~afford_sim.geometry.symmetry.symmetric_angle`), as pose benchmarks do (BOP's
+    MSSD): a nail rolled about its shank or a can turned about its axis lies as predicted.
+    (A deviation from the plain angle of the earlier protocol.)
     """
+    from afford_sim.geometry.symmetry import symmetric_angle
+
     if not np.all(np.isfinite(T_settled)):
         return float("nan"), float("nan")
     d = T_settled[:3, 3] - T_predicted[:3, 3]
     dz = float(d[2]) - float(np.clip(d[2], -drop_m, lift_m))
-    return float(np.hypot(np.hypot(d[0], d[1]), dz)), _rotation(T_predicted, T_settled)
+    return (float(np.hypot(np.hypot(d[0], d[1]), dz)),
+            symmetric_angle(T_predicted, T_settled, symmetry_axes))  # fmt: skip
 
 
 def settle(engine: Simulation, config: ValidationConfig) -> tuple[bool, float, str]:
@@ -396,7 +409,8 @@ def _settle_and_judge(
         return PoseValidation("invalid", bad, nan, nan, t_settle, max_penetration_m=depth_m,
                               release_lift_m=lift_m)  # fmt: skip
     T_settled = engine.object_pose()
-    dt, dr = settled_error(T_world_object, T_settled, lift_m, config.max_settle_drop_m)
+    axes = engine.symmetry_axes
+    dt, dr = settled_error(T_world_object, T_settled, lift_m, config.max_settle_drop_m, axes)
     moved = PoseValidation("unstable", "", dt, dr, t_settle, contacts=engine.touching(),
                            max_penetration_m=depth_m, release_lift_m=lift_m)  # fmt: skip
     if not settled:
@@ -414,7 +428,7 @@ def _settle_and_judge(
                               release_lift_m=lift_m)  # fmt: skip
     T_held = engine.object_pose()
     ht, hr = motion(T_settled, T_held)
-    dt, dr = settled_error(T_world_object, T_held, lift_m, config.max_settle_drop_m)
+    dt, dr = settled_error(T_world_object, T_held, lift_m, config.max_settle_drop_m, axes)
     contacts = engine.touching()
     points_held = engine.points_object @ T_held[:3, :3].T + T_held[:3, 3]
     forces = engine.contact_forces()

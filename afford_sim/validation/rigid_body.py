@@ -242,3 +242,35 @@ def collision_pieces(
 
     folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     return tight_pieces_cached(mesh, pieces, config.collision_tolerance_m, folder)
+
+
+_SYMMETRY_SAMPLES = 20_000
+"""Surface samples of the symmetry test (:func:`object_symmetry`)."""
+_SYMMETRY_CACHE: dict[str, Array] = {}
+
+
+def object_symmetry(mesh: TriangleMesh) -> Array:
+    """Axes of continuous rotational symmetry of an object mesh (object frame; cached).
+
+    :func:`afford_sim.geometry.symmetry.symmetry_axes` on 20,000 area-weighted surface samples
+    (seeded: the same mesh always gives the same axes), about 50 ms once per mesh. A settled
+    pose is judged against the predicted one modulo these axes: a nail that rolled 6 deg about
+    its shank on a scan's slope lies where it was predicted.
+
+    Returns
+    -------
+    axes : (k, 3) float64
+        k = 0 (no symmetry), 1 (a body of revolution) or 3 (a sphere).
+    """
+    import hashlib
+
+    from afford_sim.geometry.sampling import sample_surface
+    from afford_sim.geometry.symmetry import symmetry_axes
+
+    digest = hashlib.sha1(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
+    digest.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    key = digest.hexdigest()
+    if key not in _SYMMETRY_CACHE:
+        samples = sample_surface(mesh, _SYMMETRY_SAMPLES, np.random.default_rng(0)).points
+        _SYMMETRY_CACHE[key] = symmetry_axes(samples)
+    return _SYMMETRY_CACHE[key].copy()

@@ -137,6 +137,7 @@ class ScanChecker:
                                               density_kg_m3=density_kg_m3,
                                               cache_dir=cache_dir)  # fmt: skip
             self.points_object = self._mujoco.physics.points_object
+            self.symmetry_axes = self._mujoco.physics.symmetry_axes
         else:
             from afford_sim.validation.bullet_scene import build_bullet_scene
 
@@ -144,6 +145,7 @@ class ScanChecker:
                                               density_kg_m3=density_kg_m3,
                                               cache_dir=cache_dir)  # fmt: skip
             self.points_object = self._bullet.points_object
+            self.symmetry_axes = self._bullet.symmetry_axes
 
     def __enter__(self) -> ScanChecker:
         return self

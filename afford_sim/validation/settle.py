@@ -13,7 +13,10 @@ with PyBullet), each tolerance in :class:`~afford_sim.validation.config.Validati
    ``settle_time_s``. The settled pose must lie within ``max_settle_translation_m`` (in the
    support plane; vertically between ``max_settle_drop_m`` below the predicted height and the
    lifted height) and
-   ``max_settle_rotation_rad`` of the *predicted* pose.
+   ``max_settle_rotation_rad`` of the *predicted* pose, the rotation taken modulo the
+   object's continuous symmetry (a nail rolled about its shank, a can turned about its axis
+   or a ball turned any way lies as predicted: BOP's symmetry-aware pose error; this is a
+   deviation from a plain angle, :func:`~afford_sim.validation.rigid_body.object_symmetry`).
 3. **Hold.** Step ``hold_time_s`` more; the drift must stay under ``max_hold_*``.
 4. **Judge.** Place: touching its support, and not the floor unless the support is the
    floor. Hang: touching the hook (the support), not the floor, and not standing on anything
@@ -27,7 +30,9 @@ with PyBullet), each tolerance in :class:`~afford_sim.validation.config.Validati
 
 An unstable pose is a value (``PoseValidation``); so is a diverged simulation (NaN state, a speed
 over ``max_speed_m_s`` or any MuJoCo warning counter above 0): its verdict is ``"invalid"`` and
-it is never stable. Bad input raises (``ShapeError``, ``FrameError``, ``ConfigError``).
+it is never stable, except that a contact-buffer overflow at the predicted pose, before
+anything moves, is ``"penetrating"`` (the pose overlaps the scene massively). Bad input raises
+(``ShapeError``, ``FrameError``, ``ConfigError``).
 """
 
 from __future__ import annotations
@@ -232,6 +237,7 @@ class _MujocoEngine:
         self.physics = physics
         self.mass_kg = physics.mass_kg
         self.points_object = physics.points_object
+        self.symmetry_axes = physics.symmetry_axes
         self._posed: Pose | None = None
         self._quat = np.zeros(4)
 

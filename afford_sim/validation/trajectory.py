@@ -132,6 +132,11 @@ class RecordingSimulation:
         """The wrapped engine's object collision vertices, object frame, metres."""
         return self._engine.points_object
 
+    @property
+    def symmetry_axes(self) -> Points3:
+        """The wrapped engine's object symmetry axes, object frame."""
+        return self._engine.symmetry_axes
+
     def set_pose(self, T_world_object: Pose) -> None:
         """Pose the wrapped engine's object (not recorded: the protocol poses before release)."""
         self._engine.set_pose(T_world_object)

@@ -185,3 +185,20 @@ def test_a_many_piece_object_rests_on_its_true_surface(monkeypatch: pytest.Monke
         scene.step(500)
         z = scene.object_pose()[2, 3]
     assert 0.0 <= z < 0.0005
+
+
+def test_a_rod_that_rolls_onto_a_facet_lies_as_predicted_in_both_engines() -> None:
+    """Pose error modulo the object's symmetry: a turn about its own axis is no error."""
+    from afford_sim.geometry.primitives import revolve_profile
+
+    profile = np.array([[0.0, -0.05], [0.008, -0.05], [0.008, 0.05], [0.0, 0.05]])
+    rod = revolve_profile(profile, 10)  # a 10-sided rod, 0.3 mm from round: symmetric
+    lying = rpy_matrix(0.0, math.pi / 2, 0.0)  # its axis along world x
+    roll = rpy_matrix(math.radians(12.0), 0.0, 0.0)  # 12 deg off a facet: it rolls back
+    R = roll @ lying
+    z0 = -float((rod.vertices @ R.T)[:, 2].min())
+    T = make_pose(R, np.array([0.0, 0.0, TABLE_TOP + z0]))
+    for result in (validate_pose(TABLE, rod, T, "Place", support="table_0"),
+                   validate_pose_bullet(TABLE, rod, T, "Place", support="table_0")):  # fmt: skip
+        assert result.verdict == "stable", result.reason
+        assert result.rotation_deg < 1.0

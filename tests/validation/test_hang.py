@@ -90,7 +90,9 @@ def test_collision_pieces_are_the_refined_ones(tmp_path) -> None:
 def test_a_ring_released_10_deg_off_swings_into_balance_and_hangs(engine: str, tmp_path) -> None:
     """Released turned 10 deg about the peg's axis (as a detector's yaw-only pose can be), the
     ring swings back under the peg: hung (a Hang may settle 15 deg and 3 cm from its pose), and
-    unstable under Place's 5 deg limit, which is what that looser limit is for."""
+    unstable under Place's 5 mm limit, which is what that looser limit is for. The peg's axis
+    is the ring's own axis of symmetry, so the swing is no rotation of the ring, only a shift
+    of its centre (the pose error is taken modulo the object's symmetry)."""
     from afford_sim.geometry.rotations import rpy_matrix
 
     T = _hung()
@@ -104,7 +106,8 @@ def test_a_ring_released_10_deg_off_swings_into_balance_and_hangs(engine: str, t
     with eng.checker(scene, ring()) as checker:
         result = checker.check(turned, "Hang")
     assert result.stable, result.reason
-    assert 7.0 <= result.rotation_deg <= 13.0  # it swung back to hanging straight
-    strict = ValidationConfig(max_hang_settle_rotation_rad=np.radians(5.0))
+    assert result.rotation_deg < 1.0  # turned about its own axis: no rotation of the ring
+    assert 0.004 <= result.translation_m <= 0.015  # it swung back to hanging straight
+    strict = ValidationConfig(max_hang_settle_translation_m=0.005)
     with make_engine(engine, strict, cache_dir=tmp_path).checker(scene, ring()) as checker:
         assert not checker.check(turned, "Hang").stable
