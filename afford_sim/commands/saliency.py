@@ -91,6 +91,10 @@ def register(subparsers: Any) -> None:
     t.add_argument("--test-fraction", type=positive_float, default=0.2,
                    help="held-out fraction (0.2)")
     t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--balance", action="store_true",
+                   help="weigh each label's positives by its negative/positive ratio (clipped to "
+                   "1-100) in the loss: rare labels get predicted on small data sets (off: the "
+                   "paper's plain loss)")
     t.add_argument("--threads", type=positive_int, default=1,
                    help="torch CPU threads (default 1: on a shared machine more is slower)")
     t.add_argument("--checkpoint", metavar="CKPT.pt",
@@ -301,7 +305,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     data = read_dataset(args.data)
     config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, learning_rate=args.lr,
                          weight_decay=args.weight_decay, test_fraction=args.test_fraction,
-                         seed=args.seed)  # fmt: skip
+                         seed=args.seed, balance=args.balance)  # fmt: skip
     test = split_mask(len(data), config.test_fraction, np.random.default_rng(config.seed))
     missing = check_covers(data, ~test, "training")
     if missing and not args.allow_missing:

@@ -177,7 +177,8 @@ def build_network(config: NetworkConfig | None = None) -> Any:
 
 
 def saliency_loss(network: Any, logits: torch.Tensor, labels: torch.Tensor,
-                  weight_decay: float) -> torch.Tensor:
+                  weight_decay: float, *,
+                  pos_weight: torch.Tensor | None = None) -> torch.Tensor:  # fmt: skip
     """Mean sigmoid cross-entropy plus ``weight_decay * sum(0.5 |W|^2)`` over kernels.
 
     Parameters
@@ -190,13 +191,17 @@ def saliency_loss(network: Any, logits: torch.Tensor, labels: torch.Tensor,
         Multi-hot targets in {0, 1}.
     weight_decay : float
         The authors' lambda (0.01 in training).
+    pos_weight : (k,) float tensor, optional
+        Weight of each label's positive term (``TrainConfig.balance``); ``None``: the plain
+        loss of §5.2.
 
     Returns
     -------
     loss : () float tensor
     """
     torch = require_torch()
-    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, labels)
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, labels,
+                                                               pos_weight=pos_weight)
     l2 = sum(0.5 * (w**2).sum() for w in network.kernels())
     return bce + weight_decay * l2
 

@@ -58,6 +58,11 @@ class TrainConfig:
         Held-out fraction (0.2, the paper's 80/20).
     seed : int
         Seeds the split, the initial weights, shuffling, dropout and FPS.
+    balance : bool
+        Weigh each label's positives by its negatives-to-positives ratio in the training split
+        (clipped to [1, 100]) in the cross-entropy. Off by default (the paper's plain loss).
+        A deviation for small data sets: there a rare label (a Hang seen 40 times among 2,500
+        examples) is never predicted, as its prior wins the plain loss.
     """
 
     epochs: int = 10
@@ -69,6 +74,7 @@ class TrainConfig:
     weight_decay: float = 0.01
     test_fraction: float = 0.2
     seed: int = 0
+    balance: bool = False
 
     def __post_init__(self) -> None:
         if self.epochs < 1 or self.batch_size < 2:
@@ -147,6 +153,11 @@ def train_network(
         optim.load_state_dict(resume["optimizer"])
         start, history = int(resume["epoch"]) + 1, list(resume["history"])
     labels = torch.from_numpy(data.labels.astype(np.float32))
+    pos_weight = None
+    if config.balance:
+        pos = data.labels[train_rows].sum(axis=0).astype(np.float64)
+        ratio = (len(train_rows) - pos) / np.maximum(pos, 1.0)
+        pos_weight = torch.from_numpy(np.clip(ratio, 1.0, 100.0).astype(np.float32))
     for epoch in range(start, config.epochs):
         torch.manual_seed(config.seed * 100_003 + epoch)
         gen = torch.Generator().manual_seed(config.seed * 100_003 + epoch)
@@ -161,7 +172,8 @@ def train_network(
                 group["lr"] = _lr(config, epoch * len(train_rows) + b)
             optim.zero_grad()
             logits = network(_inputs(data, rows, network_config.n_points), gen)
-            loss = saliency_loss(network, logits, labels[rows], config.weight_decay)
+            loss = saliency_loss(network, logits, labels[rows], config.weight_decay,
+                                 pos_weight=pos_weight)  # fmt: skip
             loss.backward()
             optim.step()
             total += float(loss.detach()) * len(rows)

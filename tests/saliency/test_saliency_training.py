@@ -126,3 +126,28 @@ def test_model_file_checks(tmp_path: Path, rng: np.random.Generator) -> None:
     torch.save({"kind": "other"}, tmp_path / "k.pt")
     with pytest.raises(FileFormatError, match="saliency-model"):
         read_model_file(tmp_path / "k.pt")
+
+
+def test_balanced_loss_weighs_positives_by_the_given_ratio() -> None:
+    from afford_sim.saliency.network import build_network, saliency_loss
+
+    net = build_network(NET)
+    logits = torch.tensor([[0.3, -1.2, 2.0], [-0.5, 0.1, 0.7]])
+    labels = torch.tensor([[1.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
+    w = torch.tensor([4.0, 1.0, 9.0])
+    s = torch.sigmoid(logits)
+    expected = -(w * labels * torch.log(s) + (1 - labels) * torch.log(1 - s)).mean()
+    got = saliency_loss(net, logits, labels, 0.0, pos_weight=w)
+    assert float(got) == pytest.approx(float(expected), rel=1e-6)
+    assert float(saliency_loss(net, logits, labels, 0.0)) < float(got)
+
+
+def test_balanced_training_differs_and_is_still_deterministic(rng: np.random.Generator) -> None:
+    data = _data(rng)
+    plain = TrainConfig(epochs=2, batch_size=4, seed=5)
+    balanced = TrainConfig(epochs=2, batch_size=4, seed=5, balance=True)
+    _, a = train_network(data, NET, balanced)
+    _, b = train_network(data, NET, balanced)
+    _, c = train_network(data, NET, plain)
+    assert _same_state(a["state_dict"], b["state_dict"])
+    assert not _same_state(a["state_dict"], c["state_dict"])
