@@ -261,6 +261,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--views", type=int, default=8, help="simulated depth views per room")
     ap.add_argument("--physics-k", type=int, default=8)
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS))
+    ap.add_argument("--network", nargs="+", default=[], metavar="NAME=MODEL.pt",
+                    help="saliency networks scored alone as detectors (the paper's m-PointNet++ "
+                    "row; threshold 0.5), e.g. m_pointnet2_truth=model.pt")
     ap.add_argument("--saliency", nargs="+", default=[], metavar="NAME=DESC.npz",
                     help="more saliency descriptors to evaluate beside the shipped one, as "
                     "variants named NAME (threshold 0.5), e.g. saliency_1cm_truth=s.npz")
@@ -282,12 +285,25 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         THRESHOLDS[name] = 0.5
         if name not in args.variants:
             args.variants.append(name)
+    networks = {}
+    for spec in args.network:
+        name, sep, path = spec.partition("=")
+        if not sep or not Path(path).is_file():
+            ap.error(f"--network {spec!r}: expected NAME=PATH with PATH an existing model file")
+        from afford_sim.io.project.saliency import read_model_file
+
+        networks[name] = read_model_file(path)
+        THRESHOLDS[name] = 0.5
+        if name not in args.variants:
+            args.variants.append(name)
     mode = "quick" if args.quick else "full"
     n_dev = args.rooms if args.rooms is not None else (3 if args.quick else 30)
     n_held = args.held_out if args.held_out is not None else (2 if args.quick else 12)
     t_start = time.perf_counter()
     config = TruthConfig()
-    detectors = load_models(args.library, AFFORDANCES, args.variants)
+    detectors = load_models(args.library, AFFORDANCES,
+                            [v for v in args.variants if v not in networks])  # fmt: skip
+    detectors.networks = networks
     skipped: list[str] = []
     suffix = "_quick" if args.quick else ""
     specs = unit_specs(args, mode, n_dev, n_held, skipped)

@@ -63,6 +63,10 @@ def run_scenes(args: argparse.Namespace, specs: list[dict[str, Any]], detectors:
     library = files_sha256(sorted(args.library.glob("*.npz")))
     common = {"variants": list(args.variants), "physics_k": args.physics_k,
               "truth": str(config), "library": library, "afford_sim": __version__}  # fmt: skip
+    named = [*getattr(args, "saliency", []), *getattr(args, "network", [])]
+    extra = [spec.partition("=") for spec in named]
+    if extra:  # descriptors and models named on the command line: their bytes key the units
+        common["files"] = {name: file_sha256(Path(path)) for name, _, path in extra}
     units = []
     for p in specs:
         label = f"{p['kind']}-seed{p['seed']}" if p["type"] == "room" else str(p["name"])

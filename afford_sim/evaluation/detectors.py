@@ -14,6 +14,7 @@ import logging
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,7 +38,7 @@ from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.kinds import CHECKABLE_KINDS
 from afford_sim.scenes.depth import voxel_downsample
 
-__all__ = ["DetectorSet", "EvaluationScene", "score_variants", "top_k_verdicts"]
+__all__ = ["DetectorSet", "EvaluationScene", "score_network", "score_variants", "top_k_verdicts"]
 
 log = logging.getLogger(__name__)
 
@@ -77,6 +78,9 @@ class DetectorSet:
     examples: list[Points3]
     icp: IcpConfig = field(default_factory=IcpConfig)
     icp_voxel_m: float | None = 0.01
+    networks: dict[str, Any] = field(default_factory=dict)
+    """Saliency networks scored as detectors by name: ``(network, payload)`` of
+    :func:`afford_sim.io.project.saliency.read_model_file` (the paper's m-PointNet++ row)."""
 
     def icp_index(self, cloud: Points3) -> SceneIndex:
         """Return the index ICP aligns onto: ``cloud`` thinned by ``icp_voxel_m``."""
@@ -157,7 +161,8 @@ def score_variants(
     ConfigError
         On an unknown variant name.
     """
-    unknown = [v for v in variants if v not in BASELINES and v not in detectors.descs]
+    known = {*BASELINES, *detectors.descs, *detectors.networks}
+    unknown = [v for v in variants if v not in known]
     if unknown:
         raise ConfigError(
             f"variants: unknown {unknown}; expected {', '.join(BASELINES)} or one of the "
@@ -184,6 +189,11 @@ def score_variants(
                 examples = [detectors.examples[j] for j in active]
                 s[:, active] = score_icp(detectors.icp_index(scene.cloud), scene.test_points,
                                          examples, tensors, detectors.icp, rng)  # fmt: skip
+        elif v in detectors.networks:
+            network, payload = detectors.networks[v]
+            radius = max(t.crop_radius_m for t in detectors.tensors)  # the data set's crops
+            s = score_network(scene.cloud, scene.test_points, network, payload, detectors.names,
+                              rng, radius)  # fmt: skip
         elif v == "random":
             s = score_random(m, n_aff, rng)
         else:
@@ -191,6 +201,66 @@ def score_variants(
         scores[v] = s
         seconds[v] = time.perf_counter() - t0
     return scores, seconds
+
+
+def score_network(
+    cloud: Points3,
+    test_points: Points3,
+    network: Any,
+    payload: dict[str, Any],
+    names: Sequence[str],
+    rng: np.random.Generator,
+    crop_radius_m: float | None = None,
+) -> Array:
+    """Score test points with a saliency network alone (the paper's m-PointNet++ detector).
+
+    Each test point's crop is the data set's: ``n_points`` random scene points within the crop
+    radius, minus the test point, centred on it (a crop with fewer points is padded by drawing
+    with repetition). The network's sigmoid output of an affordance is its score at every
+    orientation (the network predicts no orientation); affordances the network does not know
+    score 0.
+
+    Parameters
+    ----------
+    cloud : (n, 3) float64
+        Scene cloud, world frame, metres.
+    test_points : (m, 3) float64
+        Test points, world frame, metres.
+    network, payload
+        From :func:`afford_sim.io.project.saliency.read_model_file`.
+    names : sequence of str
+        ``"<Affordance>-<object>"`` of each score column.
+    rng : numpy.random.Generator
+        Draws the crops.
+    crop_radius_m : float, optional
+        Crop radius, metres: the data set's (``saliency dataset`` takes the library's largest);
+        0.806884 (the authors') by default.
+
+    Returns
+    -------
+    scores : (m, len(names), 8) float64
+    """
+    from scipy.spatial import cKDTree
+
+    from afford_sim.saliency.training import predict
+
+    n_pts = int(network.config.n_points)
+    radius = 0.806884 if crop_radius_m is None else float(crop_radius_m)
+    tree = cKDTree(cloud)
+    crops = np.zeros((len(test_points), n_pts, 3), dtype=np.float32)
+    for i, p in enumerate(test_points):
+        idx = np.asarray(tree.query_ball_point(p, radius), dtype=np.int64)
+        if len(idx) == 0:
+            continue
+        pick = rng.choice(idx, size=n_pts, replace=len(idx) < n_pts)
+        crops[i] = cloud[pick] - p
+    probs = predict(network, crops)
+    column = {f"{a}-{o}": k for k, (a, o) in enumerate(payload["names"])}
+    out = np.zeros((len(test_points), len(names), 8))
+    for j, name in enumerate(names):
+        if name in column:
+            out[:, j, :] = probs[:, column[name]][:, None]
+    return out
 
 
 def top_k_verdicts(
