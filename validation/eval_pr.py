@@ -63,7 +63,8 @@ VARIANTS: dict[str, AgglomerationConfig] = {
     "joint 1 cm": AgglomerationConfig(cell_m=0.01, layout="joint"),
     "joint 0.5 cm": AgglomerationConfig(cell_m=0.005, layout="joint"),
 }
-PAPER_AUC = {"agglomeration 1 cm": 0.3043, "agglomeration 0.5 cm": 0.5467, "iT-All 1 cm": 0.3102}
+PAPER_AUC = {"agglomeration 1 cm": 0.3043, "agglomeration 0.5 cm": 0.5467, "iT-All 1 cm": 0.3102,
+             "saliency 1 cm": 0.4588}
 
 
 # ------------------------------------------------------------------------------------------ core
@@ -208,10 +209,25 @@ def evaluate(
     gt_threshold: float = 0.5,
     precision_threshold: float = 0.7,
     log: Any = print,
+    prebuilt: dict[str, AgglomeratedDescriptor] | None = None,
 ) -> dict[str, Any]:
-    """Run the whole evaluation on (name, cloud) scenes; returns the JSON-ready result dict."""
+    """Run the whole evaluation on (name, cloud) scenes; returns the JSON-ready result dict.
+
+    ``prebuilt`` descriptors (the saliency descriptor) are scored beside the agglomerated
+    variants; they must hold the tensors' affordances in the same order.
+    """
     names = [f"{t.affordance}-{t.object_name}" for t in tensors]
     descs, reduction = _agglomerate_variants(tensors, variants, log)
+    for name, d in (prebuilt or {}).items():
+        if [f"{a}-{o}" for a, o in d.names] != names:
+            raise SystemExit(f"{name}: its affordances are not the library's, in its order")
+        n_in = next(iter(reduction.values()))["n_keypoints_in"] if reduction else 0
+        descs[name] = d
+        reduction[name] = {"n_keypoints_in": n_in, "n_cells": d.n_cells,
+                           "n_entries": len(d.weights) // d.n_orientations,
+                           "reduction": n_in / max(d.n_cells, 1), "agglomerate_s": 0.0}  # fmt: skip
+        log(f"{name}: {d.n_cells:,} cells per orientation (prebuilt)")
+    variants = {**variants, **dict.fromkeys(prebuilt or {}, AgglomerationConfig())}
     rng = np.random.default_rng(seed)
     gts, preds = [], {n: [] for n in variants}
     times = {k: 0.0 for k in ["single (all iTs)", *variants]}
@@ -292,6 +308,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--gt-threshold", type=float, default=0.5)
     ap.add_argument("--precision-threshold", type=float, default=0.7)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--saliency", type=Path, default=None, metavar="DESC.npz",
+                    help="also score this saliency descriptor (e.g. "
+                    "descriptors/saliency/saliency-1cm.npz), the paper's saliency rows")
     ap.add_argument("--out", type=Path, default=_ROOT / "validation" / "results")
     return ap
 
@@ -369,9 +388,15 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     t_start = time.perf_counter()
     tensors = [read_tensor(f) for f in files]
     scenes = _scenes(args)
+    prebuilt = {}
+    if args.saliency is not None:
+        from afford_sim.io.project.agglomerated import read_agglomerated
+
+        prebuilt["saliency 1 cm"] = read_agglomerated(args.saliency)
     res = evaluate(
         scenes, tensors, VARIANTS, n_test_points=args.test_points, seed=args.seed,
         gt_threshold=args.gt_threshold, precision_threshold=args.precision_threshold,
+        prebuilt=prebuilt,
     )  # fmt: skip
     res["config"] = config
     res["wall_s"] = time.perf_counter() - t_start
