@@ -157,7 +157,7 @@ def test_demo_with_a_built_descriptor_detects_at_its_threshold_and_says_which(
                  PointCloud(sample_surface(table, 150_000, np.random.default_rng(0)).points))
     summary = demo_run.run_demo(tmp_path / "out", scene=tmp_path / "table.ply", n_points=6,
                                 descriptor=SALIENCY, max_checks=2)  # fmt: skip
-    assert summary["threshold"] == 0.5 and "saliency" in summary["descriptor"]
+    assert list(summary["thresholds"].values()) == [0.5] and "saliency" in summary["descriptor"]
     doc = json.loads((tmp_path / "out" / "detections.json").read_text())
     assert "saliency" in doc["meta"]["descriptor"]
     assert all(d["score"] >= 0.5 for d in doc["detections"])
@@ -171,3 +171,20 @@ def test_demo_refuses_a_descriptor_that_is_not_one(
     code, _, err = run(capsys, "demo", "--out", tmp_path / "o", "--descriptor", bad)
     assert_one_line_error(code, err, str(bad))
     assert not (tmp_path / "o").exists()  # refused before any work
+
+
+def test_the_default_descriptors_take_each_kind_from_the_best_one() -> None:
+    """Place/Fill/Sit from the shipped saliency descriptor at 0.5, Hang from agglomeration at 0.7."""
+    from afford_sim.kinds import kind_of
+    from afford_sim.pipeline.detect import BEST_BY_KIND, best_descriptors, library_descriptor
+
+    parts = best_descriptors()
+    library = library_descriptor()
+    got = {(a, o): p for p in parts for a, o in p.descriptor.names}
+    assert sorted(got) == sorted(library.names)  # every affordance exactly once
+    for (a, _), part in got.items():
+        want = BEST_BY_KIND.get(kind_of(a).name, "agglomeration")
+        assert (part.descriptor.meta.get("kind") == "saliency") == (want == "saliency"), a
+        assert part.threshold == (0.5 if want == "saliency" else 0.7)
+    lib = Path(__file__).resolve().parents[1] / "descriptors" / "library"
+    assert [p.descriptor.n_affordances for p in best_descriptors(lib)] == [85]

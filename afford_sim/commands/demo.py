@@ -57,7 +57,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     )  # fmt: skip
     t = summary["timings_s"]
     print(f"afford-sim demo: what can I do here? {summary['scene']} (seed {summary['seed']})")
-    print(f"  descriptor: {summary['descriptor']}, threshold {summary['threshold']:g}")
+    thresholds = ", ".join(f"{t:g}" for t in summary["thresholds"].values())
+    print(f"  descriptor: {summary['descriptor']} (thresholds {thresholds})")
     for note in summary["notes"]:
         print(f"  note: {note}")
     rows = [(k, r) for k, r in summary["affordances"].items()]
@@ -99,9 +100,11 @@ def register(subparsers: Any) -> None:
     dm.add_argument("--scene", default=None, metavar="PATH",
                     help="a scan or mesh file instead of the default kitchen (e.g. kitchen5.ply)")
     dm.add_argument("--descriptor", default=None, metavar="DESC.npz",
-                    help="a built multi-affordance descriptor instead of the library "
-                    "agglomerated at 1 cm, e.g. descriptors/saliency/saliency-1cm.npz (the "
-                    "saliency descriptor; detection takes its own threshold, 0.5)")
+                    help="one built multi-affordance descriptor for every affordance, e.g. "
+                    "descriptors/saliency/saliency-1cm.npz (its own threshold: 0.5 for "
+                    "saliency); by default each kind comes from the descriptor the independent "
+                    "evaluation ranks best (saliency for Place/Fill/Sit, agglomeration at 1 cm "
+                    "for Hang)")
     dm.add_argument("--points", type=positive_int, default=800, metavar="N",
                     help="test points (800)")
     dm.add_argument("--per-affordance", type=positive_int, default=1, metavar="K",

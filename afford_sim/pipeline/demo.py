@@ -29,7 +29,6 @@ import numpy as np
 
 from afford_sim.errors import ConfigError, DependencyNotInstalled
 from afford_sim.pipeline.report import (
-    DEFAULT_DESCRIPTOR,
     DEMO_FILES,
     DemoRun,
     claim_out,
@@ -145,37 +144,36 @@ def _scene_stage(run: DemoRun, scene: str | Path | None, n_points: int, options:
 
 def _descriptor_stage(run: DemoRun, library: str | Path | None, descriptor: str | Path | None,
                       built: Any, say: Callable[[str], None]) -> None:  # fmt: skip
-    from afford_sim.pipeline.detect import descriptor_threshold, library_descriptor
+    from afford_sim.pipeline.detect import DescriptorPart, best_descriptors, descriptor_threshold
 
     t0 = time.perf_counter()
     if descriptor is None:
-        say(f"[2/5] descriptor: {DEFAULT_DESCRIPTOR}")
-        run.descriptor = desc = library_descriptor(library)
-        run.descriptor_label = DEFAULT_DESCRIPTOR
+        run.parts = best_descriptors(library)
     else:
-        run.descriptor = desc = built
-        kind = desc.meta.get("kind", "agglomerated")
-        run.descriptor_label = f"{descriptor} ({kind})"
-        say(f"[2/5] descriptor: {run.descriptor_label}")
-    run.threshold = descriptor_threshold(desc, str(descriptor or "the library's descriptor"))
+        kind = built.meta.get("kind", "agglomerated")
+        run.parts = [DescriptorPart(f"{descriptor} ({kind})", built,
+                                    descriptor_threshold(built, str(descriptor)))]  # fmt: skip
+    run.descriptor_label = "; ".join(p.label for p in run.parts)
+    say(f"[2/5] descriptor: {run.descriptor_label}"
+        + (" (each kind from the descriptor the independent evaluation ranks best for it)"
+           if descriptor is None and library is None else ""))  # fmt: skip
     run.timings["descriptor"] = time.perf_counter() - t0
-    say(f"      {desc.n_affordances} affordances x {desc.n_orientations} orientations, "
-        f"{desc.n_cells:,} cells, {len(desc.weights):,} entries; threshold "
-        f"{run.threshold:g}")  # fmt: skip
+    for p in run.parts:
+        d = p.descriptor
+        say(f"      {p.label}: {d.n_affordances} affordances x {d.n_orientations} orientations, "
+            f"{d.n_cells:,} cells, {len(d.weights):,} entries; threshold {p.threshold:g}")
 
 
 def _detect_stage(run: DemoRun, say: Callable[[str], None], progress: ProgressFactory,
                   gpu: str | None) -> None:  # fmt: skip
-    from afford_sim.descriptors.multi_detection import MultiDetectionConfig
-    from afford_sim.pipeline.detect import detect
+    from afford_sim.pipeline.detect import detect_parts
 
     n = len(run.scene.test_points)
     where = f" on {gpu}" if gpu else ""
     say(f"[3/5] detecting every affordance at {n} test points{where}")
-    update, close = progress(n, "detect")
+    update, close = progress(n * len(run.parts), "detect")
     try:
-        config = MultiDetectionConfig(method="compiled", threshold=run.threshold)
-        run.result = detect(run.prepared, run.descriptor, config, progress=update, gpu=gpu)
+        run.result = detect_parts(run.prepared, run.parts, progress=update, gpu=gpu)
     finally:
         close()
     run.timings["detect"] = run.result.stats["score_time_s"]

@@ -34,13 +34,48 @@ if TYPE_CHECKING:
     from afford_sim.pipeline.scene import ObservedScene
 
 __all__ = [
+    "BEST_BY_KIND",
+    "DescriptorPart",
     "PreparedScene",
+    "best_descriptors",
     "choose_checks",
+    "descriptor_threshold",
     "detect",
     "detect_multi",
+    "detect_parts",
     "library_descriptor",
     "prepare",
 ]
+
+BEST_BY_KIND = {"Place": "saliency", "Fill": "saliency", "Sit": "saliency",
+                "Hang": "agglomeration"}  # fmt: skip
+"""Which shipped descriptor detects each kind by default: the better of the two in the
+independent evaluation (``python validation/eval_detection.py --quick``, ``validation/RESULTS.md``
+section "Saliency"): the saliency descriptor for Place (AP 0.92 dev / 0.91 held out against 0.83 /
+0.80 for agglomeration at 1 cm), Sit, and Fill (a tie); agglomeration at 1 cm for Hang (0.44 /
+0.28 against 0.19 / 0.23), in its joint grid (the same AP within 0.08 on 5 positives, twice as
+fast). Kinds not listed come from agglomeration."""
+SALIENCY_FILE = "saliency/saliency-1cm.npz"
+"""The shipped saliency descriptor, relative to the shipped ``descriptors/`` folder."""
+
+
+@dataclass(frozen=True)
+class DescriptorPart:
+    """One descriptor of a detection run, its threshold and what it is.
+
+    Attributes
+    ----------
+    label : str
+        What it is, for reports (``"saliency descriptor (Place, Fill, Sit)"``).
+    descriptor : AgglomeratedDescriptor
+        Its affordances are detected with it alone.
+    threshold : float
+        Its acceptance threshold (0.5 saliency, 0.7 agglomeration).
+    """
+
+    label: str
+    descriptor: AgglomeratedDescriptor
+    threshold: float
 
 
 @dataclass
@@ -229,6 +264,95 @@ def detect_multi(
     result.stats["score_time_s"] = elapsed
     result.stats["test_points_per_s"] = len(scores) / elapsed if elapsed > 0 else float("inf")
     return result
+
+
+def best_descriptors(library: str | Path | None = None) -> list[DescriptorPart]:
+    """Return the default descriptors: each kind from the one the evaluation ranks best.
+
+    With the shipped library, :data:`BEST_BY_KIND`: the shipped saliency descriptor's Place,
+    Fill and Sit affordances (threshold 0.5) and the library agglomerated at 1 cm (joint grid)
+    for Hang and any other kind (0.7). With another ``library`` (the saliency descriptor was
+    built from the shipped one), that library agglomerated, alone.
+
+    Raises
+    ------
+    InputFileError
+        A library folder without descriptors, or a broken install without the saliency file.
+    """
+    from afford_sim.descriptors.agglomeration import select_affordances
+    from afford_sim.io.project.agglomerated import read_agglomerated
+    from afford_sim.resources import data_folder
+
+    agglomerated = library_descriptor(library)
+    if library is not None:
+        return [DescriptorPart("the library agglomerated at 1 cm (joint grid)", agglomerated,
+                               descriptor_threshold(agglomerated, str(library)))]  # fmt: skip
+    path = data_folder("descriptors") / SALIENCY_FILE
+    saliency = read_agglomerated(path)
+    if sorted(saliency.names) != sorted(agglomerated.names):
+        raise InputFileError(
+            f"{path}: its affordances are not the shipped library's; rebuild it "
+            "(descriptors/saliency/README.md)",
+            path=str(path),
+        )
+
+    def best(name: tuple[str, str]) -> str:
+        return BEST_BY_KIND.get(kind_of(name[0]).name, "agglomeration")
+
+    sal = [n for n in saliency.names if best(n) == "saliency"]
+    agg = [n for n in agglomerated.names if best(n) != "saliency"]
+    parts = []
+    if sal:
+        kinds = ", ".join(sorted({kind_of(a).name for a, _ in sal}))
+        parts.append(DescriptorPart(f"saliency descriptor ({kinds})",
+                                    select_affordances(saliency, sal),
+                                    descriptor_threshold(saliency, str(path))))  # fmt: skip
+    if agg:
+        kinds = ", ".join(sorted({kind_of(a).name for a, _ in agg}))
+        parts.append(DescriptorPart(f"library agglomerated at 1 cm, joint grid ({kinds})",
+                                    select_affordances(agglomerated, agg),
+                                    descriptor_threshold(agglomerated, "the library")))  # fmt: skip
+    return parts
+
+
+def detect_parts(
+    prepared: PreparedScene,
+    parts: Sequence[DescriptorPart],
+    *,
+    method: str = "compiled",
+    progress: Callable[[int], None] | None = None,
+    gpu: str | None = None,
+) -> DetectionResult:
+    """Detect with several descriptors, each at its own threshold, as one result.
+
+    Each part scores its own affordances at every test point (:func:`detect`); the detections
+    are merged by descending score, the score arrays stacked along the affordance axis in the
+    parts' order, the timings summed. ``progress`` sees each test point once per part.
+    """
+    import numpy as np
+
+    from afford_sim.descriptors.detection import DetectionResult
+    from afford_sim.descriptors.multi_detection import MultiDetectionConfig
+
+    if not parts:
+        raise InputFileError("parts: expected at least one descriptor, found none")
+    results = [detect(prepared, p.descriptor, MultiDetectionConfig(method=method,
+                      threshold=p.threshold), progress=progress, gpu=gpu)
+               for p in parts]  # fmt: skip
+    detections = sorted((d for r in results for d in r.detections), key=lambda d: -d.score)
+    stats: dict[str, float] = {}
+    for r in results:
+        for k, v in r.stats.items():
+            if k.endswith("_s") or k.startswith("n_rejected") or k == "n_detections":
+                stats[k] = stats.get(k, 0.0) + v
+            else:
+                stats.setdefault(k, v)
+    elapsed = stats.get("score_time_s", 0.0)
+    n = len(results[0].test_points)
+    stats["test_points_per_s"] = n / elapsed if elapsed > 0 else float("inf")
+    scores = np.concatenate([r.scores for r in results], axis=1)
+    return DetectionResult(test_points=results[0].test_points, scores=scores,
+                           detections=detections, stats=stats)  # fmt: skip
 
 
 def choose_checks(

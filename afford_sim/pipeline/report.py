@@ -18,9 +18,8 @@ from afford_sim._version import __version__
 from afford_sim.errors import InputFileError
 
 if TYPE_CHECKING:
-    from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
     from afford_sim.descriptors.detection import Detection, DetectionResult
-    from afford_sim.pipeline.detect import PreparedScene
+    from afford_sim.pipeline.detect import DescriptorPart, PreparedScene
     from afford_sim.pipeline.scene import ObservedScene
     from afford_sim.pipeline.verify import Verdict
 
@@ -31,12 +30,6 @@ DEMO_FILES = ("detections.json", "verdicts.json", "demo.rrd", "demo.png", "summa
 _MARKER = ".afford-sim-demo"
 
 
-DEFAULT_DESCRIPTOR = "descriptors/library agglomerated at 1 cm (joint grid)"
-"""The demo's descriptor unless ``--descriptor`` names another: the best variant of the
-independent evaluation (``validation/eval_detection.py``, ``validation/RESULTS.md``) that scores
-in seconds."""
-
-
 @dataclass
 class DemoRun:
     """Everything one demo run produced, stage by stage (filled in as the stages run)."""
@@ -45,7 +38,9 @@ class DemoRun:
     seed: int
     rng: np.random.Generator
     prepared: PreparedScene = field(init=False)
-    descriptor: AgglomeratedDescriptor = field(init=False)
+    parts: list[DescriptorPart] = field(default_factory=list)
+    """The descriptors detection ran with (:func:`~afford_sim.pipeline.detect.best_descriptors`
+    by default: each affordance kind from the one the independent evaluation ranks best)."""
     result: DetectionResult = field(init=False)
     chosen: list[int] = field(default_factory=list)
     verdicts: list[Verdict] = field(default_factory=list)
@@ -53,9 +48,17 @@ class DemoRun:
     device: str = "cpu"
     """Where detection scored: ``"cpu"`` (compiled) or the torch device of the GPU path."""
     descriptor_label: str = ""
-    """What the descriptor is (recorded in ``detections.json`` and ``summary.json``)."""
-    threshold: float = 0.7
-    """Acceptance threshold detection ran with (the descriptor's own)."""
+    """What the descriptors are (recorded in ``detections.json`` and ``summary.json``)."""
+
+    @property
+    def n_affordances(self) -> int:
+        """Affordances detected, over all descriptors."""
+        return sum(p.descriptor.n_affordances for p in self.parts)
+
+    @property
+    def thresholds(self) -> dict[str, float]:
+        """Each descriptor's acceptance threshold, by label."""
+        return {p.label: p.threshold for p in self.parts}
 
     @property
     def scene(self) -> ObservedScene:
@@ -106,8 +109,8 @@ def write_demo_files(run: DemoRun) -> dict[str, Any]:
     out, scene, detections = run.out, run.scene, run.result.detections
     meta: dict[str, Any] = {
         "scene": scene.label,
-        "descriptor": run.descriptor_label or DEFAULT_DESCRIPTOR,
-        "threshold": run.threshold,
+        "descriptor": run.descriptor_label,
+        "thresholds": run.thresholds,
         "seed": run.seed, "units": "m", "afford_sim_version": __version__,
         "pose_convention": "T_world_object, 4x4 row-major, column vectors",
     }  # fmt: skip
@@ -203,9 +206,9 @@ def _summary(run: DemoRun, entries: list[dict[str, Any]]) -> dict[str, Any]:
         "scene": scene.label,
         "notes": scene.notes,
         "n_test_points": len(scene.test_points),
-        "n_affordances": run.descriptor.n_affordances,
-        "descriptor": run.descriptor_label or DEFAULT_DESCRIPTOR,
-        "threshold": run.threshold,
+        "n_affordances": run.n_affordances,
+        "descriptor": run.descriptor_label,
+        "thresholds": run.thresholds,
         "n_detections": len(result.detections),
         "n_checked": len(entries),
         "n_stable": sum(e["verdict"] == "stable" for e in entries),
