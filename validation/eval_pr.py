@@ -223,9 +223,10 @@ def evaluate(
             raise SystemExit(f"{name}: its affordances are not the library's, in its order")
         n_in = next(iter(reduction.values()))["n_keypoints_in"] if reduction else 0
         descs[name] = d
-        reduction[name] = {"n_keypoints_in": n_in, "n_cells": len(d.counts),
-                           "n_entries": len(d.weights),
-                           "reduction": n_in / max(len(d.counts), 1), "agglomerate_s": 0.0}  # fmt: skip
+        n_cells = len(d.counts)  # all orientation blocks, as agglomeration's meta counts them
+        reduction[name] = {"n_keypoints_in": n_in, "n_cells": n_cells,
+                           "n_entries": len(d.weights), "reduction": n_in / max(n_cells, 1),
+                           "agglomerate_s": 0.0}  # fmt: skip
         log(f"{name}: {d.n_cells:,} cells per orientation (prebuilt)")
     variants = {**variants, **dict.fromkeys(prebuilt or {}, AgglomerationConfig())}
     rng = np.random.default_rng(seed)
