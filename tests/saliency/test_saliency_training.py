@@ -138,8 +138,8 @@ def test_balanced_loss_weighs_positives_by_the_given_ratio() -> None:
     s = torch.sigmoid(logits)
     expected = -(w * labels * torch.log(s) + (1 - labels) * torch.log(1 - s)).mean()
     got = saliency_loss(net, logits, labels, 0.0, pos_weight=w)
-    assert float(got) == pytest.approx(float(expected), rel=1e-6)
-    assert float(saliency_loss(net, logits, labels, 0.0)) < float(got)
+    assert float(got.detach()) == pytest.approx(float(expected), rel=1e-6)
+    assert float(saliency_loss(net, logits, labels, 0.0).detach()) < float(got.detach())
 
 
 def test_balanced_training_differs_and_is_still_deterministic(rng: np.random.Generator) -> None:
