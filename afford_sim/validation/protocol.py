@@ -39,6 +39,7 @@ from typing import Protocol
 import numpy as np
 
 from afford_sim._typing import Array, Points3, Pose, Vector3
+from afford_sim.geometry.symmetry import symmetric_angle
 from afford_sim.kinds import CheckableKind
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.criteria import (
@@ -139,13 +140,7 @@ def motion(T_a: Pose, T_b: Pose) -> tuple[float, float]:
     if not np.all(np.isfinite(T_b)):
         return float("nan"), float("nan")
     dt = float(np.linalg.norm(T_b[:3, 3] - T_a[:3, 3]))
-    return dt, _rotation(T_a, T_b)
-
-
-def _rotation(T_a: Pose, T_b: Pose) -> float:
-    r = T_a[:3, :3].T @ T_b[:3, :3]
-    sin = 0.5 * float(np.linalg.norm([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]))
-    return float(np.arctan2(sin, 0.5 * (np.trace(r) - 1.0)))  # exact near 0, unlike arccos
+    return dt, symmetric_angle(T_a, T_b)  # the full angle: no symmetry axes given
 
 
 def settled_error(
@@ -164,8 +159,6 @@ def settled_error(
     MSSD): a nail rolled about its shank or a can turned about its axis lies as predicted.
     (A deviation from the plain angle of the earlier protocol.)
     """
-    from afford_sim.geometry.symmetry import symmetric_angle
-
     if not np.all(np.isfinite(T_settled)):
         return float("nan"), float("nan")
     d = T_settled[:3, 3] - T_predicted[:3, 3]
