@@ -158,9 +158,10 @@ def evaluate(
     all_scores, all_verdicts, rows = [], [], []
     for scene in scenes:
         t0 = time.perf_counter()
-        sc, dt = score_variants(scene, detectors, variants, rng)
+        poses: dict[str, np.ndarray] = {}
+        sc, dt = score_variants(scene, detectors, variants, rng, poses=poses)
         t1 = time.perf_counter()
-        all_verdicts.append(top_k_verdicts(scene, sc, detectors, physics_k))
+        all_verdicts.append(top_k_verdicts(scene, sc, detectors, physics_k, poses=poses))
         all_scores.append(sc)
         rows.append({"scene": scene.name, "kind": scene.kind, "split": scene.split,
                      "n_points": len(scene.cloud), "n_test_points": len(scene.test_points),

@@ -191,7 +191,9 @@ def icp_scores(
     crop_radius_m: float,
     config: IcpConfig | None = None,
     rng: np.random.Generator | None = None,
-) -> Array:
+    *,
+    return_poses: bool = False,
+) -> Array | tuple[Array, Array]:
     """Score test points by the inlier fraction of the best-aligned example (ICP baseline).
 
     This is our reading of the paper's "score of the best ICP alignment between the example and
@@ -217,11 +219,17 @@ def icp_scores(
         ICP parameters; ``None`` means ``IcpConfig()``.
     rng : numpy.random.Generator, optional
         Source of randomness for the subsampling; ``None`` means ``default_rng()``.
+    return_poses : bool
+        Also return the alignment each score came from (what a physics check of an ICP
+        detection must drop: the pose that scored, not a new alignment with another subsample).
 
     Returns
     -------
     scores : (k, n_orientations) float64
         Inlier fraction in ``[0, 1]`` per test point and initial orientation.
+    T_scene_anchor : (k, n_orientations, 4, 4) float64
+        Only with ``return_poses``: the aligned anchor pose per test point and orientation,
+        world frame (the initial pose where the crop is empty).
 
     Raises
     ------
@@ -243,14 +251,14 @@ def icp_scores(
         example = example[np.sort(rng.choice(len(example), config.max_points, replace=False))]
     rotations = yaw_matrices(config.n_orientations)
     scores = np.zeros((len(tests), config.n_orientations), dtype=np.float64)
+    poses = np.tile(np.eye(4), (len(tests), config.n_orientations, 1, 1))
+    poses[:, :, :3, :3] = rotations[None]
+    poses[:, :, :3, 3] = tests[:, None]
     for i, p in enumerate(tests):
         crop = scene.points[scene.crop_indices(p, crop_radius_m)]
         if len(crop) == 0:
             continue
         tree = cKDTree(crop)
-        for o, rot in enumerate(rotations):
-            T_scene_anchor = np.eye(4)
-            T_scene_anchor[:3, :3] = rot
-            T_scene_anchor[:3, 3] = p
-            _, _, scores[i, o] = _icp(example, tree, T_scene_anchor, crop_radius_m, config)
-    return scores
+        for o in range(config.n_orientations):
+            poses[i, o], _, scores[i, o] = _icp(example, tree, poses[i, o], crop_radius_m, config)
+    return (scores, poses) if return_poses else scores

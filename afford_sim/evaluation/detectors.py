@@ -136,6 +136,8 @@ def score_variants(
     detectors: DetectorSet,
     variants: Sequence[str],
     rng: np.random.Generator,
+    *,
+    poses: dict[str, Array] | None = None,
 ) -> tuple[dict[str, Array], dict[str, float]]:
     """Score the scene's test points with every variant.
 
@@ -149,6 +151,10 @@ def score_variants(
         Variant names (module docstring).
     rng : numpy.random.Generator
         Source of the random baseline and of ICP's example subsampling.
+    poses : dict, optional
+        Filled with the object poses of variants whose pose is not the single descriptor's:
+        ``poses["icp"]``, (m, n_affordances, 8, 4, 4) float64 ``T_world_object``, the alignment
+        behind each ICP score (for :func:`top_k_verdicts`).
 
     Returns
     -------
@@ -187,8 +193,12 @@ def score_variants(
                 s[:, active] = score_single(index, scene.test_points, tensors)
             else:
                 examples = [detectors.examples[j] for j in active]
-                s[:, active] = score_icp(detectors.icp_index(scene.cloud), scene.test_points,
-                                         examples, tensors, detectors.icp, rng)  # fmt: skip
+                s[:, active], T = score_icp(detectors.icp_index(scene.cloud), scene.test_points,
+                                            examples, tensors, detectors.icp, rng,
+                                            return_poses=True)  # fmt: skip
+                if poses is not None:
+                    poses[v] = np.tile(np.eye(4), (m, n_aff, 8, 1, 1))
+                    poses[v][:, active] = T
         elif v in detectors.networks:
             network, payload = detectors.networks[v]
             radius = max(t.crop_radius_m for t in detectors.tensors)  # the data set's crops
@@ -270,12 +280,15 @@ def top_k_verdicts(
     k: int,
     *,
     threads: int = 2,
+    poses: dict[str, Array] | None = None,
 ) -> dict[str, dict[str, list[str]]]:
     """Physics verdicts of each variant's ``k`` best detections per Place/Hang/Fill affordance.
 
     A detection is a test point at its best orientation; its pose is the single descriptor's
     ``T_world_object`` there (orientation 0 for the orientation-free baselines) or, for
-    ``"icp"``, the ICP alignment. Equal poses are validated once.
+    ``"icp"``, the ICP alignment that scored it (``poses["icp"]`` from :func:`score_variants`;
+    without it the alignment is run again on the whole example). Equal poses are validated
+    once.
 
     Parameters
     ----------
@@ -288,6 +301,8 @@ def top_k_verdicts(
         Detections per (variant, affordance); 0 validates nothing.
     threads : int
         Threads of the batch validator.
+    poses : dict of str to (m, n_affordances, n_o, 4, 4) float64, optional
+        ``T_world_object`` of each detection for the variants whose pose is their own (ICP).
 
     Returns
     -------
@@ -304,7 +319,8 @@ def top_k_verdicts(
         return out
     engine = make_engine("mujoco")
     collision = CollisionScene(pieces=scene.pieces)
-    index = detectors.icp_index(scene.cloud) if "icp" in scores else None
+    poses = poses or {}
+    index = detectors.icp_index(scene.cloud) if "icp" in scores and "icp" not in poses else None
     for j, name in enumerate(detectors.names):
         if name.split("-", 1)[0] not in CHECKABLE_KINDS or name not in scene.labels:
             continue
@@ -318,7 +334,9 @@ def top_k_verdicts(
                 key = ("icp" if v == "icp" else "it", i, int(orient[i]))
                 if key not in jobs:
                     p = scene.test_points[i]
-                    if v == "icp":
+                    if v in poses:
+                        jobs[key] = poses[v][i, j, key[2]]
+                    elif v == "icp":
                         assert index is not None
                         jobs[key] = icp_pose(index, p, key[2], detectors.examples[j], tensor,
                                              detectors.icp)  # fmt: skip

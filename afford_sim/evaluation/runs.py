@@ -118,9 +118,10 @@ def evaluate_scene(params: Mapping[str, Any], shared: EvalShared, group: Any) ->
     t0 = time.perf_counter()
     scene, rng = _scene(params, shared)
     t1 = time.perf_counter()
-    scores, dt = score_variants(scene, shared.detectors, list(shared.variants), rng)
+    poses: dict[str, np.ndarray] = {}
+    scores, dt = score_variants(scene, shared.detectors, list(shared.variants), rng, poses=poses)
     t2 = time.perf_counter()
-    verdicts = top_k_verdicts(scene, scores, shared.detectors, shared.physics_k)
+    verdicts = top_k_verdicts(scene, scores, shared.detectors, shared.physics_k, poses=poses)
     arrays = {f"score/{v}": s.max(axis=2, keepdims=True) for v, s in scores.items()}
     arrays.update({f"label/{n}": lab for n, lab in scene.labels.items()})
     pos = {n: int(lab.sum()) for n, lab in scene.labels.items()}

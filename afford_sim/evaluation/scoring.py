@@ -113,7 +113,9 @@ def score_icp(
     tensors: Sequence[InteractionTensor],
     config: IcpConfig,
     rng: np.random.Generator,
-) -> Array:
+    *,
+    return_poses: bool = False,
+) -> Array | tuple[Array, Array]:
     """Score the ICP baseline of each affordance at the test points.
 
     Parameters
@@ -130,16 +132,24 @@ def score_icp(
         ICP parameters.
     rng : numpy.random.Generator
         Source of the example subsampling.
+    return_poses : bool
+        Also return the object pose of every score: the alignment that scored it.
 
     Returns
     -------
     scores : (n, n_affordances, config.n_orientations) float64
         Inlier fractions in [0, 1].
+    T_world_object : (n, n_affordances, config.n_orientations, 4, 4) float64
+        Only with ``return_poses``: the aligned anchor composed with each descriptor's
+        ``T_anchor_object``.
     """
     out = np.zeros((len(points), len(tensors), config.n_orientations))
+    poses = np.zeros((len(points), len(tensors), config.n_orientations, 4, 4))
     for j, (example, tensor) in enumerate(zip(examples, tensors, strict=True)):
-        out[:, j] = icp_scores(index, points, example, tensor.crop_radius_m, config, rng)
-    return out
+        out[:, j], T = icp_scores(index, points, example, tensor.crop_radius_m, config, rng,
+                                  return_poses=True)  # fmt: skip
+        poses[:, j] = T @ tensor.T_anchor_object
+    return (out, poses) if return_poses else out
 
 
 def icp_pose(

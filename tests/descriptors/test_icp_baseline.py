@@ -101,3 +101,25 @@ def test_icp_scores_seeded_determinism_and_empty() -> None:
     np.testing.assert_array_equal(far, np.zeros((1, 8)))
     with pytest.raises(ConfigError, match="crop_radius_m"):
         icp_scores(index, tests, example, 0.0, cfg, None)
+
+
+def test_icp_scores_return_the_alignment_that_scored() -> None:
+    """The poses are where the example lands: a scene moved by a known motion is recovered."""
+    rng = np.random.default_rng(3)
+    points = _table_scene(rng)
+    example = _example(points, np.zeros(3))
+    T_true = make_pose(rpy_matrix(0.0, 0.0, 0.06), np.array([0.012, -0.009, 0.0]))
+    moved = transform_points(T_true, points)
+    tests = np.array([[0.0, 0.0, 0.0], [5.0, 5.0, 5.0]])  # the second has an empty crop
+    cfg = IcpConfig(max_points=400)
+    plain = icp_scores(SceneIndex(moved), tests, example, RADIUS_M, cfg, np.random.default_rng(4))
+    scores, poses = icp_scores(SceneIndex(moved), tests, example, RADIUS_M, cfg,
+                               np.random.default_rng(4), return_poses=True)  # fmt: skip
+    np.testing.assert_array_equal(scores, plain)
+    assert poses.shape == (2, 8, 4, 4)
+    assert scores[0, 0] > 0.95
+    assert np.linalg.norm(poses[0, 0, :3, 3] - T_true[:3, 3]) < 2e-3
+    assert np.degrees(rotation_angle(poses[0, 0, :3, :3].T @ T_true[:3, :3])) < 1.0
+    # no crop: the initial pose, yaw o * 45 deg at the test point
+    assert np.allclose(poses[1, 2, :3, 3], tests[1])
+    assert np.isclose(np.degrees(rotation_angle(poses[1, 2, :3, :3])), 90.0)
