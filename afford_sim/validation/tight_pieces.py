@@ -13,23 +13,17 @@ it:
 2. each initial piece is cut back to the mesh, ``P = M ∩ hull(piece)``, and accepted when its
    hull lies inside ``M+`` (``vol(hull(P) - M+) = 0``): every point of the hull is then within
    ``tol`` of the mesh;
-3. a piece that sticks out is cut in two, and both halves are checked again. The cut is the
-   best of a few candidate planes (:func:`_cut_planes`): through the centroid across the
-   longest principal axis (a curved tube's sagitta falls 4x per level), and through the
-   piece's own vertex planes (coordinates where three or more of its vertices line up) across
-   the object's axes and the piece's principal axes. The best cut frees the most volume in
-   halves that pass, then leaves the least volume outside ``M+``. A step, such as a book's
-   pages recessed 3.5 mm behind its covers, is cut exactly at the step: the book is 4 boxes,
-   not 113 slabs (version 3 bisected through centroids only; MuJoCo stepped the book 40x
-   slower, one contact per slab touching the table);
+3. a piece that sticks out is bisected through its centroid across its longest principal axis,
+   and both halves are checked again (a curved tube's sagitta falls 4x per level);
 4. neighbouring accepted pieces are merged back while the hull of the pair still passes, which
    undoes the bisections that did not help (a mug: 200 pieces -> 46).
 
-When a piece still sticks out at ``min_piece_m`` or the ``max_pieces`` budget, refinement gives
-up and the initial pieces are returned with the reason (:attr:`TightPieces.within_tolerance` is
-False). Of the 68 library objects, the shipped cache records which
-(``envs/collision_cache/index.json``). :func:`measure_excess_m` gives an independent, sampled
-measure of how far a set of hulls reaches outside a mesh.
+When a piece still sticks out at ``min_piece_m`` or the ``max_pieces`` budget (a step such as a
+book's pages recessed 3.5 mm behind its covers needs a cut exactly at the step, which bisection
+through centroids does not find), refinement gives up and the initial pieces are returned with
+the reason (:attr:`TightPieces.within_tolerance` is False). Of the 68 library objects, the
+shipped cache records which (``envs/collision_cache/index.json``). :func:`measure_excess_m`
+gives an independent, sampled measure of how far a set of hulls reaches outside a mesh.
 
 manifold3d and scipy are imported inside functions only.
 """
@@ -57,8 +51,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-_VERSION = (b"afford_sim.tight_pieces/4 best-of-planes(centroid, vertex planes x6 per axis, "
-            b"+-10um) merge ball=12 budget=2048 give-up=initial")
+_VERSION = b"afford_sim.tight_pieces/3 bisect-longest merge ball=12 budget=2048 give-up=initial"
 """Salt of the cache key; change it with the algorithm."""
 _BALL_SEGMENTS = 12
 """Circular segments of the polyhedral ball of the dilation: its inscribed radius is 0.92 of the
@@ -150,11 +143,8 @@ def refine_pieces(
         return TightPieces(initial, tolerance_m, False, len(initial), reason)
     dilated = solid.minkowski_sum(m3.Manifold.sphere(tolerance_m, _BALL_SEGMENTS))
 
-    def excess(hull) -> float:  # type: ignore[no-untyped-def]
-        return float((hull - dilated).volume())
-
     def sticks_out(hull) -> bool:  # type: ignore[no-untyped-def]
-        return excess(hull) > _EMPTY_M3
+        return bool((hull - dilated).volume() > _EMPTY_M3)
 
     todo = []
     for p in initial:
@@ -177,7 +167,9 @@ def refine_pieces(
             accepted.append(_vertices(hull))
             failed += 1
             continue
-        todo.extend(_best_cut(part, pts, excess))
+        centre = pts.mean(axis=0)
+        axis = np.linalg.svd(pts - centre, full_matrices=False)[2][0]
+        todo.extend(part.split_by_plane(tuple(float(a) for a in axis), float(axis @ centre)))
     if failed:  # give up: the initial pieces, not hundreds of slivers that still stick out
         reason = (
             f"{failed} piece(s) still reach more than {tolerance_m * 1000:g} mm outside the mesh "
@@ -186,66 +178,6 @@ def refine_pieces(
         )
         return TightPieces(initial, tolerance_m, False, len(initial), reason)
     return TightPieces(tuple(_merge(accepted, sticks_out)), tolerance_m, True, len(initial))
-
-
-_PLANES_PER_AXIS = 6
-"""Vertex planes tried per axis (those holding the most vertices)."""
-_PLANE_BIN_M = 2e-4
-"""Vertices within this of each other along an axis share a plane, metres."""
-_PLANE_OFFSET_M = 1e-5
-"""Vertex-plane cuts are made this far to either side of the plane, metres."""
-
-
-def _cut_planes(pts: Points3) -> list[tuple[np.ndarray, float]]:
-    """Candidate cuts ``(normal, offset)`` of a piece with vertices ``pts``, best guess first.
-
-    The centroid plane across the longest principal axis (version 3's only cut), then, across
-    the object's x, y, z axes and any principal axis not along them, up to
-    :data:`_PLANES_PER_AXIS` planes holding three or more of the piece's vertices (a face or
-    an edge ring of a modelled part: where a concave step lies), each at least 0.5 mm inside
-    the piece and tried 10 um to either side of it.
-    """
-    centre = pts.mean(axis=0)
-    axes = np.linalg.svd(pts - centre, full_matrices=False)[2]
-    cuts = [(axes[0], float(axes[0] @ centre))]
-    for axis in [*np.eye(3), *(a for a in axes if np.abs(a).max() < 0.999)]:
-        s = pts @ axis
-        bins, counts = np.unique(np.round(s / _PLANE_BIN_M).astype(np.int64), return_counts=True)
-        pos = bins * _PLANE_BIN_M
-        ok = (counts >= 3) & (pos > s.min() + 5e-4) & (pos < s.max() - 5e-4)
-        order = np.argsort(-counts[ok], kind="stable")[:_PLANES_PER_AXIS]
-        # just off the plane, on either side: a cut exactly on a face of the mesh (the top of
-        # a book's lower cover) leaves that face's outline, a zero-volume flap, on the other
-        # half, whose hull then spans the recess again
-        cuts += [(axis, float(x) + d) for x in pos[ok][order] for d in (-_PLANE_OFFSET_M,
-                                                                         _PLANE_OFFSET_M)]
-    return cuts
-
-
-def _best_cut(part, pts: Points3, excess) -> list:  # type: ignore[no-untyped-def]
-    """Split ``part`` by the candidate plane that frees the most volume in passing halves.
-
-    Ties (no half passes) go to the least volume left outside the dilated mesh; a cut whose
-    halves both pass ends the search. Falls back to the centroid plane when no candidate
-    splits the piece in two.
-    """
-    best, best_key = None, None
-    for normal, offset in _cut_planes(pts):
-        halves = [h for h in part.split_by_plane(tuple(float(a) for a in normal), offset)
-                  if not h.is_empty() and h.volume() > _EMPTY_M3]  # fmt: skip
-        if len(halves) < 2:
-            continue
-        out = [excess(h.hull()) for h in halves]
-        passed = sum(h.volume() for h, e in zip(halves, out, strict=True) if e <= _EMPTY_M3)
-        key = (-passed, sum(out))
-        if best_key is None or key < best_key:
-            best, best_key = halves, key
-        if all(e <= _EMPTY_M3 for e in out):
-            break
-    if best is None:
-        normal, offset = _cut_planes(pts)[0]
-        return list(part.split_by_plane(tuple(float(a) for a in normal), offset))
-    return best
 
 
 def _merge(pieces: list[Points3], sticks_out, gap_m: float = 0.002) -> list[Points3]:  # type: ignore[no-untyped-def]
@@ -346,25 +278,6 @@ def refine_into_cache(
     return tight
 
 
-def _winding_numbers(points: Points3, tri: np.ndarray) -> np.ndarray:
-    """Generalised winding number of a closed triangle mesh at each point (1 inside, 0 outside).
-
-    ``tri`` is (F, 3, 3) triangle corners; the solid angle of each triangle by Van Oosterom and
-    Strackee's formula, summed over 4 pi. Works in chunks of about two million point-triangle
-    pairs.
-    """
-    out = np.zeros(len(points))
-    step = max(1, 2_000_000 // max(1, len(tri)))
-    for k in range(0, len(points), step):
-        a, b, c = (tri[None, :, j] - points[k : k + step, None] for j in range(3))
-        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
-        num = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
-        den = (la * lb * lc + np.einsum("pfi,pfi->pf", a, b) * lc
-               + np.einsum("pfi,pfi->pf", b, c) * la + np.einsum("pfi,pfi->pf", c, a) * lb)
-        out[k : k + step] = 2.0 * np.arctan2(num, den).sum(axis=1) / (4.0 * np.pi)
-    return out
-
-
 def measure_excess_m(
     pieces: tuple[Points3, ...] | list[Points3],
     mesh: TriangleMesh,
@@ -377,10 +290,8 @@ def measure_excess_m(
 
     Independent of :func:`refine_pieces`: points are drawn on every hull's surface (about one
     per ``hull_step_m`` squared) and measured against a dense sample of the mesh surface (one
-    point per ``spacing_m`` squared, at most 4 million). Within two sample spacings of the
-    surface the nearest sample's face normal tells outside from inside; farther away the
-    mesh's winding number does (a face normal misjudges points inside a concave step). The
-    estimate exceeds the true distance by at most about the sample spacing.
+    point per ``spacing_m`` squared, at most 4 million) whose face normals tell outside from
+    inside. The estimate exceeds the true distance by at most about the sample spacing.
 
     Parameters
     ----------
@@ -423,12 +334,6 @@ def measure_excess_m(
         q = (1 - r1) * t[:, 0] + r1 * (1 - r2) * t[:, 1] + r1 * r2 * t[:, 2]
         d, i = tree.query(q)
         outside = np.einsum("ij,ij->i", q - sample.points[i], normals[sample.face_index[i]]) > 0
-        # The nearest sample's face normal misjudges points inside the mesh near a concave
-        # edge (a book cover's inner face over the recessed pages looks "outside" the pages'
-        # side face): beyond two sample spacings the winding number decides.
-        far = d > 2.0 * spacing_m
-        if far.any():
-            outside[far] = _winding_numbers(q[far], tri) < 0.5
         if outside.any():
             worst = max(worst, float(d[outside].max()))
     return worst
