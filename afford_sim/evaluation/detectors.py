@@ -331,7 +331,8 @@ def top_k_verdicts(
             best, orient = s[:, j].max(axis=1), s[:, j].argmax(axis=1)
             keys = []
             for i in np.argsort(-best, kind="stable")[:k].tolist():
-                key = ("icp" if v == "icp" else "it", i, int(orient[i]))
+                # variants with their own poses (ICP) key by name; the rest share the iT pose
+                key = (v if v in poses or v == "icp" else "it", i, int(orient[i]))
                 if key not in jobs:
                     p = scene.test_points[i]
                     if v in poses:
