@@ -1,8 +1,9 @@
 """Many pose checks in one compiled model, on several threads.
 
 :func:`validate_poses_in` runs :func:`~afford_sim.validation.settle.validate_pose_in` for a batch
-of poses, spreading them over ``threads`` threads that share the compiled model and each own an
-``MjData`` (:meth:`~afford_sim.validation.mujoco_scene.PhysicsScene.with_new_data`). MuJoCo
+of poses, spreading them over ``threads`` threads that each own a copy of the compiled model and
+an ``MjData`` (:meth:`~afford_sim.validation.mujoco_scene.PhysicsScene.with_new_data`; a check
+switches its model's no-slip solver as its contacts come and go). MuJoCo
 releases the GIL inside ``mj_step``, which is most of a check's time (about 87 % on a
 kitchen), so threads scale like processes without their start-up, model compile or pickling.
 Every check starts from ``mj_resetData``, so a verdict does not depend on which thread ran it
@@ -51,7 +52,7 @@ def validate_poses_in(
     affordances : str or sequence of str
         One affordance for all poses, or one per pose (``"Place"``, ``"Hang"``, ``"Fill"``).
     config : ValidationConfig, optional
-        Tolerances and physics settings (applied to the shared model once, before stepping).
+        Tolerances and physics settings (applied to the model once, before the threads copy it).
     supports : sequence of (str or None), optional
         One support per pose (``None``: inferred); all inferred by default.
     sources_world : (k, 3) float64, optional

@@ -26,6 +26,19 @@ class ValidationConfig:
         Use elliptic friction cones (``True``) rather than pyramidal ones.
     noslip_iterations : int
         Iterations of MuJoCo's no-slip solver, which removes the creep of soft contacts.
+    noslip_max_contacts : int
+        The no-slip solver runs only while the model has at most this many contacts; above it
+        MuJoCo's own friction holds the object. The solver works on a dense square matrix of
+        every constraint row (6 per contact here), so its cost grows with the square of the
+        contacts: the library's hat rests on a table on 431 contacts (115 of its 339 pieces,
+        4 each) and took 50-78 ms a step with it against 1.1-1.8 ms without, 34 s of the
+        demo's 55. The creep it removes shrinks as the load spreads over more contacts:
+        held 2 s on a table tilted 5 (15) deg without the solver, a box on 4 contacts drifts
+        0.45 (1.32) mm, the laptop on 20 0.093 (0.28) mm, the book on 122 0.015 (0.044) mm,
+        the hat on 431 0.004 (0.013) mm: about ``20 mm * tan(tilt) / contacts``
+        (``validation/bench_physics.py --creep``). Above 64 contacts that is at most 0.16 mm
+        on the steepest slope friction 0.5 holds, a sixth of ``max_hold_translation_m``.
+        0 turns the solver off everywhere; a large number keeps it everywhere.
     friction : tuple of 3 float
         Sliding (dimensionless), torsional (m) and rolling (m) friction of every geom; MuJoCo
         takes the larger of the two geoms in contact. 0.5 is wood or ceramic on wood. Contacts
@@ -155,6 +168,7 @@ class ValidationConfig:
     timestep_s: float = 0.002
     elliptic_cones: bool = True
     noslip_iterations: int = 5
+    noslip_max_contacts: int = 64
     friction: tuple[float, float, float] = (0.5, 0.005, 0.0005)
     density_kg_m3: float = 500.0
     clearance_m: float = 0.005

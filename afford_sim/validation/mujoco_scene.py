@@ -190,14 +190,18 @@ class PhysicsScene:
         return self._hulls
 
     def with_new_data(self) -> PhysicsScene:
-        """Return a view sharing this model (and hulls) with its own fresh ``MjData``.
+        """Return a view with its own copy of the model and a fresh ``MjData`` (hulls shared).
 
-        Threads may step such views at once: MuJoCo releases the GIL in ``mj_step``, and the
-        model is only read while stepping.
+        Threads may step such views at once: MuJoCo releases the GIL in ``mj_step``, and a
+        check writes its own model's solver options while stepping (the no-slip solver is
+        switched off for steps with many contacts, ``ValidationConfig.noslip_max_contacts``).
         """
+        import copy
+
         import mujoco
 
-        view = PhysicsScene(self.model, mujoco.MjData(self.model), self.scene_geom_names,
+        model = copy.copy(self.model)  # a deep copy (mj_copyModel)
+        view = PhysicsScene(model, mujoco.MjData(model), self.scene_geom_names,
                             self.n_scene_geoms, self.mass_kg, self.points_object,
                             self.pieces_world, self.surface_geoms,
                             self.symmetry_axes)  # fmt: skip

@@ -241,7 +241,7 @@ class ScanChecker:
             model = self._mujoco.physics.model
             apply_options(model, self._mujoco_config)
             model.opt.impratio = self.patch_config.impratio
-            engine = _MujocoEngine(self._mujoco.physics)
+            engine = _MujocoEngine(self._mujoco.physics, self._mujoco_config)
         else:
             from afford_sim.validation.bullet import _BulletEngine
 

@@ -192,7 +192,7 @@ def validate_pose_in(
     apply_options(physics.model, config)
     found, inferred = resolve_support(physics.hulls, physics.points_object, T, kind, support,
                                       config)  # fmt: skip
-    return run_protocol(_MujocoEngine(physics), T, kind, found, config, inferred=inferred,
+    return run_protocol(_MujocoEngine(physics, config), T, kind, found, config, inferred=inferred,
                         sources_world=sources, fill_opening=fill_opening,
                         trajectory=trajectory)  # fmt: skip
 
@@ -230,11 +230,17 @@ def apply_options(model: object, config: ValidationConfig) -> None:
         opt.cone = cone
 
 
+_CONTACT_CHUNK = 10  # steps between decisions on the no-slip solver (20 ms at 2 ms steps)
+
+
 class _MujocoEngine:
     """:class:`~afford_sim.validation.protocol.Simulation` over a compiled MuJoCo scene."""
 
-    def __init__(self, physics: PhysicsScene) -> None:
+    def __init__(self, physics: PhysicsScene, config: ValidationConfig | None = None) -> None:
+        config = config or ValidationConfig()
         self.physics = physics
+        self._noslip = config.noslip_iterations
+        self._noslip_max_contacts = config.noslip_max_contacts
         self.mass_kg = physics.mass_kg
         self.points_object = physics.points_object
         self.symmetry_axes = physics.symmetry_axes
@@ -256,9 +262,32 @@ class _MujocoEngine:
         mujoco.mj_forward(self.physics.model, self.physics.data)
 
     def step(self, n: int) -> None:
+        """Step ``n`` times; the no-slip solver only while few contacts need it.
+
+        Every ``_CONTACT_CHUNK`` steps the no-slip iterations are set from the contacts of the
+        last step (``ValidationConfig.noslip_max_contacts``; the scene is static, so every
+        contact involves the object) and restored afterwards. This writes the model's options:
+        threads each step their own copy (:meth:`PhysicsScene.with_new_data`).
+        """
         import mujoco
 
-        mujoco.mj_step(self.physics.model, self.physics.data, nstep=n)
+        model, data = self.physics.model, self.physics.data
+        if self._noslip <= 0:
+            mujoco.mj_step(model, data, nstep=n)
+            return
+        opt = model.opt
+        try:
+            done = 0
+            while done < n:
+                k = min(_CONTACT_CHUNK, n - done)
+                want = self._noslip if data.ncon <= self._noslip_max_contacts else 0
+                if opt.noslip_iterations != want:
+                    opt.noslip_iterations = want
+                mujoco.mj_step(model, data, nstep=k)
+                done += k
+        finally:
+            if opt.noslip_iterations != self._noslip:
+                opt.noslip_iterations = self._noslip
 
     def object_pose(self) -> Pose:
         return self.physics.object_pose()

@@ -55,9 +55,13 @@ def test_mixed_affordances_and_all_cores(physics: PhysicsScene) -> None:
     assert [v.verdict for v in no_tap] == ["not_checkable", "unstable"]
 
 
-def test_views_share_the_model_not_the_data(physics: PhysicsScene) -> None:
+def test_views_copy_the_model_and_own_their_data(physics: PhysicsScene) -> None:
     view = physics.with_new_data()
-    assert view.model is physics.model and view.data is not physics.data
+    assert view.model is not physics.model and view.data is not physics.data
+    assert view.model.ngeom == physics.model.ngeom
+    assert view.model.opt.noslip_iterations == physics.model.opt.noslip_iterations
+    view.model.opt.noslip_iterations += 1  # a view's solver switch leaves the others alone
+    assert view.model.opt.noslip_iterations != physics.model.opt.noslip_iterations
     assert view.hulls is physics.hulls
 
 
