@@ -402,6 +402,12 @@ def agglomerate(
     )
 
 
+#: Meta keys that hold one value per affordance (in id order); :func:`select_affordances`
+#: subsets these and leaves every other key as it is, whatever its length.
+PER_AFFORDANCE_META = ("anchor_normals", "crop_radii_m", "kept_nodes_per_affordance",
+                       "vote_examples_per_affordance")  # fmt: skip
+
+
 def select_affordances(
     descriptor: AgglomeratedDescriptor, names: Sequence[tuple[str, str]]
 ) -> AgglomeratedDescriptor:
@@ -423,7 +429,8 @@ def select_affordances(
     Returns
     -------
     descriptor : AgglomeratedDescriptor
-        The same meta, with its per-affordance lists subset alike and ``n_cells`` /
+        The same meta, with its per-affordance lists (:data:`PER_AFFORDANCE_META`) subset alike
+        and ``n_cells`` /
         ``n_entries`` / ``n_affordances`` updated.
 
     Raises
@@ -456,7 +463,8 @@ def select_affordances(
     counts = np.bincount(cells[keep_entry], minlength=len(descriptor.counts))[keep_cell]
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     meta = dict(descriptor.meta)
-    for key, value in descriptor.meta.items():
+    for key in PER_AFFORDANCE_META:
+        value = descriptor.meta.get(key)
         if isinstance(value, list | tuple | np.ndarray) and len(value) == descriptor.n_affordances:
             meta[key] = [value[a] for a in old_ids]
     meta.update(n_affordances=len(old_ids), n_entries=int(keep_entry.sum()),

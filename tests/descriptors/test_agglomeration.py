@@ -440,3 +440,17 @@ def test_selected_affordances_score_as_in_the_whole_descriptor(
     assert full[:, [2, 0]].max() > 0.1  # the comparison is not between zeros
     with pytest.raises(ConfigError, match="Sit-chair"):
         select_affordances(whole, [("Sit", "chair")])
+
+
+def test_selection_subsets_only_per_affordance_meta(tensors: list[InteractionTensor]) -> None:
+    from afford_sim.descriptors.agglomeration import select_affordances
+
+    whole = agglomerate(tensors, AgglomerationConfig(cell_m=CELL_M))
+    n = whole.n_affordances
+    whole.meta["crop_radii_m"] = [0.1 * (a + 1) for a in range(n)]
+    whole.meta["source_files"] = [f"file{a}.npz" for a in range(n)]  # a list, not per affordance
+    part = select_affordances(whole, [whole.names[2], whole.names[0]])
+    assert part.meta["crop_radii_m"] == pytest.approx([0.3, 0.1])
+    np.testing.assert_allclose(part.crop_radii_m, [0.3, 0.1])
+    assert part.meta["source_files"] == [f"file{a}.npz" for a in range(n)]
+    assert part.meta["n_affordances"] == 2
