@@ -107,6 +107,8 @@ class ScanPatchConfig:
         held boxes and cups. Round and rolling objects still crept without it: the library's
         football, at rest after 0.24 s on a Kinect table, turned 8 deg in the 2 s hold, a nail
         rolled 12 deg, both still in PyBullet (``validation/scan_detections.py``); 5 holds them.
+        Like everywhere, it runs only while the object makes at most
+        ``ValidationConfig.noslip_max_contacts`` contacts (since 2026-12-18).
     impratio : float
         MuJoCo's ratio of frictional to normal constraint impedance in the patch models
         (dimensionless): 10 makes friction stiff enough that a box or a cup held on a noisy
