@@ -141,6 +141,9 @@ THRESHOLDS = {
     "normal_up": 0.9,
 }
 ICP = IcpConfig(max_points=200, max_iterations=10)
+FREE = "_free"
+"""Suffix of a variant that ranks an agglomerated or saliency descriptor's scores after the
+detector's free-space check (``--free-space``): ``agglomeration_1cm_free``."""
 
 
 
@@ -228,20 +231,25 @@ def load_models(
     if missing:
         raise SystemExit(f"{library}: missing {', '.join(missing)}; build them first")
     all_tensors = (
-        [read_tensor(f) for f in files] if any(v in AGGLOMERATED for v in variants) else []
+        [read_tensor(f) for f in files]
+        if any(v.removesuffix(FREE) in AGGLOMERATED for v in variants) else []
     )
     tensors = [read_tensor(by_name[n]) for n in names]
-    descs = {}
+    descs: dict[str, Any] = {}
+    built: dict[str, Any] = {}
     for v in variants:
-        if v in AGGLOMERATED:
+        base = v.removesuffix(FREE)
+        if base in built:
+            descs[v] = built[base]
+        elif base in AGGLOMERATED:
             t0 = time.perf_counter()
-            descs[v] = agglomerate(all_tensors, AGGLOMERATED[v])
+            descs[v] = built[base] = agglomerate(all_tensors, AGGLOMERATED[base])
             log(f"{v}: {descs[v].meta['n_cells']:,} cells ({time.perf_counter() - t0:.1f} s)")
-        elif v in SALIENCY:
-            path = Path(SALIENCY[v])
+        elif base in SALIENCY:
+            path = Path(SALIENCY[base])
             if not path.is_absolute():
                 path = resources.data_folder("descriptors") / path
-            descs[v] = read_agglomerated(path)
+            descs[v] = built[base] = read_agglomerated(path)
             log(f"{v}: {descs[v].n_cells:,} cells ({path})")
     entries = {e.name: e for e in read_catalogue(default_catalogue_path()).entries}
     footprints = [footprint_from_entry(entries[n]) for n in names]
@@ -249,7 +257,8 @@ def load_models(
         pp._example_anchor(n, t, 0) if "icp" in variants else np.zeros((1, 3))
         for n, t in zip(names, tensors, strict=True)
     ]
-    return DetectorSet(list(names), tensors, footprints, descs, examples, ICP)
+    checked = frozenset(v for v in descs if v.endswith(FREE))
+    return DetectorSet(list(names), tensors, footprints, descs, examples, ICP, free_space=checked)
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
@@ -268,6 +277,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--saliency", nargs="+", default=[], metavar="NAME=DESC.npz",
                     help="more saliency descriptors to evaluate beside the shipped one, as "
                     "variants named NAME (threshold 0.5), e.g. saliency_1cm_truth=s.npz")
+    ap.add_argument("--free-space", nargs="+", default=[], metavar="VARIANT",
+                    help="also evaluate these agglomerated / saliency variants after the "
+                    "detector's free-space check (5 blocking points reject a placement, as "
+                    "`afford-sim detect` does), as VARIANT_free, e.g. agglomeration_1cm")
     ap.add_argument("--no-sensor", action="store_true", help="skip the real captures")
     ap.add_argument("--library", type=Path, default=_ROOT / "descriptors" / "library")
     ap.add_argument("--out", type=Path, default=_ROOT / "validation" / "results")
@@ -297,6 +310,13 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         THRESHOLDS[name] = 0.5
         if name not in args.variants:
             args.variants.append(name)
+    for base in args.free_space:
+        if base not in AGGLOMERATED and base not in SALIENCY:
+            ap.error(f"--free-space {base!r}: expected an agglomerated or saliency variant, one "
+                     f"of {', '.join([*AGGLOMERATED, *SALIENCY])}")  # fmt: skip
+        THRESHOLDS[base + FREE] = THRESHOLDS[base]
+        if base + FREE not in args.variants:
+            args.variants.append(base + FREE)
     mode = "quick" if args.quick else "full"
     n_dev = args.rooms if args.rooms is not None else (3 if args.quick else 30)
     n_held = args.held_out if args.held_out is not None else (2 if args.quick else 12)

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from afford_sim._typing import Array, Points3
 from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
+from afford_sim.descriptors.free_space import FREE_SPACE_MIN_POINTS
 from afford_sim.descriptors.icp_baseline import IcpConfig
 from afford_sim.descriptors.tensor import InteractionTensor
 from afford_sim.errors import ConfigError, SimulationError
@@ -79,6 +80,10 @@ class DetectorSet:
     icp: IcpConfig = field(default_factory=IcpConfig)
     icp_voxel_m: float | None = 0.01
     networks: dict[str, Any] = field(default_factory=dict)
+    free_space: frozenset[str] = frozenset()
+    """Agglomerated variants (keys of ``descs``) scored after the detector's free-space check
+    (:func:`~afford_sim.evaluation.scoring.score_agglomerated`'s ``free_space_min_points``,
+    ``FREE_SPACE_MIN_POINTS`` blocking points reject); the others rank raw scores."""
     """Saliency networks scored as detectors by name: ``(network, payload)`` of
     :func:`afford_sim.io.project.saliency.read_model_file` (the paper's m-PointNet++ row)."""
 
@@ -184,8 +189,9 @@ def score_variants(
         t0 = time.perf_counter()
         if v in detectors.descs:
             grid = build_bucket_grid(scene.cloud, bucket_m=0.03) if grid is None else grid
+            checked = FREE_SPACE_MIN_POINTS if v in detectors.free_space else None
             s = score_agglomerated(index, scene.test_points, detectors.descs[v], detectors.names,
-                                   grid=grid)  # fmt: skip
+                                   grid=grid, free_space_min_points=checked)  # fmt: skip
         elif v in ("single", "icp"):
             s = np.zeros((m, n_aff, 8))
             tensors = [detectors.tensors[j] for j in active]

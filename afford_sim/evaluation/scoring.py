@@ -76,6 +76,7 @@ def score_agglomerated(
     names: Sequence[str],
     *,
     grid: BucketGrid | None = None,
+    free_space_min_points: int | None = None,
 ) -> Array:
     """Score a multi-affordance descriptor and keep the rows of the named affordances.
 
@@ -91,11 +92,20 @@ def score_agglomerated(
         ``"<Affordance>-<object>"`` names wanted; one the descriptor lacks scores 0.
     grid : BucketGrid, optional
         The scene's bucket grid (shared by several descriptors).
+    free_space_min_points : int, optional
+        Run the detector's free-space check (:func:`~afford_sim.descriptors.multi_acceptance.
+        blocked_placements`, the check ``afford-sim detect`` accepts with) on every
+        (test point, affordance, orientation) of the named affordances that scores above 0, and
+        score the placements it rejects (at least this many scene points inside the placed
+        object) 0. ``None`` (default): the raw scores.
 
     Returns
     -------
     scores : (n, len(names), n_orientations) float64
     """
+    from afford_sim.descriptors.multi_acceptance import blocked_placements
+    from afford_sim.geometry.rotations import yaw_matrices
+
     all_scores = score_multi(index, points, desc, MultiDetectionConfig(method="compiled"),
                              grid=grid)  # fmt: skip
     ids = {f"{a}-{o}": i for i, (a, o) in enumerate(desc.names)}
@@ -103,6 +113,14 @@ def score_agglomerated(
     for j, name in enumerate(names):
         if name in ids:
             out[:, j] = all_scores[:, ids[name]]
+    if free_space_min_points is not None:
+        named = np.array([ids.get(n, -1) for n in names])
+        ii, jj, oo = np.nonzero((out > 0) & (named >= 0)[None, :, None])
+        if len(ii):
+            rejected = blocked_placements(index, points, desc, (ii, named[jj], oo),
+                                          yaw_matrices(desc.n_orientations),
+                                          free_space_min_points)  # fmt: skip
+            out[ii[rejected], jj[rejected], oo[rejected]] = 0.0
     return out
 
 
