@@ -35,7 +35,10 @@ descriptors with ``eval_pr.VARIANTS``' configurations, compiled path), ``salienc
 shipped saliency descriptor of issue 13, threshold 0.5; trained on rooms 0-3), ``icp`` (inlier
 fraction of the example aligned by ICP; for time ``IcpConfig(max_points=200, max_iterations=10)``
 onto the cloud thinned to 1 cm voxels),
-``random`` and ``normal_up`` (the normal's z component).
+``random`` and ``normal_up`` (the normal's z component). ``--free-space V`` adds ``V_free``
+for an agglomerated or saliency variant ``V``: its scores after the detector's own free-space
+check (a placement with 5 scene points inside the placed object scores 0, as ``afford-sim
+detect`` rejects it).
 
 Figures per variant and kind (Place, Hang, Fill, Sit): average precision per affordance
 (``eval_pr.pr_curve``: step sum over distinct thresholds) averaged over the kind's affordances
@@ -58,6 +61,7 @@ Usage::
 
     python validation/eval_detection.py [--quick] [--seed S] [--out validation/results]
         [--runner local|ray] [--workers K] [--address ray://...] [--units DIR]
+        [--free-space agglomeration_1cm saliency_1cm]
 
 Writes ``eval_detection[_quick].json`` and three PNGs to ``--out``; the last stdout line is one
 JSON object ``{"variants": {...}, "scenes": {...}, "held_out": {...}}``.
