@@ -174,7 +174,7 @@ def test_demo_refuses_a_descriptor_that_is_not_one(
 
 
 def test_the_default_descriptors_take_each_kind_from_the_best_one() -> None:
-    """Place/Fill/Sit from the shipped saliency descriptor at 0.5, Hang agglomerated at 0.7."""
+    """Place/Fill from the shipped saliency descriptor at 0.5, Hang/Sit agglomerated at 0.7."""
     from afford_sim.kinds import kind_of
     from afford_sim.pipeline.detect import BEST_BY_KIND, best_descriptors, library_descriptor
 

@@ -25,6 +25,7 @@ from scipy.spatial import cKDTree
 
 from afford_sim._checks import check_points
 from afford_sim._typing import Array, Indices, Points3, Vector3
+from afford_sim.errors import ShapeError
 
 __all__ = ["SceneIndex", "squared_distances"]
 
@@ -53,11 +54,20 @@ class SceneIndex:
     ----------
     points : (n, 3) float64
         Scene points used for nearest-neighbour searches, world frame, metres.
+    tree : scipy.spatial.cKDTree, optional
+        A KD-tree of exactly ``points``, already built (1.7M points take 0.5 s); checked.
     """
 
-    def __init__(self, points: Points3) -> None:
+    def __init__(self, points: Points3, *, tree: cKDTree | None = None) -> None:
         self.points = check_points(points, "points", min_count=1)
-        self.tree = cKDTree(self.points)
+        if tree is not None and not (tree.n == len(self.points) and tree.m == 3
+                                     and np.array_equal(tree.data, self.points)):  # fmt: skip
+            raise ShapeError(
+                f"tree: expected a KD-tree of the {len(self.points):,} given points, found one "
+                f"of {tree.n:,} {tree.m}-d points or of other coordinates; build it with "
+                "scipy.spatial.cKDTree(points) or leave it out"
+            )
+        self.tree = cKDTree(self.points) if tree is None else tree
 
     def __len__(self) -> int:
         return int(self.points.shape[0])

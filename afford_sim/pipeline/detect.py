@@ -47,14 +47,15 @@ __all__ = [
     "prepare",
 ]
 
-BEST_BY_KIND = {"Place": "saliency", "Fill": "saliency", "Sit": "saliency",
+BEST_BY_KIND = {"Place": "saliency", "Fill": "saliency", "Sit": "agglomeration",
                 "Hang": "agglomeration"}  # fmt: skip
-"""Which shipped descriptor detects each kind by default: the better of the two in the
-independent evaluation (``python validation/eval_detection.py --quick``, ``validation/RESULTS.md``
-section "Saliency"): the saliency descriptor for Place (AP 0.92 dev / 0.91 held out against 0.83 /
-0.80 for agglomeration at 1 cm), Sit, and Fill (a tie); agglomeration at 1 cm for Hang (0.44 /
-0.28 against 0.19 / 0.23), in its joint grid (the same AP within 0.08 on 5 positives, twice as
-fast). Kinds not listed come from agglomeration."""
+"""Which shipped descriptor detects each kind by default: the better of the two in the full
+independent evaluation (``python validation/eval_detection.py``, 30 + 12 rooms, 2026-12-18;
+``validation/RESULTS.md``): the saliency descriptor for Place (AP 0.907 dev / 0.912 held out
+against 0.805 / 0.796 for agglomeration at 1 cm) and Fill (0.621 / 0.744 against 0.583 /
+0.675); agglomeration at 1 cm, in its joint grid, for Hang (0.174 / 0.360 against 0.068 /
+0.111) and Sit (0.287 / 0.316 against 0.240 / 0.192; the quick run had called Sit for
+saliency on 16 positives). Kinds not listed come from agglomeration."""
 SALIENCY_FILE = "saliency/saliency-1cm.npz"
 """The shipped saliency descriptor, relative to the shipped ``descriptors/`` folder."""
 
@@ -66,7 +67,7 @@ class DescriptorPart:
     Attributes
     ----------
     label : str
-        What it is, for reports (``"saliency descriptor (Place, Fill, Sit)"``).
+        What it is, for reports (``"saliency descriptor (Fill, Place)"``).
     descriptor : AgglomeratedDescriptor
         Its affordances are detected with it alone.
     threshold : float
@@ -98,7 +99,7 @@ def prepare(scene: ObservedScene) -> PreparedScene:
     """Build the search index of a scene's cloud."""
     from afford_sim.geometry.neighbours import SceneIndex
 
-    return PreparedScene(scene, SceneIndex(scene.cloud))
+    return PreparedScene(scene, SceneIndex(scene.cloud, tree=scene.tree))
 
 
 def library_descriptor(
@@ -269,9 +270,9 @@ def detect_multi(
 def best_descriptors(library: str | Path | None = None) -> list[DescriptorPart]:
     """Return the default descriptors: each kind from the one the evaluation ranks best.
 
-    With the shipped library, :data:`BEST_BY_KIND`: the shipped saliency descriptor's Place,
-    Fill and Sit affordances (threshold 0.5) and the library agglomerated at 1 cm (joint grid)
-    for Hang and any other kind (0.7). With another ``library`` (the saliency descriptor was
+    With the shipped library, :data:`BEST_BY_KIND`: the shipped saliency descriptor's Place
+    and Fill affordances (threshold 0.5) and the library agglomerated at 1 cm (joint grid)
+    for Hang, Sit and any other kind (0.7). With another ``library`` (the saliency descriptor was
     built from the shipped one), that library agglomerated, alone.
 
     Raises

@@ -27,8 +27,9 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -79,6 +80,9 @@ class ObservedScene:
         (:mod:`afford_sim.validation.scan_check`) instead of ``pieces``.
     sources_world : (k, 3) float64, optional
         Liquid sources (tap outlets) for Fill, z-up frame, metres; ``None``: none known.
+    tree : scipy.spatial.cKDTree, optional
+        A KD-tree of ``cloud`` the loader already built (for the test points' planes), which
+        :func:`~afford_sim.pipeline.detect.prepare` reuses instead of building a second one.
     """
 
     label: str
@@ -91,6 +95,7 @@ class ObservedScene:
     frame: OrientedScene | None = None
     scan: bool = False
     sources_world: Points3 | None = None
+    tree: Any = field(default=None, repr=False, compare=False)
 
     @property
     def engine_name(self) -> str:
@@ -196,15 +201,19 @@ def load_default_kitchen(
                                    _folder_pieces(folder), notes)  # fmt: skip
         scene.sources_world = _tap_outlets(folder)
         return scene
+    from scipy.spatial import cKDTree
+
     from afford_sim.geometry.normals import fit_local_planes
 
     cloud = scan.points_world
     pick = rng.choice(len(cloud), size=min(n_test_points, len(cloud)), replace=False)
     cameras = np.stack([v.T_world_camera[:3, 3] for v in scan.views])
-    normals, on_plane = fit_local_planes(cloud, cloud[pick], cameras[scan.view_index[pick]], k=32)
+    tree = cKDTree(cloud)  # shared with the detector's index (prepare)
+    normals, on_plane = fit_local_planes(cloud, cloud[pick], cameras[scan.view_index[pick]], k=32,
+                                         tree=tree)  # fmt: skip
     label = f"default kitchen, simulated scan ({views} views, {len(cloud):,} points)"
     return ObservedScene(label, cloud, on_plane, normals, _folder_pieces(folder), notes,
-                         sources_world=_tap_outlets(folder))  # fmt: skip
+                         sources_world=_tap_outlets(folder), tree=tree)  # fmt: skip
 
 
 def _tap_outlets(folder: Path) -> Points3:

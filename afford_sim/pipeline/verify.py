@@ -224,6 +224,12 @@ def verify(
     return verdicts
 
 
+_LOOKAHEAD = 16
+"""Checks in flight or queued per thread while the oldest is awaited (its verdict is delivered
+first): a long check (the hat's 1.2 s among 0.1 s ones) then no longer idles the other threads,
+as it did with 2 (0.36 s of the demo's 3.2 s of physics)."""
+
+
 def _verify_threaded(
     requests: Iterable[CheckRequest | Detection],
     as_request: Callable[[Any], CheckRequest],
@@ -252,7 +258,7 @@ def _verify_threaded(
             try:
                 for i, item in enumerate(requests):
                     pending.append(pool.submit(run, i, as_request(item)))
-                    while pending and (pending[0].done() or len(pending) > 2 * n_threads):
+                    while pending and (pending[0].done() or len(pending) > _LOOKAHEAD * n_threads):
                         verdict = pending[0].result()  # a failed check raises while still queued
                         pending.popleft()
                         deliver(verdict)

@@ -106,3 +106,19 @@ def test_scene_index_needs_points() -> None:
         SceneIndex(np.zeros((0, 3)))
     with pytest.raises(ShapeError):
         SceneIndex(np.zeros((4, 2)))
+
+
+def test_a_given_tree_is_reused_and_a_foreign_one_refused() -> None:
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-1, 1, (500, 3))
+    tree = cKDTree(pts)
+    index = SceneIndex(pts, tree=tree)
+    assert index.tree is tree
+    np.testing.assert_array_equal(index.crop_indices(pts[0], 0.3),
+                                  SceneIndex(pts).crop_indices(pts[0], 0.3))
+    with pytest.raises(ShapeError, match="KD-tree of the 500 given points"):
+        SceneIndex(pts, tree=cKDTree(pts[:400]))
+    with pytest.raises(ShapeError, match="other coordinates"):
+        SceneIndex(pts, tree=cKDTree(pts + 0.01))

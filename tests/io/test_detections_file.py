@@ -56,6 +56,18 @@ def test_round_trip(tmp_path: Path) -> None:
     np.testing.assert_array_equal(doc["detections"][0]["pose"], detections[0].T_world_object)
 
 
+def test_one_detection_per_line(tmp_path: Path) -> None:
+    """Each detection is one compact line (grep-able, and written by json's C encoder)."""
+    path = tmp_path / "det.json"
+    detections = [_detection(o, 0.5 + 0.1 * o) for o in range(3)]
+    write_detections(path, detections, {"seed": 1})
+    lines = path.read_text(encoding="utf-8").splitlines()
+    assert lines[0] == '{"detections": ['
+    rows = [json.loads(line.rstrip(",")) for line in lines[1:4]]
+    assert rows == [d.to_dict() for d in detections]
+    assert lines[4] == "],"
+
+
 def test_no_detections(tmp_path: Path) -> None:
     path = tmp_path / "none.json"
     write_detections(path, [], {})

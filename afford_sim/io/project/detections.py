@@ -31,8 +31,12 @@ def write_detections(
     meta : dict
         JSON-serialisable run metadata (scene, descriptor, parameters, seed, timings).
     """
-    doc = {"detections": [d.to_dict() for d in detections], "meta": meta}
-    text = json.dumps(doc, indent=1, allow_nan=False)
+    # one compact detection per line: ``json.dumps`` with ``indent`` falls back to its pure
+    # Python encoder, which took 1.3 s of the demo's 21 for its 11,244 detections
+    rows = ",\n".join(json.dumps(d.to_dict(), allow_nan=False) for d in detections)
+    head = json.dumps(meta, indent=1, allow_nan=False)
+    text = f'{{"detections": [\n{rows}\n],\n"meta": {head}}}\n' if rows else \
+        f'{{"detections": [],\n"meta": {head}}}\n'  # fmt: skip
     with atomic_open(path) as fh:
         fh.write(text.encode("utf-8"))
 
