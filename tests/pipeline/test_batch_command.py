@@ -92,7 +92,9 @@ def test_two_worker_processes_give_the_same_bytes(
 
 
 def _done_units(out: Path) -> dict[str, float]:
-    return {p.parent.name: p.stat().st_mtime_ns for p in (out / "units").glob("*/.done.json")}
+    """Finished units by name; a unit still in its temp folder (a kill mid-rename) is not one."""
+    return {p.parent.name: p.stat().st_mtime_ns for p in (out / "units").glob("*/.done.json")
+            if not p.parent.name.startswith(".tmp-")}  # fmt: skip
 
 
 def test_kill_9_then_rerun_finishes_without_redoing(
