@@ -162,9 +162,11 @@ def render_snapshot(
                 ok = (iu >= 0) & (iu < width) & (iv >= 0) & (iv < height)
                 iu, iv, dd, cc = iu[ok], iv[ok], d[ok], rgb[ok]
                 flat = iv * width + iu
-                # last occurrence of each pixel = nearest point of this pass
-                _, last = np.unique(flat[::-1], return_index=True)
-                last = len(flat) - 1 - last
+                # last occurrence of each pixel = nearest point of this pass (a scatter-max of
+                # the positions: the same winners as np.unique's, without its sort)
+                winner = np.full(width * height, -1, dtype=np.int64)
+                np.maximum.at(winner, flat, np.arange(len(flat)))
+                last = winner[winner >= 0]
                 win = dd[last] < depth.flat[flat[last]]
                 sel = last[win]
                 depth.flat[flat[sel]] = dd[sel]
