@@ -80,12 +80,12 @@ class DetectorSet:
     icp: IcpConfig = field(default_factory=IcpConfig)
     icp_voxel_m: float | None = 0.01
     networks: dict[str, Any] = field(default_factory=dict)
+    """Saliency networks scored as detectors by name: ``(network, payload)`` of
+    :func:`afford_sim.io.project.saliency.read_model_file` (the paper's m-PointNet++ row)."""
     free_space: frozenset[str] = frozenset()
     """Agglomerated variants (keys of ``descs``) scored after the detector's free-space check
     (:func:`~afford_sim.evaluation.scoring.score_agglomerated`'s ``free_space_min_points``,
     ``FREE_SPACE_MIN_POINTS`` blocking points reject); the others rank raw scores."""
-    """Saliency networks scored as detectors by name: ``(network, payload)`` of
-    :func:`afford_sim.io.project.saliency.read_model_file` (the paper's m-PointNet++ row)."""
 
     def icp_index(self, cloud: Points3) -> SceneIndex:
         """Return the index ICP aligns onto: ``cloud`` thinned by ``icp_voxel_m``."""

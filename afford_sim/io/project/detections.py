@@ -32,7 +32,8 @@ def write_detections(
         JSON-serialisable run metadata (scene, descriptor, parameters, seed, timings).
     """
     # one compact detection per line: ``json.dumps`` with ``indent`` falls back to its pure
-    # Python encoder, which took 1.3 s of the demo's 21 for its 11,244 detections
+    # Python encoder (the demo's 11,244 detections: 1.3 s under cProfile; the files stage
+    # went from 3.3 to 2.8 s)
     rows = ",\n".join(json.dumps(d.to_dict(), allow_nan=False) for d in detections)
     head = json.dumps(meta, indent=1, allow_nan=False)
     text = f'{{"detections": [\n{rows}\n],\n"meta": {head}}}\n' if rows else \
