@@ -28,20 +28,16 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from eval_detection import AFFORDANCES
+from eval_detection import AFFORDANCES, ep
 from eval_detection_jobs import ROOM_POINTS
 
 GROUP_ORDER = ("support", "hook", "tap", "seat", "uniform")
 
 
 def average_precision(y: np.ndarray, s: np.ndarray) -> float:
-    """AP of scores ``s`` against booleans ``y`` (NaN without a positive)."""
-    if not y.any():
-        return float("nan")
-    order = np.argsort(-s, kind="stable")
-    hits = y[order]
-    precision = np.cumsum(hits) / np.arange(1, len(hits) + 1)
-    return float((precision * hits).sum() / hits.sum())
+    """AP of scores ``s`` against booleans ``y``, as the evaluation computes it (NaN without a
+    positive): ``eval_pr.pr_curve``."""
+    return float(ep.pr_curve(s, y, int(y.sum()))["ap"])
 
 
 def main() -> None:

@@ -45,28 +45,30 @@ from afford_sim.validation.settle import _MujocoEngine, apply_options
 TABLE = {"table_0/0": box_vertices([-0.6, -0.6, -0.05], [0.6, 0.6, 0.0])}
 
 
-def _hold(physics: object, config: ValidationConfig, tilt_deg: float, rest_steps: int,
-          hold_steps: int) -> tuple[int, float, float]:
-    """Return (contacts, hold drift in m, seconds per step of the hold)."""
-    import mujoco
+def hold_drift(physics: object, config: ValidationConfig, tilt_deg: float,
+               rest_steps: int, hold_steps: int) -> tuple[int, float, float]:
+    """Rest, then hold on the table tilted by turning gravity; (contacts, drift m, s per step).
 
+    The object is released 0.5 mm above the table and stepped by the protocol's own stepping
+    (``_MujocoEngine.step``, so ``config.noslip_max_contacts`` applies); gravity is restored.
+    """
     model, data = physics.model, physics.data  # type: ignore[attr-defined]
     apply_options(model, config)
     a = math.radians(tilt_deg)
     model.opt.gravity[:] = [9.81 * math.sin(a), 0.0, -9.81 * math.cos(a)]
-    engine = _MujocoEngine(physics, config)  # type: ignore[arg-type]
-    lowest = float(physics.points_object[:, 2].min())  # type: ignore[attr-defined]
-    T = np.eye(4)
-    T[2, 3] = -lowest + 0.0005
-    mujoco.mj_resetData(model, data)
-    engine.set_pose(T)
-    engine.step(rest_steps)
-    p0 = np.array(data.qpos[:3])
-    t0 = time.perf_counter()
-    engine.step(hold_steps)
-    dt = (time.perf_counter() - t0) / hold_steps
-    model.opt.gravity[:] = [0.0, 0.0, -9.81]
-    return int(data.ncon), float(np.linalg.norm(data.qpos[:3] - p0)), dt
+    try:
+        engine = _MujocoEngine(physics, config)  # type: ignore[arg-type]
+        T = np.eye(4)
+        T[2, 3] = -float(physics.points_object[:, 2].min()) + 0.0005  # type: ignore[attr-defined]
+        engine.set_pose(T)
+        engine.step(rest_steps)
+        p0 = np.array(data.qpos[:3])
+        t0 = time.perf_counter()
+        engine.step(hold_steps)
+        dt = (time.perf_counter() - t0) / hold_steps
+        return int(data.ncon), float(np.linalg.norm(data.qpos[:3] - p0)), dt
+    finally:
+        model.opt.gravity[:] = [0.0, 0.0, -9.81]
 
 
 def main() -> None:
@@ -95,7 +97,7 @@ def main() -> None:
                 n_hold = hold
                 if mode == "always" and row.get("contacts", 0) > base.noslip_max_contacts:  # type: ignore[operator]
                     n_hold = args.always_steps
-                ncon, drift, dt = _hold(physics, cfg, tilt, rest, n_hold)
+                ncon, drift, dt = hold_drift(physics, cfg, tilt, rest, n_hold)
                 row.setdefault("contacts", ncon)
                 row[f"drift_mm_{mode}"] = drift * 1e3 if n_hold == hold else None
                 row[f"ms_per_step_{mode}"] = dt * 1e3

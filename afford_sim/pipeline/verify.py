@@ -227,7 +227,7 @@ def verify(
 _LOOKAHEAD = 16
 """Checks in flight or queued per thread while the oldest is awaited (its verdict is delivered
 first): a long check (the hat's 1.2 s among 0.1 s ones) then no longer idles the other threads,
-as it did with 2 (0.36 s of the demo's 3.2 s of physics)."""
+as it did with 2 (0.36 s of the demo's 3.2 s of physics, timed ad hoc per check)."""
 
 
 def _verify_threaded(

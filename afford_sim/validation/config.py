@@ -36,7 +36,7 @@ class ValidationConfig:
         held 2 s on a table tilted 5 (15) deg without the solver, a box on 4 contacts drifts
         0.45 (1.32) mm, the laptop on 20 0.093 (0.28) mm, the book on 122 0.015 (0.044) mm,
         the hat on 431 0.004 (0.013) mm: about ``20 mm * tan(tilt) / contacts``
-        (``validation/bench_physics.py --creep``). Above 64 contacts that is at most 0.16 mm
+        (``validation/physics_creep.py``). Above 64 contacts that is at most 0.16 mm
         on the steepest slope friction 0.5 holds, a sixth of ``max_hold_translation_m``.
         0 turns the solver off everywhere; a large number keeps it everywhere.
     friction : tuple of 3 float

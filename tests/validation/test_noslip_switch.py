@@ -9,8 +9,9 @@ contacts creeps a small fraction of the protocol's 1 mm hold tolerance even with
 
 from __future__ import annotations
 
-import math
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,30 +22,19 @@ from afford_sim.scenes import build_object
 from afford_sim.scenes.rooms.assembly import box_vertices
 from afford_sim.validation import build_physics_scene, validate_pose_in, validate_poses_in
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.settle import _MujocoEngine, apply_options
 
 mujoco = pytest.importorskip("mujoco")
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "validation"))
+import physics_creep  # noqa: E402  (the measurement the config's documentation quotes)
 
 TABLE = {"table_0/0": box_vertices([-0.6, -0.6, -0.05], [0.6, 0.6, 0.0])}
 
 
 def _hold_drift(physics, config: ValidationConfig, tilt_deg: float) -> tuple[int, float]:
     """Rest 0.3 s, hold 2 s on a table tilted by turning gravity; (contacts, drift in m)."""
-    model, data = physics.model, physics.data
-    apply_options(model, config)
-    a = math.radians(tilt_deg)
-    model.opt.gravity[:] = [9.81 * math.sin(a), 0.0, -9.81 * math.cos(a)]
-    try:
-        engine = _MujocoEngine(physics, config)
-        T = np.eye(4)
-        T[2, 3] = -float(physics.points_object[:, 2].min()) + 0.0005
-        engine.set_pose(T)
-        engine.step(config.steps(0.3))
-        p0 = np.array(data.qpos[:3])
-        engine.step(config.steps(2.0))
-        return int(data.ncon), float(np.linalg.norm(data.qpos[:3] - p0))
-    finally:
-        model.opt.gravity[:] = [0.0, 0.0, -9.81]
+    ncon, drift, _ = physics_creep.hold_drift(physics, config, tilt_deg, config.steps(0.3),
+                                              config.steps(2.0))  # fmt: skip
+    return ncon, drift
 
 
 def test_a_box_on_four_contacts_is_held_by_the_solver_and_creeps_without_it() -> None:
