@@ -254,6 +254,34 @@ class AgglomeratedDescriptor:
         T[:3, 3] = point
         return np.asarray(T @ self.T_anchor_object[affordance_id])
 
+    def object_poses(
+        self, affordance_ids: NDArray[np.int64], points: Points3, orientations: NDArray[np.int64]
+    ) -> Array:
+        """:meth:`object_pose` of many placements at once.
+
+        Parameters
+        ----------
+        affordance_ids : (k,) int64
+            Affordance row of each placement.
+        points : (k, 3) float64
+            Anchor point of each, world frame, metres.
+        orientations : (k,) int64
+            Orientation index of each.
+
+        Returns
+        -------
+        T_world_object : (k, 4, 4) float64
+            The same matrices as ``object_pose`` row by row (same arithmetic: ``T_anchor``
+            built from the yaw and the point, then one matrix product).
+        """
+        aa = np.asarray(affordance_ids, dtype=np.int64).reshape(-1)
+        oo = np.asarray(orientations, dtype=np.int64).reshape(-1)
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        T = np.tile(np.eye(4), (len(aa), 1, 1))
+        T[:, :3, :3] = yaw_matrices(self.n_orientations)[oo]
+        T[:, :3, 3] = pts
+        return np.asarray(T @ self.T_anchor_object[aa])
+
 
 def _check_tensors(tensors: Sequence[InteractionTensor]) -> int:
     """Return the tensors' shared orientation count; raise on a mismatch or a rotated frame."""

@@ -382,7 +382,8 @@ def detect_affordances(
     )  # fmt: skip
     free_space_s = time.perf_counter() - t1
     detections = []
-    for i, a, o in zip(ii.tolist(), aa.tolist(), oo.tolist(), strict=True):
+    poses = desc.object_poses(aa, pts[ii], oo)  # one batch: 11k single calls took 0.5 s (demo)
+    for k, (i, a, o) in enumerate(zip(ii.tolist(), aa.tolist(), oo.tolist(), strict=True)):
         affordance, obj = desc.names[a]
         detections.append(
             Detection(
@@ -392,7 +393,7 @@ def detect_affordances(
                 orientation=o,
                 yaw_rad=float(o * 2.0 * np.pi / desc.n_orientations),
                 score=float(scores[i, a, o]),
-                T_world_object=desc.object_pose(a, pts[i], o),
+                T_world_object=poses[k],
             )
         )
     detections.sort(key=lambda d: -d.score)

@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from afford_sim.descriptors.agglomeration import AgglomeratedDescriptor
     from afford_sim.descriptors.detection import Detection, DetectionResult
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig
+    from afford_sim.geometry.bucket_grid import BucketGrid
     from afford_sim.geometry.neighbours import SceneIndex
     from afford_sim.pipeline.scene import ObservedScene
 
@@ -203,6 +204,7 @@ def detect(
     points: slice | None = None,
     progress: Callable[[int], None] | None = None,
     gpu: str | None = None,
+    grid: BucketGrid | None = None,
 ) -> DetectionResult:
     """Score every affordance and orientation at the scene's test points.
 
@@ -222,6 +224,9 @@ def detect(
     gpu : str, optional
         Score on this torch device (the GPU path, :mod:`afford_sim.gpu`; same scores as the
         compiled path); ``None``: on the CPU, by ``config.method``.
+    grid : BucketGrid, optional
+        The compiled path's bucket grid of ``prepared.index.points`` with ``config.bucket_m``,
+        if already built (:func:`detect_parts` shares one between its parts); built when not.
     """
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig
 
@@ -230,7 +235,7 @@ def detect(
     config = config or MultiDetectionConfig(method="compiled")
     return detect_multi(prepared.index, scene.test_points[pick], descriptor, config,
                         test_normals=scene.test_normals[pick], progress=progress,
-                        gpu=gpu)  # fmt: skip
+                        gpu=gpu, grid=grid)  # fmt: skip
 
 
 def detect_multi(
@@ -242,18 +247,21 @@ def detect_multi(
     test_normals: Points3 | None = None,
     progress: Callable[[int], None] | None = None,
     gpu: str | None = None,
+    grid: BucketGrid | None = None,
 ) -> DetectionResult:
     """:func:`~afford_sim.descriptors.multi_detection.detect_affordances`, scored on a GPU if asked.
 
     With ``gpu`` (a torch device), the scores come from
     :func:`afford_sim.gpu.score_multi_torch` and the checks run as on the CPU path; the stats'
-    ``score_time_s`` and ``test_points_per_s`` then time the GPU scoring.
+    ``score_time_s`` and ``test_points_per_s`` then time the GPU scoring. ``grid``: the scene's
+    bucket grid, if already built (:func:`detect_parts` shares one between its parts).
     """
     from afford_sim.descriptors.multi_detection import detect_affordances
 
     if gpu is None:
         return detect_affordances(index, test_points, descriptor, config,
-                                  test_normals=test_normals, progress=progress)  # fmt: skip
+                                  test_normals=test_normals, progress=progress,
+                                  grid=grid)  # fmt: skip
     from afford_sim.gpu import score_multi_torch
 
     t0 = time.perf_counter()
@@ -261,7 +269,7 @@ def detect_multi(
                                progress=progress)  # fmt: skip
     elapsed = time.perf_counter() - t0
     result = detect_affordances(index, test_points, descriptor, config,
-                                test_normals=test_normals, scores=scores)  # fmt: skip
+                                test_normals=test_normals, scores=scores, grid=grid)  # fmt: skip
     result.stats["score_time_s"] = elapsed
     result.stats["test_points_per_s"] = len(scores) / elapsed if elapsed > 0 else float("inf")
     return result
@@ -337,9 +345,14 @@ def detect_parts(
 
     if not parts:
         raise InputFileError("parts: expected at least one descriptor, found none")
-    results = [detect(prepared, p.descriptor, MultiDetectionConfig(method=method,
-                      threshold=p.threshold), progress=progress, gpu=gpu)
-               for p in parts]  # fmt: skip
+    configs = [MultiDetectionConfig(method=method, threshold=p.threshold) for p in parts]
+    grid = None  # one grid for every part: building it per part cost the default demo 0.44 s
+    if method in ("compiled", "field") and len({c.bucket_m for c in configs}) == 1:
+        from afford_sim.geometry.bucket_grid import build_bucket_grid
+
+        grid = build_bucket_grid(prepared.index.points, bucket_m=configs[0].bucket_m)
+    results = [detect(prepared, p.descriptor, c, progress=progress, gpu=gpu, grid=grid)
+               for p, c in zip(parts, configs, strict=True)]  # fmt: skip
     detections = sorted((d for r in results for d in r.detections), key=lambda d: -d.score)
     stats: dict[str, float] = {}
     for r in results:

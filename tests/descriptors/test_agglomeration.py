@@ -113,6 +113,21 @@ def test_object_pose_matches_each_tensor(
             np.testing.assert_allclose(desc.object_pose(a, p, o), t.object_pose(p, o), atol=1e-12)
 
 
+def test_object_poses_are_the_tensors_poses_row_by_row(
+    desc: AgglomeratedDescriptor, tensors: list[InteractionTensor]
+) -> None:
+    rng = np.random.default_rng(3)
+    aa = rng.integers(0, len(tensors), 40)
+    oo = rng.integers(0, 8, 40)
+    pts = rng.uniform(-2.0, 2.0, (40, 3))
+    T = desc.object_poses(aa, pts, oo)
+    assert T.shape == (40, 4, 4)
+    for k in range(40):  # each against the single iT it came from, not the batch's own code
+        np.testing.assert_allclose(T[k], tensors[aa[k]].object_pose(pts[k], int(oo[k])),
+                                   atol=1e-12)  # fmt: skip
+    assert desc.object_poses(aa[:0], pts[:0], oo[:0]).shape == (0, 4, 4)
+
+
 # --- cells -------------------------------------------------------------------------------------
 
 

@@ -72,6 +72,29 @@ def test_detect_finds_the_top_face_and_not_the_sides(table_file: Path, descripto
     assert chosen == [0]  # one checkable pair (Place-bowl): its best detection
 
 
+def test_parts_search_one_grid_and_detect_as_each_part_alone(
+    table_file: Path, descriptor, monkeypatch: pytest.MonkeyPatch
+) -> None:  # type: ignore[no-untyped-def]
+    """Two descriptor parts of one run build the scene's bucket grid once, and give the
+    detections each part gives on a scene of its own (where it builds its own grid)."""
+    import afford_sim.geometry.bucket_grid as bg
+    from afford_sim.pipeline.detect import DescriptorPart, detect_parts
+
+    scene = load_scene(table_file, np.random.default_rng(0), 12)
+    scene.test_points = np.column_stack([np.linspace(-0.3, 0.3, 12), np.zeros(12),
+                                         np.full(12, TOP)])  # fmt: skip
+    scene.test_normals = np.tile([0, 0, 1.0], (12, 1))
+    alone = [detect(prepare(scene), descriptor).detections for _ in range(2)]
+    built = []
+    real = bg.build_bucket_grid
+    monkeypatch.setattr(bg, "build_bucket_grid", lambda *a, **k: built.append(1) or real(*a, **k))
+    parts = [DescriptorPart(f"part {k}", descriptor, 0.7) for k in range(2)]
+    merged = detect_parts(prepare(scene), parts).detections
+    assert len(built) == 1
+    want = sorted((d.to_dict() for d in alone[0] + alone[1]), key=lambda d: -d["score"])
+    assert [d.to_dict() for d in merged] == want and merged
+
+
 def test_verify_settles_the_best_detection(table_file: Path, descriptor) -> None:  # type: ignore[no-untyped-def]
     scene = load_scene(table_file, np.random.default_rng(0), 8)
     scene.test_points = np.array([[0.0, 0.0, TOP], [0.1, 0.1, TOP]])
