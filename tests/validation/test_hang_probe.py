@@ -47,3 +47,18 @@ def test_summary_counts_and_ranks_by_hand(probe) -> None:  # type: ignore[no-unt
     assert mug["ap_scan"] == pytest.approx(2 / 6)
     assert mug["ap_scan_within_3cm"] == pytest.approx(2 / 4)
     assert out["Hang-handbag"]["positives"] == 1
+
+
+def test_summary_adds_up_the_physics_verdicts_per_group(probe) -> None:  # type: ignore[no-untyped-def]
+    y = np.array([[True, False], [False, False]])
+    dist = np.array([0.01, 0.04])
+    rooms = []
+    for verdicts in (["stable", "unstable"], ["stable"]):
+        room = _room(y, np.zeros((2, 2)), np.zeros((2, 2)), dist)
+        room["physics"] = {"Hang-mug": {"positive": verdicts, "beyond_3cm": ["penetrating"]}}
+        rooms.append(room)
+    out = probe.summarise(rooms)
+    assert out["Hang-mug"]["physics"] == {"positive": {"stable": 2, "unstable": 1},
+                                          "negative_within_3cm": {},
+                                          "beyond_3cm": {"penetrating": 2}}  # fmt: skip
+    assert "physics" not in out["Hang-handbag"]  # no verdicts for it
