@@ -271,16 +271,22 @@ class AgglomeratedDescriptor:
         Returns
         -------
         T_world_object : (k, 4, 4) float64
-            The same matrices as ``object_pose`` row by row (same arithmetic: ``T_anchor``
-            built from the yaw and the point, then one matrix product).
+            The matrices of ``object_pose``, bit for bit: the yaws are built once, but each
+            product is the same 4 x 4 ``matmul`` (a stacked ``matmul`` rounds differently in the
+            last bit, and PyBullet's contacts are chaotic enough for that to change a verdict:
+            the learn36 stool of ``validation/scan_detections.py``).
         """
         aa = np.asarray(affordance_ids, dtype=np.int64).reshape(-1)
         oo = np.asarray(orientations, dtype=np.int64).reshape(-1)
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        T = np.tile(np.eye(4), (len(aa), 1, 1))
-        T[:, :3, :3] = yaw_matrices(self.n_orientations)[oo]
-        T[:, :3, 3] = pts
-        return np.asarray(T @ self.T_anchor_object[aa])
+        yaws = yaw_matrices(self.n_orientations)
+        out = np.zeros((len(aa), 4, 4))
+        T = np.eye(4)
+        for k, (a, o) in enumerate(zip(aa.tolist(), oo.tolist(), strict=True)):
+            T[:3, :3] = yaws[o]
+            T[:3, 3] = pts[k]
+            out[k] = T @ self.T_anchor_object[a]
+        return out
 
 
 def _check_tensors(tensors: Sequence[InteractionTensor]) -> int:

@@ -95,7 +95,8 @@ def validate_pose_bullet_in(
     """:func:`~afford_sim.validation.settle.validate_pose_in` in PyBullet (reuses the world).
 
     Support inference, Fill sources and trajectory recording work as there, through the same
-    protocol.
+    protocol, except that the hold always runs its full ``hold_time_s`` (see
+    :attr:`_BulletEngine.early_hold_exit`).
     """
     config = config or ValidationConfig()
     T = check_pose(T_world_object, "T_world_object")
@@ -111,6 +112,14 @@ def validate_pose_bullet_in(
 
 class _BulletEngine:
     """:class:`~afford_sim.validation.protocol.Simulation` over a PyBullet world."""
+
+    early_hold_exit = False
+    """The protocol ignores ``ValidationConfig.hold_early_exit`` for PyBullet and holds the
+    whole ``hold_time_s``: its contact points at rest come and go from step to step, so the
+    criteria read from them at one instant (the footprint of the support's contacts) depend on
+    the instant. Measured: the learn36 stool of ``validation/scan_detections.py``, stable after
+    the full hold, read its centre of mass 6.4 mm outside that footprint (margin 5 mm) at the
+    early exit. MuJoCo's verdicts did not change anywhere."""
 
     def __init__(self, scene: BulletScene) -> None:
         self.scene = scene

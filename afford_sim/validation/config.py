@@ -103,6 +103,22 @@ class ValidationConfig:
         Largest drift of the object during the hold phase, metres.
     max_hold_rotation_rad : float
         Largest rotation during the hold phase, radians (2 degrees).
+    hold_early_exit : bool
+        End the hold before ``hold_time_s`` once the object provably holds still
+        (:func:`~afford_sim.validation.protocol.hold`): after ``hold_min_time_s``, at the end of
+        a ``hold_window_s`` window in which it moved no faster than in the window before (or
+        below the simulator's jitter, 1 nm and 1e-8 rad per window), its speeds are within the
+        settle tolerances and its drift so far plus the last window's motion repeated over the
+        rest of the hold stays within ``hold_exit_fraction`` of the ``max_hold_*`` limits. Ours
+        (2026-12-18): a resting object's hold was 70-85 % of a check's steps. ``False`` steps the
+        whole hold, as before.
+    hold_min_time_s : float
+        Shortest hold before an early exit, seconds (0.3).
+    hold_window_s : float
+        Window over which the hold's motion is measured for an early exit, seconds (0.1).
+    hold_exit_fraction : float
+        Share of the hold limits the extrapolated drift must stay within for an early exit
+        (0.25, dimensionless).
     max_final_speed_m_s : float
         Largest linear speed of the object at the end of the hold, m/s (3 mm/s).
     support_force_ratio_range : tuple of 2 float
@@ -190,6 +206,10 @@ class ValidationConfig:
     hold_time_s: float = 2.0
     max_hold_translation_m: float = 0.001
     max_hold_rotation_rad: float = math.radians(2.0)
+    hold_early_exit: bool = True
+    hold_min_time_s: float = 0.3
+    hold_window_s: float = 0.1
+    hold_exit_fraction: float = 0.25
     max_final_speed_m_s: float = 0.003
     support_force_ratio_range: tuple[float, float] = (0.8, 1.25)
     com_footprint_margin_m: float = 0.005
@@ -230,6 +250,14 @@ class ValidationConfig:
             raise ConfigError(
                 f"ValidationConfig.settle_min_time_s ({self.settle_min_time_s} s) exceeds "
                 f"settle_time_s ({self.settle_time_s} s); lower the first or raise the second"
+            )
+        if not (0 < self.hold_window_s <= self.hold_min_time_s <= self.hold_time_s
+                and self.hold_exit_fraction <= 1):  # fmt: skip
+            raise ConfigError(
+                f"ValidationConfig: expected 0 < hold_window_s <= hold_min_time_s <= hold_time_s "
+                f"and hold_exit_fraction <= 1, found {self.hold_window_s}, "
+                f"{self.hold_min_time_s}, {self.hold_time_s} s and {self.hold_exit_fraction}; "
+                "the defaults are 0.1, 0.3, 2.0 s and 0.25"
             )
         force_range = self.support_force_ratio_range
         if len(force_range) != 2 or force_range[0] > force_range[1]:

@@ -23,7 +23,8 @@ speeds, penetration and contacts. The judgement, with every threshold of
    between ``max_settle_drop_m`` below the predicted height and the lifted one (the lift is no
    error), and the offset outside that range counts (a pose predicted 5 cm in the air is 3.5 cm
    off).
-3. **Hold** ``hold_time_s``; the drift must stay under ``max_hold_*``.
+3. **Hold** ``hold_time_s``; the drift must stay under ``max_hold_*`` (:func:`hold`, which ends
+   early once the object provably holds still: ``hold_early_exit``).
 4. **Judge** (:mod:`afford_sim.validation.criteria`): touching the support as the affordance
    requires; at rest, carried and balanced on the support; Place also with the support under
    its whole footprint (rays cast down by the engine, :meth:`Simulation.scene_below`); Fill
@@ -191,6 +192,68 @@ def settle(engine: Simulation, config: ValidationConfig) -> tuple[bool, float, s
     return False, step * config.timestep_s, engine.divergence(config)
 
 
+_JITTER_M = 1e-9
+"""Per-window motion below which a held object counts as still, metres. A resting object's
+motion per 0.1 s window falls to 1e-10 m and below within the first windows of the hold (the
+demo's 24 checks: their whole-hold drift is the same, to 0.1 um, with and without the early
+exit); from 1 nm, a tipping mode would have to grow a millionfold in the 1.7 s left to fail."""
+_JITTER_RAD = 1e-8
+"""The same for rotation, radians."""
+
+
+def hold(engine: Simulation, config: ValidationConfig, T_settled: Pose) -> float:
+    """Step the hold phase; return its simulated length in seconds.
+
+    With ``config.hold_early_exit`` the hold ends before ``hold_time_s`` once the object
+    provably holds still. The object is stepped in windows of ``hold_window_s``; after
+    ``hold_min_time_s``, at the end of a window, the hold ends when
+
+    - the object's speeds are within the settle tolerances (``settle_qvel_tol_*``),
+    - the window's motion is no larger than 1.5 times the previous window's, or below the
+      simulator's jitter (1 nm, 1e-8 rad): nothing is accelerating away (a tipping object's
+      motion grows geometrically from window to window), and
+    - the drift from ``T_settled`` so far plus the window's motion repeated over every window
+      left (a steady creep, the way soft contacts move) stays within ``hold_exit_fraction``
+      of ``max_hold_translation_m`` and ``max_hold_rotation_rad``.
+
+    The verdict's measurements (drift, contacts, forces, final speed) are then taken at that
+    moment instead of at ``hold_time_s``. :func:`check_pose` turns the early exit off for an
+    engine whose ``early_hold_exit`` attribute is false (PyBullet's).
+    """
+    n_total = config.steps(config.hold_time_s)
+    if not config.hold_early_exit:
+        engine.step(n_total)
+        return n_total * config.timestep_s
+    n_window = config.steps(config.hold_window_s)
+    n_min = config.steps(config.hold_min_time_s)
+    lim_t = config.hold_exit_fraction * config.max_hold_translation_m
+    lim_r = config.hold_exit_fraction * config.max_hold_rotation_rad
+    step = 0
+    T_prev = T_settled
+    last: tuple[float, float] | None = None
+    while step < n_total:
+        n = min(n_window, n_total - step)
+        engine.step(n)
+        step += n
+        T_now = engine.object_pose()
+        d_t, d_r = motion(T_prev, T_now)
+        if not (np.isfinite(d_t) and np.isfinite(d_r)):
+            break  # diverged: the caller's divergence check says so
+        if n_min <= step < n_total and last is not None:
+            windows_left = (n_total - step) / n
+            so_far_t, so_far_r = motion(T_settled, T_now)
+            steady = (d_t <= max(1.5 * last[0], _JITTER_M)
+                      and d_r <= max(1.5 * last[1], _JITTER_RAD))  # fmt: skip
+            lin, ang = engine.velocities()
+            if (steady and lin <= config.settle_qvel_tol_lin_m_s
+                    and ang <= config.settle_qvel_tol_ang_rad_s
+                    and so_far_t + windows_left * d_t <= lim_t
+                    and so_far_r + windows_left * d_r <= lim_r):  # fmt: skip
+                break
+        T_prev, last = T_now, (d_t, d_r)
+    return step * config.timestep_s
+
+
 def resolve_support(
     hulls: SceneHulls,
     points_object: Points3,
@@ -334,6 +397,8 @@ def check_pose(
     """
     if trajectory is not None:
         trajectory.clear()
+    if not getattr(engine, "early_hold_exit", True):  # PyBullet's engines: the whole hold
+        config = replace(config, hold_early_exit=False)
     result = _check_pose(engine, T_world_object, kind, support, config, inferred,
                          sources_world, fill_opening, trajectory)  # fmt: skip
     return replace(result, support=support, support_inferred=inferred)
@@ -415,7 +480,7 @@ def _settle_and_judge(
             f"pose (limits {config.max_settle_translation_m * 1e3:.1f} mm, "
             f"{np.degrees(config.max_settle_rotation_rad):.1f} deg)",
         )
-    engine.step(config.steps(config.hold_time_s))
+    hold(engine, config, T_settled)
     if bad := engine.divergence(config):
         return PoseValidation("invalid", bad, nan, nan, t_settle, max_penetration_m=depth_m,
                               release_lift_m=lift_m)  # fmt: skip

@@ -125,6 +125,7 @@ def test_object_poses_are_the_tensors_poses_row_by_row(
     for k in range(40):  # each against the single iT it came from, not the batch's own code
         np.testing.assert_allclose(T[k], tensors[aa[k]].object_pose(pts[k], int(oo[k])),
                                    atol=1e-12)  # fmt: skip
+        assert np.array_equal(T[k], desc.object_pose(int(aa[k]), pts[k], int(oo[k])))  # bitwise
     assert desc.object_poses(aa[:0], pts[:0], oo[:0]).shape == (0, 4, 4)
 
 

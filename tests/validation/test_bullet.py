@@ -141,6 +141,10 @@ def test_bullet_records_a_trajectory(bullet_table: BulletScene) -> None:
     assert result.stable and len(times) > 10 and np.all(np.diff(times) > 0)
     assert poses[0][2, 3] == pytest.approx(TABLE_TOP + ValidationConfig().clearance_m)
     np.testing.assert_allclose(poses[-1], bullet_table.object_pose(), atol=1e-12)
+    # PyBullet always holds in full (its contacts at rest flicker), early exit or not
+    config = ValidationConfig()
+    assert config.hold_early_exit
+    assert times[-1] == pytest.approx(result.settle_time_s + config.hold_time_s, abs=0.05)
 
 
 def test_an_object_of_more_than_127_convex_pieces_keeps_them_all(

@@ -45,10 +45,23 @@ def test_stable_check_records_lifted_start_to_final_pose(physics: PhysicsScene) 
     lifted = on_table(dz=CONFIG.clearance_m)
     np.testing.assert_allclose(poses[0], lifted, atol=1e-12)
     np.testing.assert_allclose(poses[-1], physics.object_pose(), atol=1e-12)  # the final state
-    assert times[-1] == pytest.approx(result.settle_time_s + CONFIG.hold_time_s)
+    # the hold ends early once the box provably holds still (ValidationConfig.hold_early_exit)
+    held = times[-1] - result.settle_time_s
+    assert CONFIG.hold_min_time_s - 1e-9 <= held <= CONFIG.hold_time_s + 1e-9
     np.testing.assert_allclose(np.diff(times)[:-1], 0.02, atol=1e-9)  # every_s
     dt, _ = settled_error(on_table(), poses[-1], 0.0, CONFIG.max_settle_drop_m)
     assert dt == pytest.approx(result.translation_m, abs=1e-12)
+
+
+def test_the_whole_hold_is_recorded_without_the_early_exit(physics: PhysicsScene) -> None:
+    from dataclasses import replace
+
+    trajectory = Trajectory()
+    config = replace(CONFIG, hold_early_exit=False)
+    result = validate_pose_in(physics, on_table(), "Place", config=config, trajectory=trajectory)
+    times, _ = trajectory.as_arrays()
+    assert result.stable, result.reason
+    assert times[-1] == pytest.approx(result.settle_time_s + CONFIG.hold_time_s)
 
 
 def test_falling_check_ends_at_its_final_pose(physics: PhysicsScene) -> None:
