@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 
 # Headless rendering: MUJOCO_GL must be set before mujoco is first imported in this process
 # (rendering tests import it late, but physics tests may import it first).
@@ -11,6 +13,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -38,6 +41,28 @@ def real_data_dir() -> Path:
             "checkout (bowl.ply, kitchen5.ply, scene-stool.pcd)"
         )
     return REAL_DATA_DIR
+
+
+VALIDATION_DIR = Path(__file__).resolve().parents[1] / "validation"
+"""The experiment scripts (``validation/*.py``), which are not part of the package."""
+
+
+@pytest.fixture(scope="session")
+def validation_script() -> Callable[[str], ModuleType]:
+    """Load ``validation/<name>.py`` as module ``name`` (registered in ``sys.modules``, where
+    the scripts' dataclasses look their module up), once per session."""
+
+    def load(name: str) -> ModuleType:
+        if name in sys.modules:
+            return sys.modules[name]
+        spec = importlib.util.spec_from_file_location(name, VALIDATION_DIR / f"{name}.py")
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        return module
+
+    return load
 
 
 # --- shared engine fixtures (small, seeded) ------------------------------------------------------

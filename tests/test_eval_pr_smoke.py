@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,19 +12,9 @@ from afford_sim.descriptors.tensor import TensorConfig, compute_interaction_tens
 from afford_sim.geometry.primitives import bowl_mesh, box_mesh
 from afford_sim.geometry.sampling import sample_surface
 
-_SCRIPT = Path(__file__).resolve().parents[1] / "validation" / "eval_pr.py"
 
-
-def _load():
-    spec = importlib.util.spec_from_file_location("eval_pr", _SCRIPT)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_pr_curve_known_values() -> None:
-    ev = _load()
+def test_pr_curve_known_values(validation_script) -> None:  # type: ignore[no-untyped-def]
+    ev = validation_script("eval_pr")
     c = ev.pr_curve(np.array([0.9, 0.8, 0.7, 0.6]), np.array([True, False, True, False]), 3)
     # step sum: 1/3 * 1 + 1/3 * 2/3
     assert c["ap"] == pytest.approx(1 / 3 + 2 / 9)
@@ -34,8 +22,8 @@ def test_pr_curve_known_values() -> None:
     assert np.isnan(ev.pr_curve(np.array([0.5]), np.array([False]), 0)["ap"])
 
 
-def test_evaluate_tiny_scene() -> None:
-    ev = _load()
+def test_evaluate_tiny_scene(validation_script) -> None:  # type: ignore[no-untyped-def]
+    ev = validation_script("eval_pr")
     table = box_mesh([-0.3, -0.3, -0.04], [0.3, 0.3, 0.0])
     rng = np.random.default_rng(0)
     tensors = []

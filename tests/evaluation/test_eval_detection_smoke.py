@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import struct
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,17 +19,10 @@ from afford_sim.geometry.sampling import sample_surface
 from afford_sim.scenes.modelling.polygons import rectangle_xy
 from afford_sim.scenes.rooms.annotations import SceneAnnotations, SupportSurface
 
-_SCRIPT = Path(__file__).resolve().parents[2] / "validation" / "eval_detection.py"
-
 
 @pytest.fixture(scope="module")
-def ev():
-    spec = importlib.util.spec_from_file_location("eval_detection", _SCRIPT)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # its dataclasses look their module up there
-    spec.loader.exec_module(mod)
-    return mod
+def ev(validation_script):  # type: ignore[no-untyped-def]
+    return validation_script("eval_detection")
 
 
 def _brute_force_ap(scores: np.ndarray, labels: np.ndarray) -> float:

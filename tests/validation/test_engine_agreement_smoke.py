@@ -2,28 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
 pytest.importorskip("mujoco")
 pytest.importorskip("pybullet")
 
-_SCRIPT = Path(__file__).resolve().parents[2] / "validation" / "engine_agreement.py"
 
 
-def _load():
-    spec = importlib.util.spec_from_file_location("engine_agreement", _SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_engine_agreement_smoke():
-    ea = _load()
+def test_engine_agreement_smoke(validation_script):  # type: ignore[no-untyped-def]
+    ea = validation_script("engine_agreement")
     counts = {"good": 3, "lifted": 2, "edge": 2, "sunk": 3}
     result = ea.run_agreement([("kitchen", 0)], ["brick"], counts, seed=0)
 
