@@ -149,14 +149,27 @@ class OrientedScene:
 
 
 def median_spacing(points: np.ndarray, rng: np.random.Generator) -> float:
-    """Median nearest-neighbour distance of a cloud (metres), from a random sample of points."""
+    """Median nearest-neighbour distance of a cloud (metres), from a random sample of points.
+
+    Exact duplicates do not count: each sampled point's spacing is the distance to its nearest
+    *other position* (among its 8 nearest points), so a capture that stores most points twice
+    (the authors' ``scene-stool.pcd``: 85 % of its points) reports its real spacing, not 0.
+    """
+    return _spacing_and_duplicates(points, rng)[0]
+
+
+def _spacing_and_duplicates(points: np.ndarray, rng: np.random.Generator) -> tuple[float, float]:
+    """Median spacing (metres, duplicates skipped) and the sampled share with a duplicate."""
     from scipy.spatial import cKDTree
 
     if len(points) < 2:
-        return float("inf")
+        return float("inf"), 0.0
     sample = points[rng.choice(len(points), min(_SPACING_SAMPLE, len(points)), replace=False)]
-    dist, _ = cKDTree(points).query(sample, k=2)
-    return float(np.median(dist[:, 1]))
+    k = min(8, len(points))
+    dist, _ = cKDTree(points).query(sample, k=k)
+    others = dist[:, 1:]
+    nearest = np.where(others > 0.0, others, np.inf).min(axis=1)
+    return float(np.median(nearest)), float(np.mean(others[:, 0] == 0.0))
 
 
 def _rotated(geometry: PointCloud | TriangleMesh, T: Pose) -> PointCloud | TriangleMesh:
@@ -182,6 +195,13 @@ def _up_rotation(
         f"file frame ({np.degrees(est.tilt_rad):.0f} deg from the sensor's "
         f"{np.round(prior, 3).tolist()}, {est.inlier_fraction:.0%} of the points on it)"
     )
+    if isinstance(geometry, TriangleMesh):
+        # measured: kitchen5.ply (a z-up room mesh) with --up auto took a cabinet front for the
+        # support plane, and none of the demo's 24 placements held
+        note += (
+            "; a mesh carries no sensor frame, and the estimate looks for a plane facing the "
+            "prior's axis: if the file is already z-up (a room reconstruction), leave --up out"
+        )
     return rotation_to_z_up(est.up), [note]
 
 
@@ -221,14 +241,15 @@ def read_scene(
         geometry = _rotated(geometry, T_up_file)
     n_file = len(geometry.vertices if isinstance(geometry, TriangleMesh) else geometry.points)
     if isinstance(geometry, PointCloud) and opts.voxel_m and n_file > 1:
-        spacing = median_spacing(geometry.points, rng)
-        if spacing < opts.voxel_m:
+        spacing, duplicated = _spacing_and_duplicates(geometry.points, rng)
+        if spacing < opts.voxel_m or duplicated > 0.0:  # a voxel keeps one of each duplicate
             keep = voxel_downsample(geometry.points, opts.voxel_m)
             normals = None if geometry.normals is None else geometry.normals[keep]
             geometry = replace(geometry, points=geometry.points[keep], normals=normals)
+            twice = f", {duplicated:.0%} of its points stored twice or more" if duplicated else ""
             notes.append(
                 f"thinned from {n_file:,} to {len(keep):,} points ({opts.voxel_m * 1000:g} mm "
-                f"voxels; the capture's spacing was {spacing * 1000:.1f} mm)"
+                f"voxels; the capture's spacing was {spacing * 1000:.1f} mm{twice})"
             )
     for note in notes:
         log.info("%s: %s", path, note)

@@ -84,6 +84,30 @@ def test_voxel_thins_dense_clouds_only(tmp_path: Path, rng) -> None:
     assert len(sparse.geometry.points) == len(dense)
 
 
+def test_duplicated_points_are_dropped_and_the_real_spacing_reported(tmp_path: Path, rng) -> None:
+    # a 5 mm grid stored three times: sparser than the 2 mm voxel, yet two thirds duplicates
+    g = np.arange(0.0, 0.3, 0.005)
+    grid = np.c_[np.repeat(g, len(g)), np.tile(g, len(g)), np.zeros(len(g) ** 2)]
+    path = tmp_path / "twice.ply"
+    write_points(path, PointCloud(np.vstack([grid, grid, grid])))
+    scene = read_scene(path, SceneOptions(voxel_m=0.002), rng)
+    assert len(scene.geometry.points) == len(grid)  # one per position, none lost
+    assert "spacing was 5.0 mm, 100% of its points stored twice or more" in scene.notes[-1]
+    single = tmp_path / "once.ply"
+    write_points(single, PointCloud(grid))
+    assert not read_scene(single, SceneOptions(voxel_m=0.002), rng).notes  # nothing to do
+
+
+def test_auto_up_on_a_mesh_says_a_z_up_mesh_needs_no_up(tmp_path: Path, rng) -> None:
+    from afford_sim.geometry.primitives import box_mesh
+    from afford_sim.io import write_mesh
+
+    path = tmp_path / "slab.ply"
+    write_mesh(path, box_mesh((-1.0, -0.02, -1.0), (1.0, 0.0, 1.0)))  # a floor facing -y
+    scene = read_scene(path, SceneOptions(up="auto"), rng)
+    assert "leave --up out" in scene.notes[0]
+
+
 @pytest.mark.parametrize("bad", [["up"], ["0", "0"], ["0", "0", "0"], ["1", "nan", "0"]])
 def test_parse_up_refuses_anything_but_auto_or_a_direction(bad: list[str]) -> None:
     with pytest.raises(ConfigError, match="--up: expected 'auto' or three numbers"):
