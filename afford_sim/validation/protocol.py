@@ -193,10 +193,10 @@ def settle(engine: Simulation, config: ValidationConfig) -> tuple[bool, float, s
 
 
 _JITTER_M = 1e-9
-"""Per-window motion below which a held object counts as still, metres. A resting object's
-motion per 0.1 s window falls to 1e-10 m and below within the first windows of the hold (the
-demo's 24 checks: their whole-hold drift is the same, to 0.1 um, with and without the early
-exit); from 1 nm, a tipping mode would have to grow a millionfold in the 1.7 s left to fail."""
+"""Per-window motion below which a held object counts as still, metres. A resting object moves
+little after its first windows of the hold: over the demo's 24 checks the whole-hold drift with
+and without the early exit differs by at most 26 nm (the umbrella; the others under 1 nm).
+Growing from 1 nm, a tipping mode would have to grow a millionfold in the 1.7 s left to fail."""
 _JITTER_RAD = 1e-8
 """The same for rotation, radians."""
 
