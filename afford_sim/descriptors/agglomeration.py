@@ -271,10 +271,9 @@ class AgglomeratedDescriptor:
         Returns
         -------
         T_world_object : (k, 4, 4) float64
-            The matrices of ``object_pose``, bit for bit: the yaws are built once, but each
-            product is the same 4 x 4 ``matmul`` (a stacked ``matmul`` rounds differently in the
-            last bit, and PyBullet's contacts are chaotic enough for that to change a verdict:
-            the learn36 stool of ``validation/scan_detections.py``).
+            The matrices of ``object_pose``, bit for bit (tested): the yaws are built once,
+            which was most of the cost of one call each, but each product is the same 4 x 4
+            ``matmul`` (a stacked ``matmul`` is not guaranteed to round alike).
         """
         aa = np.asarray(affordance_ids, dtype=np.int64).reshape(-1)
         oo = np.asarray(orientations, dtype=np.int64).reshape(-1)

@@ -153,7 +153,7 @@ def median_spacing(points: np.ndarray, rng: np.random.Generator) -> float:
 
     Exact duplicates do not count: each sampled point's spacing is the distance to its nearest
     *other position* (among its 8 nearest points), so a capture that stores most points twice
-    (the authors' ``scene-stool.pcd``: 85 % of its points) reports its real spacing, not 0.
+    (the authors' ``scene-stool.pcd``: 64 % of its points) reports its real spacing, not 0.
     """
     return _spacing_and_duplicates(points, rng)[0]
 
