@@ -37,8 +37,7 @@ from afford_sim.descriptors.free_space import (
     count_blocking_points,
 )
 from afford_sim.descriptors.multi_acceptance import accept_placements, blocked_placements
-from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_multi
-from afford_sim.geometry.bucket_grid import build_bucket_grid
+from afford_sim.descriptors.multi_detection import MultiDetectionConfig, scene_grid, score_multi
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.rotations import yaw_matrices
 from afford_sim.io.project.tensor import read_tensor
@@ -61,7 +60,7 @@ def _measure(name: str, desc: Any, args: argparse.Namespace) -> dict[str, Any]:
     scene = SceneIndex(nn_points)
     config = MultiDetectionConfig(method="compiled")
     t0 = time.perf_counter()
-    grid = build_bucket_grid(scene.points, bucket_m=config.bucket_m)
+    grid = scene_grid(scene, config)
     t_grid = time.perf_counter() - t0
     score_multi(scene, pts[:1], desc, config, grid=grid)  # numba load
     t0 = time.perf_counter()

@@ -40,9 +40,9 @@ from afford_sim.descriptors.agglomeration import (
     AgglomerationConfig,
     agglomerate,
 )
-from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_multi
+from afford_sim.descriptors.multi_detection import MultiDetectionConfig, scene_grid, score_multi
 from afford_sim.descriptors.multi_field import field_for
-from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
+from afford_sim.geometry.bucket_grid import BucketGrid
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.io import read_geometry
@@ -263,7 +263,7 @@ def main() -> None:
     scene = SceneIndex(dense)
     t_tree = time.perf_counter() - t0
     t0 = time.perf_counter()
-    grid = build_bucket_grid(dense, bucket_m=MultiDetectionConfig().bucket_m)
+    grid = scene_grid(scene, MultiDetectionConfig())
     t_grid = time.perf_counter() - t0
     print(
         f"preprocess {args.dense_points:,} points: sampling {t_sample:.2f} s, KD-tree "

@@ -40,9 +40,9 @@ from afford_sim.descriptors.multi_detection import (
     MultiDetectionConfig,
     _morton_order,
     kernel_tables,
+    scene_grid,
     score_multi,
 )
-from afford_sim.geometry.bucket_grid import build_bucket_grid
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.io.scene_frame import SceneOptions
 from afford_sim.pipeline.detect import library_descriptor
@@ -78,8 +78,8 @@ def probe_thinning(capture: Path, desc: AgglomeratedDescriptor, n: int) -> dict[
         scene = load_scene_file(capture, np.random.default_rng(0), n, options=options)
         if test_points is None:  # the same test points (from the cloud as captured) throughout
             test_points = scene.test_points
-        grid = build_bucket_grid(scene.cloud, bucket_m=config.bucket_m)
         index = SceneIndex(scene.cloud)
+        grid = scene_grid(index, config)
         score_multi(index, test_points[:1], desc, config, grid=grid)  # numba load
         t0 = time.perf_counter()
         scores[voxel] = score_multi(index, test_points, desc, config, grid=grid)
@@ -193,8 +193,8 @@ def probe_coarse(desc: AgglomeratedDescriptor, n: int) -> dict[str, Any]:
     scene = load_default_kitchen(np.random.default_rng(0), n)
     config = MultiDetectionConfig(method="compiled")
     test_points = scene.test_points[:n]
-    grid = build_bucket_grid(scene.cloud, bucket_m=config.bucket_m)
     index = SceneIndex(scene.cloud)
+    grid = scene_grid(index, config)
     score_multi(index, test_points[:1], desc, config, grid=grid)
     t0 = time.perf_counter()
     ref = score_multi(index, test_points, desc, config, grid=grid)

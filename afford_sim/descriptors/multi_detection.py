@@ -45,7 +45,7 @@ from afford_sim.descriptors.multi_acceptance import accept_placements
 from afford_sim.descriptors.multi_field import DEFAULT_FIELD_LEVELS
 from afford_sim.descriptors.scoring import _MIN_MAGNITUDE_M, SCORE_KINDS, entry_terms
 from afford_sim.errors import ConfigError
-from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
+from afford_sim.geometry.bucket_grid import BucketGrid, bucket_edge_for, build_bucket_grid
 from afford_sim.geometry.nearest_field import NearestField
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.rotations import yaw_matrices
@@ -88,8 +88,11 @@ class MultiDetectionConfig:
     bound_sigmas : float
         Compiled path: a cell is searched only within ``max (1 + bound_sigmas sigma) |v|`` over
         its entries; beyond it every term is below ``exp(-bound_sigmas^2 / 2)`` and is dropped.
-    bucket_m : float
-        Compiled and field paths: bucket edge of the scene grid, metres.
+    bucket_m : float or None
+        Compiled and field paths: bucket edge of the scene grid, metres; ``None`` (default)
+        picks it from the cloud's density (:func:`~afford_sim.geometry.bucket_grid.\
+bucket_edge_for`: 2 cm for a 2 mm capture, 3 cm for a room scan). The scores do not depend
+        on it, only the speed.
     field_levels : tuple of (float, float)
         Field path: (shortest vector, field step) of each level, metres, by growing shortest
         vector; a cell whose vectors are all at least that long is looked up in that level.
@@ -112,7 +115,7 @@ class MultiDetectionConfig:
     method: str = "fast"
     batch_size: int = 4
     bound_sigmas: float = 4.0
-    bucket_m: float = 0.03
+    bucket_m: float | None = None
     field_levels: tuple[tuple[float, float], ...] = DEFAULT_FIELD_LEVELS
     free_space: bool = True
     free_space_min_points: int = FREE_SPACE_MIN_POINTS
@@ -129,12 +132,21 @@ class MultiDetectionConfig:
                 f"bound_sigmas: expected a value >= 3 (error bound exp(-k^2/2) <= 0.011), "
                 f"found {self.bound_sigmas}"
             )
-        if not self.bucket_m > 0:
+        if self.bucket_m is not None and not self.bucket_m > 0:
             raise ConfigError(
-                f"bucket_m: expected a positive edge in metres, found {self.bucket_m}"
+                f"bucket_m: expected a positive edge in metres or None (by the cloud's "
+                f"density), found {self.bucket_m}"
             )
         if not 0.0 <= self.threshold <= 1.0:
             raise ConfigError(f"threshold: expected a value in [0, 1], found {self.threshold}")
+
+
+def scene_grid(scene: SceneIndex, config: MultiDetectionConfig) -> BucketGrid:
+    """Return the compiled path's bucket grid of ``scene`` (``config.bucket_m``, or by density)."""
+    bucket = config.bucket_m
+    if bucket is None:
+        bucket = bucket_edge_for(scene.points, scene.tree)
+    return build_bucket_grid(scene.points, bucket_m=bucket)
 
 
 def _entry_tables(
@@ -285,7 +297,7 @@ def _score_compiled(
     from afford_sim.descriptors._multi_kernel import load_kernels, score_cells_compiled
 
     load_kernels()  # fail early, before building anything, when numba is missing
-    grid = build_bucket_grid(scene.points, bucket_m=config.bucket_m) if grid is None else grid
+    grid = scene_grid(scene, config) if grid is None else grid
     tables, bound, norm = kernel_tables(desc, config)
     order = _morton_order(desc.centroids)
     if config.method == "field":
@@ -364,7 +376,7 @@ def detect_affordances(
     pts = check_points(test_points, "test_points")
     t0 = time.perf_counter()
     if grid is None and config.method in ("compiled", "field"):
-        grid = build_bucket_grid(scene.points, bucket_m=config.bucket_m)  # shared with free space
+        grid = scene_grid(scene, config)  # shared with free space
     if scores is None:
         scores = score_multi(scene, pts, desc, config, progress=progress, grid=grid)
     else:

@@ -124,6 +124,43 @@ def _morton(ijk: NDArray[np.int64]) -> NDArray[np.uint64]:
     )  # fmt: skip
 
 
+DENSE_BUCKET_M = 0.02
+"""Bucket edge for dense clouds (a Kinect capture thinned at 2 mm), metres."""
+SPARSE_BUCKET_M = 0.03
+"""Bucket edge for the rest (a room scan at 5 mm, kitchen5's samples), metres."""
+DENSE_NEIGHBOURS_1CM = 30
+"""Median points within 1 cm of a cloud point from which a cloud counts as dense.
+
+Measured (2026-12-18, exact scores either way; 150 test points, 85 affordances x 8 orientations,
+two runs each): learn3 thinned at 2 mm (69 points within 1 cm, 122 per 3 cm bucket) detects at
+47-53 test points/s with 2 cm buckets against 36-39 with 3 cm; the default kitchen's 1M-point
+scan (4 within 1 cm, 8 per 3 cm bucket) at 79-99 with 3 cm against 58-67 with 2 cm. Buckets must
+hold a few dozen points for their tight boxes to prune well and few enough to scan cheaply."""
+
+
+def bucket_edge_for(points: Points3, tree: object) -> float:
+    """Bucket edge for a cloud: :data:`DENSE_BUCKET_M` if it is dense, else :data:`SPARSE_BUCKET_M`.
+
+    Parameters
+    ----------
+    points : (m, 3) float64
+        Scene points, metres.
+    tree : scipy.spatial.cKDTree
+        A KD-tree of ``points`` (the scene index's).
+
+    Returns
+    -------
+    bucket_m : float
+        Metres. Dense: the median number of points within 1 cm of 500 evenly spaced points of
+        the cloud is at least :data:`DENSE_NEIGHBOURS_1CM`.
+    """
+    pts = check_points(points, "points", min_count=1)
+    sample = pts[:: max(1, len(pts) // 500)]
+    counts = tree.query_ball_point(sample, 0.01, return_length=True)  # type: ignore[attr-defined]
+    dense = float(np.median(counts)) >= DENSE_NEIGHBOURS_1CM
+    return DENSE_BUCKET_M if dense else SPARSE_BUCKET_M
+
+
 def build_bucket_grid(
     points: Points3, *, bucket_m: float = 0.03, super_factor: int = 4
 ) -> BucketGrid:

@@ -225,8 +225,9 @@ def detect(
         Score on this torch device (the GPU path, :mod:`afford_sim.gpu`; same scores as the
         compiled path); ``None``: on the CPU, by ``config.method``.
     grid : BucketGrid, optional
-        The compiled path's bucket grid of ``prepared.index.points`` with ``config.bucket_m``,
-        if already built (:func:`detect_parts` shares one between its parts); built when not.
+        The compiled path's bucket grid of ``prepared.index.points``
+        (:func:`~afford_sim.descriptors.multi_detection.scene_grid`), if already built
+        (:func:`detect_parts` shares one between its parts); built when not.
     """
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig
 
@@ -348,9 +349,9 @@ def detect_parts(
     configs = [MultiDetectionConfig(method=method, threshold=p.threshold) for p in parts]
     grid = None  # one grid for every part: building it per part cost the default demo 0.44 s
     if method in ("compiled", "field") and len({c.bucket_m for c in configs}) == 1:
-        from afford_sim.geometry.bucket_grid import build_bucket_grid
+        from afford_sim.descriptors.multi_detection import scene_grid
 
-        grid = build_bucket_grid(prepared.index.points, bucket_m=configs[0].bucket_m)
+        grid = scene_grid(prepared.index, configs[0])
     results = [detect(prepared, p.descriptor, c, progress=progress, gpu=gpu, grid=grid)
                for p, c in zip(parts, configs, strict=True)]  # fmt: skip
     detections = sorted((d for r in results for d in r.detections), key=lambda d: -d.score)

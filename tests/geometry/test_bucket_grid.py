@@ -66,3 +66,18 @@ def test_bad_parameters(cloud: np.ndarray, kwargs: dict[str, float], field: str)
 def test_bad_points() -> None:
     with pytest.raises(ShapeError):
         build_bucket_grid(np.zeros((4, 2)))
+
+
+@pytest.mark.parametrize(("spacing_m", "want"), [(0.0015, 0.02), (0.002, 0.02), (0.005, 0.03)])
+def test_the_bucket_edge_follows_the_cloud_density(spacing_m: float, want: float) -> None:
+    """A plane sampled every 1.5-2 mm holds 60-140 points within 1 cm (dense: 2 cm buckets),
+    one every 5 mm about 12 (3 cm buckets), counted here by the area of the 1 cm disc."""
+    from scipy.spatial import cKDTree
+
+    from afford_sim.geometry.bucket_grid import DENSE_NEIGHBOURS_1CM, bucket_edge_for
+
+    g = np.arange(0.0, 0.4, spacing_m)
+    plane = np.c_[np.repeat(g, len(g)), np.tile(g, len(g)), np.zeros(len(g) ** 2)]
+    in_disc = np.pi * 0.01**2 / spacing_m**2
+    assert (in_disc >= DENSE_NEIGHBOURS_1CM) == (want == 0.02)  # the expectation, by area
+    assert bucket_edge_for(plane, cKDTree(plane)) == want

@@ -77,7 +77,7 @@ def test_parts_search_one_grid_and_detect_as_each_part_alone(
 ) -> None:  # type: ignore[no-untyped-def]
     """Two descriptor parts of one run build the scene's bucket grid once, and give the
     detections each part gives on a scene of its own (where it builds its own grid)."""
-    import afford_sim.geometry.bucket_grid as bg
+    import afford_sim.descriptors.multi_detection as md
     from afford_sim.pipeline.detect import DescriptorPart, detect_parts
 
     scene = load_scene(table_file, np.random.default_rng(0), 12)
@@ -86,8 +86,8 @@ def test_parts_search_one_grid_and_detect_as_each_part_alone(
     scene.test_normals = np.tile([0, 0, 1.0], (12, 1))
     alone = [detect(prepare(scene), descriptor).detections for _ in range(2)]
     built = []
-    real = bg.build_bucket_grid
-    monkeypatch.setattr(bg, "build_bucket_grid", lambda *a, **k: built.append(1) or real(*a, **k))
+    real = md.build_bucket_grid  # every grid of detection is built there (scene_grid)
+    monkeypatch.setattr(md, "build_bucket_grid", lambda *a, **k: built.append(1) or real(*a, **k))
     parts = [DescriptorPart(f"part {k}", descriptor, 0.7) for k in range(2)]
     merged = detect_parts(prepare(scene), parts).detections
     assert len(built) == 1
