@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 
-from afford_sim.commands.detect import _load_scene
 from afford_sim.descriptors.agglomeration import AgglomerationConfig, agglomerate
 from afford_sim.descriptors.free_space import (
     FREE_SPACE_MIN_POINTS,
@@ -42,6 +41,7 @@ from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.rotations import yaw_matrices
 from afford_sim.io.project.tensor import read_tensor
 from afford_sim.io.scene_frame import SceneOptions
+from afford_sim.pipeline.detect_file import scene_candidates
 
 _ROOT = Path(__file__).resolve().parents[1]
 _REAL = _ROOT.parent / "shared" / "data" / "real"
@@ -52,9 +52,8 @@ def _measure(name: str, desc: Any, args: argparse.Namespace) -> dict[str, Any]:
     rng = np.random.default_rng(args.seed)
     path = SCENES[name]
     up = "auto" if path.suffix == ".pcd" else None
-    nn_points, cand, normals, _, _ = _load_scene(
-        str(path), args.dense_points, rng, SceneOptions(up=up)
-    )
+    found = scene_candidates(str(path), args.dense_points, rng, SceneOptions(up=up))
+    nn_points, cand, normals = found.nn_points, found.candidates, found.normals
     idx = rng.choice(len(cand), size=min(args.test_points, len(cand)), replace=False)
     pts, nrm = cand[idx], (None if normals is None else normals[idx])
     scene = SceneIndex(nn_points)
