@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +28,9 @@ from numpy.typing import NDArray
 from afford_sim._checks import check_points
 from afford_sim._typing import Array, Points3
 from afford_sim.errors import ConfigError
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 __all__ = ["BucketGrid", "build_bucket_grid"]
 
@@ -131,14 +135,16 @@ SPARSE_BUCKET_M = 0.03
 DENSE_NEIGHBOURS_1CM = 30
 """Median points within 1 cm of a cloud point from which a cloud counts as dense.
 
-Measured (2026-12-18, exact scores either way; 150 test points, 85 affordances x 8 orientations,
-two runs each): learn3 thinned at 2 mm (69 points within 1 cm, 122 per 3 cm bucket) detects at
-47-53 test points/s with 2 cm buckets against 36-39 with 3 cm; the default kitchen's 1M-point
-scan (4 within 1 cm, 8 per 3 cm bucket) at 79-99 with 3 cm against 58-67 with 2 cm. Buckets must
-hold a few dozen points for their tight boxes to prune well and few enough to scan cheaply."""
+Measured by ``python validation/bench_bucket.py`` (exact scores either way; 150 test points,
+85 affordances x 8 orientations; two runs in opposite orders of the edges, 2026-12-18): learn3
+thinned at 2 mm (68 points within 1 cm, 122 per 3 cm bucket) detects at 53-60 test points/s
+with 2 cm buckets against 36-47 with 3 cm; on the default kitchen's 1M-point scan (4 within
+1 cm, 8 per 3 cm bucket) 2, 2.5 and 3 cm are within the run-to-run noise (78-110), so it keeps
+the 3 cm measured best on kitchen5 earlier. Dense buckets of a hundred points and more are slow
+to scan."""
 
 
-def bucket_edge_for(points: Points3, tree: object) -> float:
+def bucket_edge_for(points: Points3, tree: cKDTree) -> float:
     """Bucket edge for a cloud: :data:`DENSE_BUCKET_M` if it is dense, else :data:`SPARSE_BUCKET_M`.
 
     Parameters
@@ -156,7 +162,7 @@ def bucket_edge_for(points: Points3, tree: object) -> float:
     """
     pts = check_points(points, "points", min_count=1)
     sample = pts[:: max(1, len(pts) // 500)]
-    counts = tree.query_ball_point(sample, 0.01, return_length=True)  # type: ignore[attr-defined]
+    counts = tree.query_ball_point(sample, 0.01, return_length=True)
     dense = float(np.median(counts)) >= DENSE_NEIGHBOURS_1CM
     return DENSE_BUCKET_M if dense else SPARSE_BUCKET_M
 

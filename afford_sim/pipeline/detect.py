@@ -348,7 +348,7 @@ def detect_parts(
         raise InputFileError("parts: expected at least one descriptor, found none")
     configs = [MultiDetectionConfig(method=method, threshold=p.threshold) for p in parts]
     grid = None  # one grid for every part: building it per part cost the default demo 0.44 s
-    if method in ("compiled", "field") and len({c.bucket_m for c in configs}) == 1:
+    if method in ("compiled", "field"):  # the parts' configs differ in their thresholds only
         from afford_sim.descriptors.multi_detection import scene_grid
 
         grid = scene_grid(prepared.index, configs[0])

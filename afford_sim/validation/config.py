@@ -110,8 +110,8 @@ class ValidationConfig:
         below the simulator's jitter, 1 nm and 1e-8 rad per window), its speeds are within the
         settle tolerances and its drift so far plus the last window's motion repeated over the
         rest of the hold stays within ``hold_exit_fraction`` of the ``max_hold_*`` limits. Ours
-        (2026-12-18): a resting object's hold was 70-85 % of a check's steps. ``False`` steps the
-        whole hold, as before.
+        (2026-12-18): a stable check's hold was 85-91 % of its simulated time (the demos'
+        ``settle_time_s``). ``False`` steps the whole hold, as before.
     hold_min_time_s : float
         Shortest hold before an early exit, seconds (0.3).
     hold_window_s : float
