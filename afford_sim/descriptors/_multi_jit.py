@@ -17,7 +17,7 @@ os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["nearest_many", "score_points"]
+__all__ = ["nearest_many", "score_points", "score_points_pruned"]
 
 
 @njit(inline="always", cache=True)
@@ -135,6 +135,44 @@ def nearest_many(
         out_k[i] = k
         out_d2[i] = d2
 
+@njit(inline="always", cache=True)
+def cell_nearest(
+    px, py, pz, oj, bound2, seed, r2,
+    origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart, sbuckets, slo, shi,
+):  # fmt: skip
+    # the nearest crop point of test point p's cell centroid p + oj within the cell's bound,
+    # seeded with the previous query's answer (a real crop point: a valid, tight upper bound)
+    yx = px + oj[0]
+    yy = py + oj[1]
+    yz = pz + oj[2]
+    best2 = bound2
+    best_k = -1
+    if seed >= 0:
+        dx = pts[seed, 0] - yx
+        dy = pts[seed, 1] - yy
+        dz = pts[seed, 2] - yz
+        s2 = dx * dx + dy * dy + dz * dz
+        if s2 < best2:
+            best2 = s2
+            best_k = seed
+    best2, best_k = nearest(
+        yx, yy, yz, px, py, pz, r2, best2, best_k,
+        origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart, sbuckets, slo, shi,
+    )  # fmt: skip
+    if best_k < 0:
+        return -1, 0.0, 0.0, 0.0
+    return best_k, pts[best_k, 0] - yx, pts[best_k, 1] - yy, pts[best_k, 2] - yz
+
+@njit(inline="always", cache=True)
+def entry_term(e, tx, ty, tz, vrot, inv_mag2, amp, rate):
+    dx = tx - vrot[e, 0]
+    dy = ty - vrot[e, 1]
+    dz = tz - vrot[e, 2]
+    u = (dx * dx + dy * dy + dz * dz) * inv_mag2[e] * rate[e]
+    if u < 40.0:  # beyond, the term is below 4.3e-18 of its amplitude: dropped
+        return amp[e] * np.exp(-u)
+    return 0.0
+
 @njit(parallel=True, nogil=True, cache=True)
 def score_points(
     tests, offsets, bound2, cstart, ccount, vrot, inv_mag2, amp, rate, group, r2,
@@ -148,21 +186,8 @@ def score_points(
         seed = -1
         found = 0
         for j in range(offsets.shape[0]):
-            yx = px + offsets[j, 0]
-            yy = py + offsets[j, 1]
-            yz = pz + offsets[j, 2]
-            best2 = bound2[j]
-            best_k = -1
-            if seed >= 0:
-                dx = pts[seed, 0] - yx
-                dy = pts[seed, 1] - yy
-                dz = pts[seed, 2] - yz
-                s2 = dx * dx + dy * dy + dz * dz
-                if s2 < best2:
-                    best2 = s2
-                    best_k = seed
-            best2, best_k = nearest(
-                yx, yy, yz, px, py, pz, r2, best2, best_k,
+            best_k, tx, ty, tz = cell_nearest(
+                px, py, pz, offsets[j], bound2[j], seed, r2,
                 origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart,
                 sbuckets, slo, shi,
             )  # fmt: skip
@@ -170,14 +195,61 @@ def score_points(
                 continue
             seed = best_k
             found += 1
-            tx = pts[best_k, 0] - yx
-            ty = pts[best_k, 1] - yy
-            tz = pts[best_k, 2] - yz
             for e in range(cstart[j], cstart[j] + ccount[j]):
-                dx = tx - vrot[e, 0]
-                dy = ty - vrot[e, 1]
-                dz = tz - vrot[e, 2]
-                u = (dx * dx + dy * dy + dz * dz) * inv_mag2[e] * rate[e]
-                if u < 40.0:  # beyond, the term is below 4.3e-18 of its amplitude: dropped
-                    out[i, group[e]] += amp[e] * np.exp(-u)
+                out[i, group[e]] += entry_term(e, tx, ty, tz, vrot, inv_mag2, amp, rate)
+        n_found[i] = found
+
+@njit(parallel=True, nogil=True, cache=True)
+def score_points_pruned(
+    tests, offsets, bound2, cstart, ccount, vrot, inv_mag2, amp, rate, group, r2,
+    need, total, alive0,
+    origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart, sbuckets, slo, shi,
+    out, alive_out, n_found,
+):  # fmt: skip
+    # score_points, but a group stops once its sum so far plus the amplitudes of its entries not
+    # yet visited (each term is at most its amplitude) is below need, and a cell is searched
+    # only while one of its groups is alive (the argument: _multi_kernel, item 5).
+    n_groups = need.shape[0]
+    for i in prange(tests.shape[0]):
+        px = tests[i, 0]
+        py = tests[i, 1]
+        pz = tests[i, 2]
+        rem = total.copy()
+        alive = alive0.copy()
+        n_alive = 0
+        for g in range(n_groups):
+            if alive[g]:
+                n_alive += 1
+        seed = -1
+        found = 0
+        for j in range(offsets.shape[0]):
+            if n_alive == 0:
+                break
+            live = False
+            for e in range(cstart[j], cstart[j] + ccount[j]):
+                if alive[group[e]]:
+                    live = True
+                    break
+            if not live:
+                continue
+            best_k, tx, ty, tz = cell_nearest(
+                px, py, pz, offsets[j], bound2[j], seed, r2,
+                origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart,
+                sbuckets, slo, shi,
+            )  # fmt: skip
+            if best_k >= 0:
+                seed = best_k
+                found += 1
+            for e in range(cstart[j], cstart[j] + ccount[j]):
+                g = group[e]
+                if not alive[g]:
+                    continue
+                if best_k >= 0:
+                    out[i, g] += entry_term(e, tx, ty, tz, vrot, inv_mag2, amp, rate)
+                rem[g] -= amp[e]
+                if out[i, g] + rem[g] < need[g]:
+                    alive[g] = False
+                    n_alive -= 1
+        for g in range(n_groups):
+            alive_out[i, g] = alive[g]
         n_found[i] = found

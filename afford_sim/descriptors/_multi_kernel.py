@@ -36,6 +36,23 @@ What the kernel computes, and why each shortcut is exact or has a bounded error:
    :func:`afford_sim.descriptors.scoring.entry_terms` rewritten as
    ``amp * exp(-u)``, ``u = |t - v|^2 / |v|^2 * rate`` (equal up to rounding, ~1e-16); a term with
    ``u >= 40`` is below ``4.3e-18 amp`` and is skipped, which moves no score by more than that.
+5. **Pruning below the threshold (optional, exact for what is accepted).**
+   :func:`score_cells_pruned` keeps, per test point and group, the sum so far ``S`` and the
+   amplitudes ``R`` of the group's entries not yet visited. Every term is ``amp * exp(-u)`` with
+   ``u >= 0``, so the group's final sum is at most ``S + R``; once ``S + R`` is below
+   ``threshold * norm`` (less a margin of ``1e-9 * norm`` for rounding) the group cannot be
+   accepted, and it is dropped. A cell is searched only while one of its groups is alive; the
+   test point ends when none is. A group that survives has every one of its terms computed as
+   in item 4 (the same nearest points, ties aside, and the same terms), so its score equals the
+   unpruned kernel's up to the order of the sum (about 1e-16), and the accepted set is the
+   same. The score of a dropped group is its sum so far: a lower bound, below the threshold.
+   Cells are visited heaviest first (bands of the cells' total amplitude, Morton order inside
+   each band, :func:`afford_sim.descriptors.multi_detection.pruning_order`): a heavy cell
+   lowers the bound of many groups at once. Where most groups are accepted (Place at 0.5 on a
+   table top keeps 50-68 % of them) little is dropped and the bands' looser seeds cost about
+   5 % against the unpruned kernel (``validation/bench_prune.py``); a switch to Morton order
+   after the heaviest band for such test points was tried and dropped (it lost more on the
+   selective descriptors than it gained).
 """
 
 from __future__ import annotations
@@ -52,7 +69,12 @@ from afford_sim._typing import Array
 from afford_sim.errors import DependencyNotInstalled
 from afford_sim.geometry.bucket_grid import BucketGrid
 
-__all__ = ["load_kernels", "nearest_in_crops_compiled", "score_cells_compiled"]
+__all__ = [
+    "load_kernels",
+    "nearest_in_crops_compiled",
+    "score_cells_compiled",
+    "score_cells_pruned",
+]
 
 NUMBA_REQUIREMENT = "numba>=0.68"
 """Tested with numba 0.68.1 and numpy 2.4."""
@@ -73,7 +95,7 @@ def load_kernels() -> dict[str, Callable[..., Any]]:
     Returns
     -------
     kernels : dict
-        ``"nearest_many"`` and ``"score_points"``.
+        ``"nearest_many"``, ``"score_points"`` and ``"score_points_pruned"``.
 
     Raises
     ------
@@ -87,7 +109,11 @@ def load_kernels() -> dict[str, Callable[..., Any]]:
             f'method="compiled" needs numba, which is not installed; run '
             f'`pip install "{NUMBA_REQUIREMENT}"` or use method="fast"'
         ) from err
-    return {"nearest_many": _multi_jit.nearest_many, "score_points": _multi_jit.score_points}
+    return {
+        "nearest_many": _multi_jit.nearest_many,
+        "score_points": _multi_jit.score_points,
+        "score_points_pruned": _multi_jit.score_points_pruned,
+    }
 
 
 def nearest_in_crops_compiled(
@@ -182,3 +208,53 @@ def score_cells_compiled(
         out, n_found,
     )  # fmt: skip
     return out, n_found
+
+
+def score_cells_pruned(
+    grid: BucketGrid,
+    test_points: Array,
+    offsets: Array,
+    bound_m: Array,
+    cell_start: NDArray[np.int64],
+    cell_count: NDArray[np.int64],
+    entry_tables: tuple[Array, Array, Array, Array, NDArray[np.int64]],
+    norm: Array,
+    threshold: float,
+    radius_m: float,
+) -> tuple[Array, NDArray[np.bool_], NDArray[np.int64]]:
+    """:func:`score_cells_compiled` for groups that can still reach ``threshold`` (item 5).
+
+    Parameters are those of :func:`score_cells_compiled` (cells in the order to visit), plus:
+
+    norm : (n_groups,) float64
+        Each group's normaliser (the score is ``sum / norm``).
+    threshold : float
+        Acceptance threshold of the normalised score, in [0, 1].
+
+    Returns
+    -------
+    sums : (n, n_groups) float64
+        Sum of the terms of each group: complete where ``alive``, else the sum when it was
+        dropped (a lower bound; its score is below ``threshold``).
+    alive : (n, n_groups) bool
+        Groups that could reach the threshold (every one with a score at or above it is).
+    n_found : (n,) int64
+        Cells of each test point searched with a crop point inside their bound.
+    """
+    kernels = load_kernels()
+    vrot, inv_mag2, amp, rate, group = entry_tables
+    tests = np.ascontiguousarray(test_points, dtype=np.float64)
+    n_groups = len(norm)
+    total = np.bincount(group, weights=amp, minlength=n_groups).astype(np.float64)
+    need = float(threshold) * norm - 1e-9 * norm  # rounding margin: never drop a reachable group
+    # an empty group (norm 0) scores 0: it can be accepted only at threshold 0
+    alive0 = np.where(norm > 0, total >= need, threshold <= 0.0)
+    out = np.zeros((len(tests), n_groups))
+    alive = np.zeros((len(tests), n_groups), dtype=np.bool_)
+    n_found = np.zeros(len(tests), dtype=np.int64)
+    kernels["score_points_pruned"](
+        tests, np.ascontiguousarray(offsets), np.asarray(bound_m, float) ** 2, cell_start,
+        cell_count, vrot, inv_mag2, amp, rate, group, float(radius_m) ** 2, need, total, alive0,
+        *_grid_args(grid), out, alive, n_found,
+    )  # fmt: skip
+    return out, alive, n_found

@@ -18,7 +18,9 @@ original), ``"fast"`` (the same search batched in a thread pool; equal scores) a
 ``"compiled"`` (a numba kernel over a bucket grid of the whole scene, searching each cell only
 within the distance where its entries can still score; scores are exact for every cell searched
 and low by less than ``exp(-bound_sigmas^2 / 2)`` otherwise; the argument is in
-:mod:`afford_sim.descriptors._multi_kernel`). ``"compiled"`` needs numba.
+:mod:`afford_sim.descriptors._multi_kernel`). ``"compiled"`` needs numba. With ``prune`` it
+also drops, per test point, every (affordance, orientation) that provably cannot reach the
+threshold (our addition, not the authors'; the same accepted set, 2-4x faster).
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ __all__ = [
     "MultiDetectionConfig",
     "detect_affordances",
     "kernel_tables",
+    "pruning_order",
     "score_multi",
 ]
 
@@ -96,6 +99,14 @@ bucket_edge_for`: 2 cm for a 2 mm capture, 3 cm for a room scan). The scores do 
     field_levels : tuple of (float, float)
         Field path: (shortest vector, field step) of each level, metres, by growing shortest
         vector; a cell whose vectors are all at least that long is looked up in that level.
+    prune : bool
+        Compiled path: stop scoring an (affordance, orientation) group at a test point once it
+        provably cannot reach ``threshold``, and search a cell only while one of its groups
+        can (:mod:`afford_sim.descriptors._multi_kernel`, item 5). The accepted set and every
+        score at or above the threshold are the unpruned path's (up to the order of a sum,
+        ~1e-16); the other scores are lower bounds, below the threshold. For callers that use
+        only what is accepted (the CLI's detect and demo); evaluations that rank every score,
+        the ``best`` mode and the gym env keep it off (default).
     free_space : bool
         Apply the free-space check to accepted placements.
     free_space_min_points : int
@@ -117,6 +128,7 @@ bucket_edge_for`: 2 cm for a 2 mm capture, 3 cm for a room scan). The scores do 
     bound_sigmas: float = 4.0
     bucket_m: float | None = None
     field_levels: tuple[tuple[float, float], ...] = DEFAULT_FIELD_LEVELS
+    prune: bool = False
     free_space: bool = True
     free_space_min_points: int = FREE_SPACE_MIN_POINTS
     normal_check: bool = True
@@ -139,6 +151,11 @@ bucket_edge_for`: 2 cm for a 2 mm capture, 3 cm for a room scan). The scores do 
             )
         if not 0.0 <= self.threshold <= 1.0:
             raise ConfigError(f"threshold: expected a value in [0, 1], found {self.threshold}")
+        if self.prune and self.method != "compiled":
+            raise ConfigError(
+                f'prune: needs method="compiled" (the numba kernel), found method='
+                f"{self.method!r}; use method=\"compiled\" or prune=False"
+            )
 
 
 def scene_grid(scene: SceneIndex, config: MultiDetectionConfig) -> BucketGrid:
@@ -199,7 +216,8 @@ def score_multi(
     Returns
     -------
     scores : (n, n_affordances, n_orientations) float64
-        Normalised scores in [0, 1].
+        Normalised scores in [0, 1]; with ``config.prune``, exact at and above
+        ``config.threshold`` and lower bounds below it.
 
     Raises
     ------
@@ -244,6 +262,36 @@ def _morton_order(offsets: Array) -> NDArray[np.int64]:
         for axis in range(3):
             code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
     return np.argsort(code, kind="stable").astype(np.int64)
+
+
+PRUNE_BANDS = (0.05, 0.2, 0.5)
+"""Pruned path: cells are visited in bands of their total amplitude, the heaviest 5 % first,
+then up to 20 %, 50 % and the rest, each band in Morton order. On the default kitchen's scan
+(128 test points, 85 affordances x 8 orientations at 0.7) the kernel searched 6,557 cells per
+test point so, against 11,169 in plain Morton order and 34,740 unpruned (ad hoc;
+``validation/bench_prune.py`` gives the speeds)."""
+
+def pruning_order(desc: AgglomeratedDescriptor, amp: Array) -> NDArray[np.int64]:
+    """Order in which the pruned kernel visits the cells (:data:`PRUNE_BANDS`).
+
+    Parameters
+    ----------
+    desc : AgglomeratedDescriptor
+        Multi-affordance descriptor.
+    amp : (n_entries,) float64
+        Each entry's amplitude (:func:`kernel_tables`), the most its term can add.
+
+    Returns
+    -------
+    order : (n_cells,) int64
+        Cell indices, heaviest band first, Morton order inside each band.
+    """
+    morton = _morton_order(desc.centroids)
+    heft = np.bincount(desc.entry_cells, weights=amp, minlength=len(desc.counts))[morton]
+    band = np.zeros(len(heft), dtype=np.int64)
+    for q in PRUNE_BANDS:
+        band += heft < np.quantile(heft, 1.0 - q)
+    return morton[np.argsort(band, kind="stable")]
 
 
 def kernel_tables(
@@ -294,12 +342,16 @@ def _score_compiled(
     See :mod:`afford_sim.descriptors._multi_kernel` and :mod:`afford_sim.descriptors.multi_field`.
     """
     from afford_sim.descriptors import multi_field
-    from afford_sim.descriptors._multi_kernel import load_kernels, score_cells_compiled
+    from afford_sim.descriptors._multi_kernel import (
+        load_kernels,
+        score_cells_compiled,
+        score_cells_pruned,
+    )
 
     load_kernels()  # fail early, before building anything, when numba is missing
     grid = scene_grid(scene, config) if grid is None else grid
     tables, bound, norm = kernel_tables(desc, config)
-    order = _morton_order(desc.centroids)
+    order = pruning_order(desc, tables[2]) if config.prune else _morton_order(desc.centroids)
     if config.method == "field":
         if field is None:
             field = multi_field.field_for(grid, desc, config.field_levels)
@@ -314,6 +366,12 @@ def _score_compiled(
             sums, _ = multi_field.score_field(
                 grid, field, pts[start : start + step], desc.centroids[order], bound[order],
                 level, desc.starts[order], desc.counts[order], tables, n_groups,
+                desc.crop_radius_m,
+            )  # fmt: skip
+        elif config.prune:
+            sums, _, _ = score_cells_pruned(
+                grid, pts[start : start + step], desc.centroids[order], bound[order],
+                desc.starts[order], desc.counts[order], tables, norm, config.threshold,
                 desc.crop_radius_m,
             )  # fmt: skip
         else:

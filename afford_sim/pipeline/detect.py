@@ -215,7 +215,10 @@ def detect(
     descriptor : AgglomeratedDescriptor
         The multi-affordance descriptor.
     config : MultiDetectionConfig, optional
-        Detection settings; the compiled path (numba, within 4e-4 of the reference) by default.
+        Detection settings; by default the compiled path (numba, within 4e-4 of the reference),
+        pruned below the threshold (``prune=True``: the same detections, 2-4x faster; the
+        result's scores below the threshold are then lower bounds). Pass
+        ``MultiDetectionConfig(method="compiled")`` for every score.
     points : slice, optional
         Only these test points (a chunk of a batch run). Each test point is scored and checked
         on its own, so chunks give exactly the detections of the whole run.
@@ -233,7 +236,7 @@ def detect(
 
     scene = prepared.scene
     pick = slice(None) if points is None else points
-    config = config or MultiDetectionConfig(method="compiled")
+    config = config or MultiDetectionConfig(method="compiled", prune=True)
     return detect_multi(prepared.index, scene.test_points[pick], descriptor, config,
                         test_normals=scene.test_normals[pick], progress=progress,
                         gpu=gpu, grid=grid)  # fmt: skip
@@ -330,6 +333,7 @@ def detect_parts(
     parts: Sequence[DescriptorPart],
     *,
     method: str = "compiled",
+    prune: bool = True,
     progress: Callable[[int], None] | None = None,
     gpu: str | None = None,
 ) -> DetectionResult:
@@ -338,6 +342,9 @@ def detect_parts(
     Each part scores its own affordances at every test point (:func:`detect`); the detections
     are merged by descending score, the score arrays stacked along the affordance axis in the
     parts' order, the timings summed. ``progress`` sees each test point once per part.
+    ``prune`` (compiled path only): drop what cannot reach a part's threshold
+    (:class:`~afford_sim.descriptors.multi_detection.MultiDetectionConfig`); the detections are
+    the same, the scores below the thresholds lower bounds.
     """
     import numpy as np
 
@@ -346,7 +353,9 @@ def detect_parts(
 
     if not parts:
         raise InputFileError("parts: expected at least one descriptor, found none")
-    configs = [MultiDetectionConfig(method=method, threshold=p.threshold) for p in parts]
+    prune = prune and method == "compiled"
+    configs = [MultiDetectionConfig(method=method, threshold=p.threshold, prune=prune)
+               for p in parts]  # fmt: skip
     grid = None  # one grid for every part: building it per part cost the default demo 0.44 s
     if method in ("compiled", "field"):  # the parts' configs differ in their thresholds only
         from afford_sim.descriptors.multi_detection import scene_grid

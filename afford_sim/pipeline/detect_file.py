@@ -131,10 +131,14 @@ def _detect_multi(
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig
     from afford_sim.pipeline.detect import detect_multi
 
+    # only the accepted detections are written, so what cannot reach the threshold is dropped
+    # early (the same detections; MultiDetectionConfig.prune)
     mconfig = MultiDetectionConfig(threshold=s.threshold, score=s.score, method=s.method,
-                                   free_space=s.free_space)  # fmt: skip
+                                   free_space=s.free_space,
+                                   prune=s.method == "compiled")  # fmt: skip
     label = f"{descriptor.n_affordances} affordances"
-    params = {"descriptor_kind": "agglomerated", "alpha": mconfig.alpha, "device": s.gpu or "cpu"}
+    params = {"descriptor_kind": "agglomerated", "alpha": mconfig.alpha, "device": s.gpu or "cpu",
+              "pruned_below_threshold": mconfig.prune and s.gpu is None}  # fmt: skip
     update, close = progress(len(test_points), label)
     try:
         result = detect_multi(scene, test_points, descriptor, mconfig, test_normals=test_normals,

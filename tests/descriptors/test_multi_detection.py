@@ -453,3 +453,101 @@ def replace_threshold(config: MultiDetectionConfig, threshold: float) -> MultiDe
     from dataclasses import replace
 
     return replace(config, threshold=threshold)
+
+
+# --- pruning below the threshold (MultiDetectionConfig.prune) ---------------------------------
+
+
+@pytest.mark.parametrize(("seed", "score"), [(0, "code"), (1, "code"), (2, "paper")])
+def test_pruned_path_accepts_what_the_reference_accepts(
+    desc: AgglomeratedDescriptor, seed: int, score: str
+) -> None:
+    """Pruned: the reference's accepted set at every threshold, its scores there within the
+    compiled bound (equal to the unpruned compiled path's), and lower bounds elsewhere."""
+    pytest.importorskip("numba")
+    scene, test_points = _random_scene(seed)
+    ref = score_multi(scene, test_points, desc, MultiDetectionConfig(score=score,
+                                                                     method="reference"))
+    compiled = score_multi(scene, test_points, desc,
+                           MultiDetectionConfig(score=score, method="compiled"))  # fmt: skip
+    pruned_any = False
+    for threshold in (0.3, 0.5, 0.7):
+        config = MultiDetectionConfig(threshold, score=score, method="compiled", prune=True)
+        got = score_multi(scene, test_points, desc, config)
+        accepted = ref >= threshold
+        np.testing.assert_array_equal(got >= threshold, accepted)
+        np.testing.assert_allclose(got[accepted], compiled[accepted], atol=1e-12, rtol=0)
+        assert np.all(got <= compiled + 1e-12)  # a dropped group keeps its sum so far
+        pruned_any |= bool(np.any(got < compiled - 1e-6))
+    assert pruned_any, "nothing was pruned: the test scenes should have hopeless groups"
+
+
+def test_pruned_path_at_threshold_zero_is_the_compiled_path(desc: AgglomeratedDescriptor) -> None:
+    pytest.importorskip("numba")
+    scene, test_points = _random_scene(4)
+    compiled = score_multi(scene, test_points, desc, MultiDetectionConfig(method="compiled"))
+    config = MultiDetectionConfig(0.0, method="compiled", prune=True)
+    np.testing.assert_allclose(score_multi(scene, test_points, desc, config), compiled,
+                               atol=1e-12, rtol=0)  # fmt: skip
+
+
+def test_pruning_drops_a_hopeless_group_and_skips_its_cells() -> None:
+    """Hand-made tables: group 0's first term is ~0, so with the other cell's amplitude it can
+    reach at most 1 of its norm 2, below 0.7 x 2; its second cell is never searched. Group 1
+    (one cell, a perfect match) is kept with its exact sum."""
+    pytest.importorskip("numba")
+    from afford_sim.descriptors._multi_kernel import score_cells_pruned
+
+    points = np.array([[0.0, 0.0, 0.0]])
+    grid = build_bucket_grid(points, bucket_m=0.03)
+    test = np.zeros((1, 3))
+    # cell centroids (offsets from the test point); the nearest point is the origin, so the
+    # test vector of cell c is -offset_c
+    offsets = np.array([[0.0, 0.0, 0.05], [0.0, 0.05, 0.0], [0.05, 0.0, 0.0]])
+    vrot = np.array([[0.0, 0.0, 0.05],  # cell 0, group 0: opposite of -offset: term ~ 0
+                     [0.0, -0.05, 0.0],  # cell 1, group 0: would match, but never searched
+                     [-0.05, 0.0, 0.0]])  # cell 2, group 1: matches exactly (term = amp)
+    inv_mag2 = 1.0 / np.full(3, 0.05**2)
+    amp = np.ones(3)
+    rate = np.full(3, 1.0 / (2 * 0.8**2))
+    group = np.array([0, 0, 1])
+    tables = (vrot, inv_mag2, amp, rate, group)
+    norm = np.array([2.0, 1.0])
+    bound = np.full(3, 1.0)
+    sums, alive, n_found = score_cells_pruned(grid, test, offsets, bound, np.arange(3),
+                                              np.ones(3, dtype=np.int64), tables, norm, 0.7,
+                                              radius_m=1.0)  # fmt: skip
+    u0 = (0.1**2) / 0.05**2 * rate[0]
+    assert sums[0, 0] == pytest.approx(np.exp(-u0), rel=1e-12)  # its sum when dropped
+    assert sums[0, 1] == pytest.approx(1.0, rel=1e-12)
+    assert alive.tolist() == [[False, True]]
+    assert n_found.tolist() == [2]  # cells 0 and 2; cell 1 held only the dropped group
+    # at threshold 0.4 group 0 can still reach 1.0 / 2 = 0.5: nothing is dropped
+    sums, alive, n_found = score_cells_pruned(grid, test, offsets, bound, np.arange(3),
+                                              np.ones(3, dtype=np.int64), tables, norm, 0.4,
+                                              radius_m=1.0)  # fmt: skip
+    assert alive.tolist() == [[True, True]] and n_found.tolist() == [3]
+    assert sums[0, 0] == pytest.approx(np.exp(-u0) + 1.0, rel=1e-12)
+
+
+def test_pruned_detections_are_the_unpruned_ones(desc: AgglomeratedDescriptor) -> None:
+    pytest.importorskip("numba")
+    scene, test_points = _random_scene(5)
+    grid = build_bucket_grid(scene.points, bucket_m=0.03)
+    plain = detect_affordances(scene, test_points, desc,
+                               MultiDetectionConfig(0.3, method="compiled"), grid=grid)  # fmt: skip
+    pruned = detect_affordances(scene, test_points, desc,
+                                MultiDetectionConfig(0.3, method="compiled", prune=True),
+                                grid=grid)  # fmt: skip
+    assert plain.detections
+    assert [(d.affordance, d.orientation, d.point.tolist()) for d in pruned.detections] == [
+        (d.affordance, d.orientation, d.point.tolist()) for d in plain.detections
+    ]
+    for a, b in zip(pruned.detections, plain.detections, strict=True):
+        assert a.score == pytest.approx(b.score, abs=1e-12)
+        np.testing.assert_array_equal(a.T_world_object, b.T_world_object)
+
+
+def test_pruning_needs_the_compiled_path() -> None:
+    with pytest.raises(ConfigError, match='prune: needs method="compiled"'):
+        MultiDetectionConfig(method="fast", prune=True)

@@ -95,6 +95,25 @@ def test_parts_search_one_grid_and_detect_as_each_part_alone(
     assert [d.to_dict() for d in merged] == want and merged
 
 
+def test_pruned_parts_detect_what_unpruned_parts_detect(table_file: Path, descriptor) -> None:  # type: ignore[no-untyped-def]
+    """The pipeline prunes by default (what cannot reach a threshold is dropped): the same
+    detections as every score computed, at two thresholds."""
+    from afford_sim.pipeline.detect import DescriptorPart, detect_parts
+
+    scene = load_scene(table_file, np.random.default_rng(0), 12)
+    scene.test_points = np.column_stack([np.linspace(-0.3, 0.3, 12), np.zeros(12),
+                                         np.full(12, TOP)])  # fmt: skip
+    scene.test_normals = np.tile([0, 0, 1.0], (12, 1))
+    parts = [DescriptorPart("strict", descriptor, 0.8), DescriptorPart("loose", descriptor, 0.5)]
+    pruned = detect_parts(prepare(scene), parts).detections
+    plain = detect_parts(prepare(scene), parts, prune=False).detections
+    assert pruned and len(pruned) == len(plain)
+    for a, b in zip(pruned, plain, strict=True):
+        da, db = a.to_dict(), b.to_dict()
+        assert da.pop("score") == pytest.approx(db.pop("score"), abs=1e-12)
+        assert da == db
+
+
 def test_verify_settles_the_best_detection(table_file: Path, descriptor) -> None:  # type: ignore[no-untyped-def]
     scene = load_scene(table_file, np.random.default_rng(0), 8)
     scene.test_points = np.array([[0.0, 0.0, TOP], [0.1, 0.1, TOP]])
