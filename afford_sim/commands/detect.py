@@ -201,7 +201,7 @@ def run(args: argparse.Namespace) -> int:
     params["normal_check"] = bool(result.stats["normal_check"])  # what ran, not what was asked
     meta = _meta(args, kind, frame, len(nn_points), len(test_points), params, t_prep,
                  result.stats)  # fmt: skip
-    detections = [frame.detection_to_file(d) for d in result.detections]
+    detections = frame.detections_to_file(result.detections)
     write_detections(args.output, detections, meta)
     log_run_to_rerun(args, "afford-sim-detect", scene_points=frame.points_to_file(nn_points),
                      test_points=frame.points_to_file(test_points),

@@ -137,6 +137,22 @@ class OrientedScene:
             T_world_object=self.to_file(detection.T_world_object),
         )
 
+    def detections_to_file(self, detections: Sequence[Any]) -> list[Any]:
+        """:meth:`detection_to_file` of many detections, their points and poses mapped at once.
+
+        The same arithmetic as one by one (one inverse of ``T_up_file``, then a matmul per
+        pose and point): equal poses, and points equal up to the last bit of a batched matmul's
+        rounding (8.9e-16 m over 10k random detections). The demo's 10,361 detections of learn3
+        took 0.98 s one by one (cProfile); 10k take 0.1 s here.
+        """
+        if np.array_equal(self.T_up_file, np.eye(4)) or not detections:
+            return list(detections)
+        T_file_up = invert(self.T_up_file)
+        points = transform_points(T_file_up, np.array([d.point for d in detections], float))
+        poses = T_file_up @ np.stack([d.T_world_object for d in detections])
+        return [replace(d, point=p, T_world_object=T)
+                for d, p, T in zip(detections, points, poses, strict=True)]  # fmt: skip
+
     def meta(self) -> dict[str, Any]:
         """JSON-ready record of the frame: ``T_up_file`` (row-major) and the notes."""
         return {

@@ -248,7 +248,10 @@ def work_chunk(params: Mapping[str, Any], shared: Any, group: Any) -> dict[str, 
     if a < b:
         result = detect(prepared, shared, points=slice(a, b))
         points = scene.test_points[a:b]
-        entries = [_entry(d, a + _point_index(points, d.point), scene) for d in result.detections]
+        shown = (result.detections if scene.frame is None
+                 else scene.frame.detections_to_file(result.detections))  # fmt: skip
+        entries = [{**s.to_dict(), "point_index": a + _point_index(points, d.point)}
+                   for d, s in zip(result.detections, shown, strict=True)]  # fmt: skip
         if params["validate"]:
             verdicts = _verify(result.detections, group, params, choose_checks)
     files = {"detections.json": _json({"detections": entries})}
@@ -260,11 +263,6 @@ def work_chunk(params: Mapping[str, Any], shared: Any, group: Any) -> dict[str, 
 def _point_index(points: np.ndarray, point: np.ndarray) -> int:
     hits = np.flatnonzero(np.all(points == np.asarray(point), axis=1))
     return int(hits[0])
-
-
-def _entry(d: Any, index: int, scene: Any) -> dict[str, Any]:
-    shown = d if scene.frame is None else scene.frame.detection_to_file(d)
-    return {**shown.to_dict(), "point_index": index}
 
 
 def _verify(detections: list[Any], group: Any, params: Mapping[str, Any], choose: Any) -> list[Any]:

@@ -117,7 +117,7 @@ def write_demo_files(run: DemoRun) -> dict[str, Any]:
     if scene.frame is not None:
         meta["frame"] = {**scene.frame.meta(), "verdicts": "physics ran in the z-up frame"}
         write_detections(out / "detections.json",
-                         [scene.frame.detection_to_file(d) for d in detections], meta)  # fmt: skip
+                         scene.frame.detections_to_file(detections), meta)  # fmt: skip
     else:
         write_detections(out / "detections.json", detections, meta)
     entries = run.verdict_entries()

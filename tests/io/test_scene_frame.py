@@ -61,6 +61,31 @@ def test_given_up_and_the_way_back_to_the_file_frame(tmp_path: Path, rng) -> Non
     assert json.loads(json.dumps(scene.meta()))["T_up_file"] == scene.T_up_file.tolist()
 
 
+def test_many_detections_map_to_the_file_frame_as_one_does(tmp_path: Path, rng) -> None:
+    """The batch mapping (the demo's 10k detections) gives what the one-by-one mapping gives,
+    and both put a pose back where the file has it."""
+    from afford_sim.descriptors.detection import Detection
+
+    points, _, _ = _camera_frame_table(rng, spacing_m=0.01)
+    path = tmp_path / "capture.ply"
+    write_points(path, PointCloud(points))
+    scene = read_scene(path, SceneOptions(up=(0.0, -1.0, 0.0)), rng)
+    dets = []
+    for k in range(7):
+        T = np.eye(4)
+        T[:3, :3] = np.array([[np.cos(k), -np.sin(k), 0], [np.sin(k), np.cos(k), 0], [0, 0, 1]])
+        T[:3, 3] = scene.geometry.points[k]
+        dets.append(Detection("Place", "bowl", scene.geometry.points[k].copy(), k, 0.0,
+                              0.8, T))  # fmt: skip
+    many = scene.detections_to_file(dets)
+    for d, one, m in zip(dets, (scene.detection_to_file(d) for d in dets), many, strict=True):
+        np.testing.assert_allclose(m.point, one.point, rtol=0, atol=1e-14)  # a matmul's rounding
+        np.testing.assert_array_equal(m.T_world_object, one.T_world_object)
+        assert (m.affordance, m.object_name, m.score) == (d.affordance, d.object_name, d.score)
+    np.testing.assert_allclose([m.point for m in many], points[:7], atol=1e-9)
+    assert scene.detections_to_file([]) == []
+
+
 def test_z_up_files_are_left_as_they_are(tmp_path: Path, rng) -> None:
     points = rng.uniform(-1, 1, (500, 3))
     path = tmp_path / "room.ply"
