@@ -24,6 +24,13 @@ PEAK_LIMIT_BYTES = 8 * 1024**2
 """Most a reader may allocate on the small hostile files below (they declare far more)."""
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _lzf_decoder_loaded() -> None:
+    """Load the compiled LZF decoder (numba, once per process) before any peak is traced: the
+    limits below are on what a hostile file makes the readers allocate, not on the import."""
+    assert lzf_decompress(bytes([0x00, 0x2A]), 1) == b"*"
+
+
 @pytest.fixture
 def peak_memory() -> Iterator[Callable[[], int]]:
     """Trace allocations during the test; call the fixture's value to read the peak (bytes)."""

@@ -75,3 +75,57 @@ LIBLZF_STREAM = bytes.fromhex(
 
 def test_reads_a_stream_from_the_reference_liblzf() -> None:
     assert lzf_decompress(LIBLZF_STREAM, len(LIBLZF_DATA)) == LIBLZF_DATA
+
+
+def _outcome(fn, data: bytes, size: int) -> tuple[str, bytes | str]:  # type: ignore[no-untyped-def]
+    try:
+        return "ok", fn(data, size)
+    except LZFError as err:
+        return "error", str(err)
+
+
+def test_compiled_decoder_equals_the_pure_python_reference_on_mangled_streams() -> None:
+    """Every outcome, bytes or error message, of the compiled decoder is the reference's, on
+    valid streams and on 1,500 mangled ones (bytes flipped, cut, sizes declared wrong)."""
+    from afford_sim.io.formats.lzf import _decompress_py
+
+    rng = np.random.default_rng(7)
+    kinds: dict[str, int] = {}
+    for case in range(1_500):
+        n = int(rng.integers(0, 3_000))
+        data = rng.choice(np.frombuffer(b"abcab\x00\x00", np.uint8), size=n).tobytes()
+        stream = bytearray(lzf_compress(data))
+        size = n
+        how = case % 5
+        if how == 1 and stream:
+            for _ in range(int(rng.integers(1, 4))):
+                stream[int(rng.integers(len(stream)))] = int(rng.integers(256))
+        elif how == 2 and stream:
+            del stream[int(rng.integers(len(stream))):]
+        elif how == 3:
+            size = max(0, n + int(rng.integers(-40, 40)))
+        elif how == 4:
+            stream = bytearray(rng.integers(0, 256, int(rng.integers(1, 200)), dtype=np.uint8))
+            size = int(rng.integers(0, 2_000))
+        got = _outcome(lzf_decompress, bytes(stream), size)
+        want = _outcome(_decompress_py, bytes(stream), size)
+        assert got == want, (case, how)
+        kind = got[0] if got[0] == "ok" else str(got[1]).split(":")[0][:40]
+        kinds[kind] = kinds.get(kind, 0) + 1
+    assert kinds.get("ok", 0) > 300 and len(kinds) >= 5, kinds  # valid and several error kinds
+
+
+@pytest.mark.real_data
+def test_compiled_decoder_reads_a_kinect_capture_as_the_reference(real_data_dir) -> None:  # type: ignore[no-untyped-def]
+    import struct
+
+    from afford_sim.io.formats.lzf import _decompress_py
+
+    path = real_data_dir / "sensor" / "learn3.pcd"
+    if not path.is_file():
+        pytest.skip(f"{path} is absent (the shared sensor captures)")
+    raw = path.read_bytes()
+    start = raw.index(b"DATA binary_compressed\n") + len(b"DATA binary_compressed\n")
+    csize, usize = struct.unpack("<II", raw[start : start + 8])
+    body = raw[start + 8 : start + 8 + csize]
+    assert lzf_decompress(body, usize) == _decompress_py(body, usize)

@@ -1,4 +1,4 @@
-"""LZF compression in pure Python, the codec of PCL's ``DATA binary_compressed``.
+"""LZF, the codec of PCL's ``DATA binary_compressed``: compression, and compiled decompression.
 
 The stream format is liblzf's (Marc Lehmann), with no header. A stream is a sequence of tokens,
 each starting with a control byte ``ctrl``:
@@ -16,6 +16,8 @@ one such stream; see :mod:`afford_sim.io.formats.pcd`.
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from afford_sim.errors import AffordSimError
 
@@ -64,9 +66,55 @@ def lzf_decompress(data: bytes, expected_size: int) -> bytes:
 
     Notes
     -----
-    A Python loop over tokens, with each literal run and back-reference copied as one slice:
-    a 3.2 MB PCD body (264k points, x y z float32) compressed by liblzf decompresses in about
-    0.2 s on CPython 3.11.
+    A compiled (numba) loop over tokens into a buffer of ``expected_size`` bytes: learn3.pcd's
+    2.1 MB body (6.1 MB decoded, 663k tokens) took 0.63 s in the pure-Python loop that stays as
+    the reference (:func:`_decompress_py`, the same bytes and the same errors, tested) and
+    takes a few milliseconds compiled. The first use on a machine compiles it (about a second;
+    cached beside the module after that).
+    """
+    if expected_size < 0:
+        raise LZFError(f"expected a non-negative decompressed size, found {expected_size}")
+    from afford_sim.io.formats import _lzf_jit
+
+    src = np.frombuffer(bytes(data), dtype=np.uint8)
+    # a token's output is at most 88 times its input (264 bytes from a 3-byte reference), so a
+    # size header beyond that cannot be met: the buffer is never larger than the stream can
+    # fill (a hostile header must not allocate gigabytes), and decoding ends short, as it would
+    out = np.zeros(min(expected_size, _MAX_MATCH * len(src) // 3 + _MAX_MATCH), dtype=np.uint8)
+    status = np.zeros(4, dtype=np.int64)
+    _lzf_jit.decompress_into(src, out, status)
+    code, a, b, c = (int(x) for x in status)
+    if code == _lzf_jit.OK:
+        if len(out) == expected_size:
+            return out.tobytes()
+        code = _lzf_jit.SHORT  # a capped buffer filled (unreachable by the bound): still short
+    if code == _lzf_jit.LITERAL_TRUNCATED:
+        raise LZFError(
+            f"LZF stream truncated: a literal run of {a} bytes at input offset {b} needs {c} "
+            "more bytes than the stream holds"
+        )
+    if code == _lzf_jit.LITERAL_OVERRUN:
+        raise _overrun(a, b, c, expected_size)
+    if code == _lzf_jit.REF_TRUNCATED:
+        raise LZFError(f"LZF stream truncated inside the back-reference at offset {b}")
+    if code == _lzf_jit.REF_BEFORE_START:
+        raise LZFError(
+            f"LZF back-reference at input offset {b} reaches {a} bytes back but only {c} bytes "
+            "have been decoded; the stream is corrupt"
+        )
+    if code == _lzf_jit.REF_OVERRUN:
+        raise _overrun(a, b, c, expected_size)
+    raise LZFError(
+        f"LZF stream decompressed to {a} bytes, expected {expected_size}; the stream is "
+        "truncated or corrupt"
+    )
+
+
+def _decompress_py(data: bytes, expected_size: int) -> bytes:
+    """Decompress as :func:`lzf_decompress` does, in a pure-Python loop.
+
+    The reference the compiled loop is tested against: each literal run and back-reference is
+    copied as one slice.
     """
     if expected_size < 0:
         raise LZFError(f"expected a non-negative decompressed size, found {expected_size}")
