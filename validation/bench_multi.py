@@ -4,8 +4,10 @@ Measures, in one run and on the same test points: agglomeration (keypoint reduct
 preprocessing (surface sampling, the KD-tree of the fast and reference paths, the bucket grid of
 the compiled path), throughput (test points/s for all affordances x 8 orientations) of the
 faithful reference path (crop + KD-tree per test point, like the original), the fast path
-(the same search in a thread pool) and the compiled path (numba kernel over the bucket grid,
-bounded searches), the speed-ups over the reference, each path's largest score difference from
+(the same search in a thread pool), the compiled path (numba kernel over the bucket grid,
+bounded searches), the same pruned below the threshold (what the CLI runs; compared with the
+reference where either accepts, since its other scores are lower bounds) and the approximate
+field path, the speed-ups over the reference, each path's largest score difference from
 the reference and the agreement of the accepted (test point, affordance, orientation) sets, and
 peak memory. Both grid layouts of the agglomeration are measured by default, each against
 its own reference: ``blocks`` (orientation 0 gridded and rotated, the published layout) and
@@ -16,7 +18,7 @@ Usage::
 
     python validation/bench_multi.py [--library descriptors/library | --agglomerated M.npz]
         [--cell 0.01] [--layouts blocks joint] [--test-points 32]
-        [--compiled-test-points 256] [--dense-points 2000000] [--seed 0]
+        [--compiled-test-points 256] [--dense-points 2000000] [--seed 0] [--no-field]
 
 Issue 4's target is >= 1,000 test points/s for 84+ affordances x 8 orientations with
 preprocessing <= 2 s per million points; this script reports where we stand. The machine may be
@@ -101,26 +103,33 @@ def _measure(
     extra: np.ndarray,
     threshold: float,
     device: str | None = None,
+    with_field: bool = True,
 ) -> dict[str, Any]:
-    """Rates, score differences and agreement of the four paths on one descriptor."""
+    """Rates, score differences and agreement of the five paths on one descriptor."""
     m = desc.meta
     config_c = MultiDetectionConfig(method="compiled", threshold=threshold)
+    config_p = MultiDetectionConfig(method="compiled", threshold=threshold, prune=True)
     config_f = MultiDetectionConfig(method="field", threshold=threshold)
     t0 = time.perf_counter()
     score_multi(scene, test_points[:1], desc, config_c, grid=grid)  # numba load / compile
+    score_multi(scene, test_points[:1], desc, config_p, grid=grid)
     t_load = time.perf_counter() - t0
     print(f"compiled kernel load (compiles once per machine, then cached): {t_load:.2f} s")
-    t0 = time.perf_counter()
-    field = field_for(grid, desc, config_f.field_levels)
-    t_field = time.perf_counter() - t0
-    score_multi(scene, test_points[:1], desc, config_f, grid=grid, field=field)  # numba load
-    print(
-        f"nearest-point field {config_f.field_levels}: {t_field:.2f} s, "
-        f"{field.nbytes / 2**20:.0f} MB"
-    )
+    field = None
+    t_field = float("nan")
+    if with_field:
+        t0 = time.perf_counter()
+        field = field_for(grid, desc, config_f.field_levels)
+        t_field = time.perf_counter() - t0
+        score_multi(scene, test_points[:1], desc, config_f, grid=grid, field=field)  # load
+        print(
+            f"nearest-point field {config_f.field_levels}: {t_field:.2f} s, "
+            f"{field.nbytes / 2**20:.0f} MB"
+        )
     rates, scores = {}, {}
-    configs = {"compiled": config_c, "field": config_f}
-    for method in ("reference", "fast", "compiled", "field"):
+    configs = {"compiled": config_c, "pruned": config_p, "field": config_f}
+    methods = ["reference", "fast", "compiled", "pruned"] + (["field"] if with_field else [])
+    for method in methods:
         config = configs.get(method) or MultiDetectionConfig(method=method, threshold=threshold)
         t0 = time.perf_counter()
         scores[method] = score_multi(scene, test_points, desc, config, grid=grid, field=field)
@@ -141,11 +150,24 @@ def _measure(
         )
     if len(extra):
         t0 = time.perf_counter()
+        score_multi(scene, extra, desc, config_p, grid=grid)
+        dt = time.perf_counter() - t0
+        rates["pruned_large"] = len(extra) / dt
+        print(f"   pruned: {len(extra)} more test points = {rates['pruned_large']:.2f} points/s")
+    if len(extra) and with_field:
+        t0 = time.perf_counter()
         score_multi(scene, extra, desc, config_f, grid=grid, field=field)
         dt = time.perf_counter() - t0
         rates["field_large"] = len(extra) / dt
         print(f"    field: {len(extra)} more test points = {rates['field_large']:.2f} points/s")
     ref = scores["reference"]
+    # the pruned path reports exact scores only where it accepts: compare it there (on the
+    # triples either it or the reference accepts), and its accepted set everywhere
+    either = (scores["pruned"] >= threshold) | (ref >= threshold)
+    pruned_diff = np.abs(scores["pruned"] - ref)[either]
+    if not with_field:
+        scores["field"] = np.full_like(ref, np.nan)
+        rates["field"] = float("nan")
     gpu = {} if device is None else _measure_gpu(desc, scene, test_points, ref, threshold, device)
     diff = {k: float(np.abs(scores[k] - ref).max()) for k in ("fast", "compiled", "field")}
     p99 = {k: float(np.quantile(np.abs(scores[k] - ref), 0.99)) for k in ("compiled", "field")}
@@ -153,7 +175,12 @@ def _measure(
     high = float((scores["compiled"] - ref).max())
     agree = {k: _agreement(scores[k], ref, threshold) for k in ("fast", "compiled", "field")}
     bound = float(np.exp(-(config_c.bound_sigmas**2) / 2.0))
-    speed = {k: rates[k] / rates["reference"] for k in ("fast", "compiled", "field")}
+    speed = {k: rates[k] / rates["reference"] for k in ("fast", "compiled", "pruned", "field")}
+    agree["pruned"] = _agreement(scores["pruned"], ref, threshold)
+    if not with_field:
+        agree["field"] = float("nan")
+    diff["pruned"] = float(pruned_diff.max()) if pruned_diff.size else 0.0
+    p99["pruned"] = float(np.quantile(pruned_diff, 0.99)) if pruned_diff.size else 0.0
     print(
         f"side by side (test points/s): reference {rates['reference']:.2f} | fast "
         f"{rates['fast']:.2f} ({speed['fast']:.2f}x) | compiled {rates['compiled']:.2f} "
@@ -165,14 +192,21 @@ def _measure(
         f"bound {bound:.2e}); accepted-set agreement at {threshold}: fast "
         f"{agree['fast']:.4f}, compiled {agree['compiled']:.4f}"
     )
-    fidelity = agree["field"] >= 0.995 and p99["field"] <= 0.01 and diff["field"] <= 0.05
     print(
-        f"field: {rates['field']:.2f} test points/s ({speed['field']:.2f}x reference, "
-        f"{rates['field'] / rates['compiled']:.2f}x compiled); vs reference: accepted-set "
-        f"Jaccard {agree['field']:.4f}, p99 |score diff| {p99['field']:.4f}, max "
-        f"{diff['field']:.4f} (rule: >= 0.995, <= 0.01, <= 0.05: "
-        f"{'met' if fidelity else 'NOT met'})"
+        f"pruned: {rates['pruned']:.2f} test points/s ({speed['pruned']:.2f}x reference, "
+        f"{rates['pruned'] / rates['compiled']:.2f}x compiled); vs reference: accepted-set "
+        f"Jaccard {agree['pruned']:.4f}, over the accepted triples p99 |score diff| "
+        f"{p99['pruned']:.2e}, max {diff['pruned']:.2e} (the compiled path's own)"
     )
+    fidelity = agree["field"] >= 0.995 and p99["field"] <= 0.01 and diff["field"] <= 0.05
+    if with_field:
+        print(
+            f"field: {rates['field']:.2f} test points/s ({speed['field']:.2f}x reference, "
+            f"{rates['field'] / rates['compiled']:.2f}x compiled); vs reference: accepted-set "
+            f"Jaccard {agree['field']:.4f}, p99 |score diff| {p99['field']:.4f}, max "
+            f"{diff['field']:.4f} (rule: >= 0.995, <= 0.01, <= 0.05: "
+            f"{'met' if fidelity else 'NOT met'})"
+        )
     return {
         "n_cells": m["n_cells"], "n_entries": m["n_entries"], "reduction": round(m["reduction"], 2),
         "kernel_load_s": round(t_load, 3),
@@ -184,10 +218,15 @@ def _measure(
         "max_score_diff_fast": diff["fast"], "max_score_diff_compiled": diff["compiled"],
         "compiled_bound": bound, "accepted_agreement_fast": round(agree["fast"], 4),
         "accepted_agreement_compiled": round(agree["compiled"], 4),
+        "pruned_points_per_s": round(rates["pruned"], 3),
+        "pruned_points_per_s_large": round(rates.get("pruned_large", float("nan")), 3),
+        "speedup_pruned": round(speed["pruned"], 2),
+        "accepted_agreement_pruned": round(agree["pruned"], 4),
+        "p99_score_diff_pruned": p99["pruned"], "max_score_diff_pruned": diff["pruned"],
         "field_points_per_s": round(rates["field"], 3),
         "field_points_per_s_large": round(rates.get("field_large", float("nan")), 3),
         "speedup_field": round(speed["field"], 2), "field_build_s": round(t_field, 3),
-        "field_mb": round(field.nbytes / 2**20, 1),
+        "field_mb": round(field.nbytes / 2**20, 1) if field is not None else float("nan"),
         "accepted_agreement_field": round(agree["field"], 4),
         "p99_score_diff_field": p99["field"], "max_score_diff_field": diff["field"],
         "p99_score_diff_compiled": p99["compiled"], "field_fidelity_met": bool(fidelity),
@@ -223,6 +262,8 @@ def main() -> None:
     ap.add_argument("--dense-points", type=int, default=2_000_000)
     ap.add_argument("--threshold", type=float, default=0.7)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-field", action="store_true",
+                    help="skip the approximate field path (its build takes minutes)")
     ap.add_argument(
         "--device",
         default=None,
@@ -280,7 +321,7 @@ def main() -> None:
     for layout, desc in descs.items():
         print(f"--- layout {layout} ---")
         results[layout] = _measure(desc, scene, grid, test_points, extra, args.threshold,
-                                   args.device)  # fmt: skip
+                                   args.device, with_field=not args.no_field)  # fmt: skip
     if {"blocks", "joint"} <= results.keys():
         ratio = {k: results["joint"][k] / results["blocks"][k]
                  for k in ("compiled_points_per_s", "compiled_points_per_s_large")}  # fmt: skip
