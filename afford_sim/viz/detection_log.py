@@ -138,6 +138,10 @@ def log_records(
     """Log checked records (see :func:`log_detections`); ``verdicts`` has one entry per record."""
     names = [r.name for r in records]
     classes, ids = class_ids(names)
+    colour = {c: affordance_color(c) for c in classes}
+    by_class: dict[str, list[DetectionRecord]] = {c: [] for c in classes}
+    for r in records:
+        by_class[r.name].append(r)
     recording.log(
         entity,
         rr.AnnotationContext(
@@ -155,18 +159,18 @@ def log_records(
         rr.Points3D(
             np.array([r.point for r in records]),
             class_ids=ids,
-            colors=np.array([affordance_color(n) for n in names], dtype=np.uint8),
+            colors=np.array([colour[n] for n in names], dtype=np.uint8),
             labels=[f"{r.name} {r.score:.2f}" for r in records],
             radii=DETECTION_RADIUS_M,
         ),
         static=True,
     )
     for c in classes:
-        sel = [r for r in records if r.name == c]
+        sel = by_class[c]
         path = f"{SCORES}/{rr.escape_entity_path_part(c)}"
         recording.log(
             path,
-            rr.SeriesPoints(colors=[affordance_color(c)], names=[c], markers=["circle"]),
+            rr.SeriesPoints(colors=[colour[c]], names=[c], markers=["circle"]),
             static=True,
         )
         recording.send_columns(

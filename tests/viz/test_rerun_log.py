@@ -386,6 +386,36 @@ def test_bad_pose_names_the_detection(meshes: dict[str, Any]) -> None:
         log_object_poses(None, dets, meshes)
 
 
+def test_detection_objects_give_the_records_their_dicts_give() -> None:
+    """Detection objects take a batched check (the demo's 10k): the same records as the
+    item-by-item path of their detections-file dicts, and a bad one is still named."""
+    from afford_sim.viz.detection_records import as_records
+
+    rng = np.random.default_rng(3)
+    dets = []
+    for k in range(40):
+        T = np.eye(4)
+        T[:3, :3] = yaw_matrix(float(k))
+        T[:3, 3] = rng.normal(size=3)
+        affordance, obj = ["Place", "Hang"][k % 2], ["bowl", "mug", ""][k % 3]
+        dets.append(Detection(affordance, obj, T[:3, 3].copy(), k % 8, k * 0.1,
+                              float(rng.uniform()), T))  # fmt: skip
+    fast = as_records(dets)
+    slow = as_records([d.to_dict() for d in dets])
+    assert len(fast) == len(slow) == 40
+    for a, b in zip(fast, slow, strict=True):
+        assert (a.index, a.affordance, a.object_name, a.name, a.orientation) == (
+            b.index, b.affordance, b.object_name, b.name, b.orientation)  # fmt: skip
+        assert a.score == pytest.approx(b.score, abs=1e-12)
+        assert a.yaw_rad == pytest.approx(b.yaw_rad, abs=1e-12)
+        np.testing.assert_allclose(a.point, b.point, atol=1e-12)
+        np.testing.assert_allclose(a.T_world_object, b.T_world_object, atol=1e-12)
+    bad = list(dets)
+    bad[7] = Detection("Place", "bowl", np.array([0.0, np.nan, 0.0]), 0, 0.0, 0.5, np.eye(4))
+    with pytest.raises(ShapeError, match=r"detections\[7\]\['point'\]"):
+        as_records(bad)
+
+
 def test_bad_arrays_and_verdicts_are_rejected(tmp_path: Path) -> None:
     with pytest.raises(ShapeError, match="colors"):
         log_scene(None, np.zeros((4, 3)), colors=np.zeros((3, 3), dtype=np.uint8))
