@@ -17,7 +17,7 @@ os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
 import numpy as np
 from numba import njit, prange
 
-from afford_sim.descriptors._multi_jit import nearest
+from afford_sim.descriptors._multi_jit import cell_nearest, entry_term
 
 __all__ = ["score_points_field"]
 
@@ -81,6 +81,7 @@ def score_points_field(
             yz = pz + offsets[j, 2]
             best_k = -2
             best2 = bound2[j]
+            tx = ty = tz = 0.0
             if level[j] >= 0:
                 best2, best_k = lookup(
                     yx, yy, yz, px, py, pz, r2, best2, level[j], forigin, fstep, fdims,
@@ -88,32 +89,18 @@ def score_points_field(
                 )  # fmt: skip
             if best_k == -2:  # exact search, seeded as the compiled path
                 exact += 1
-                best2 = bound2[j]
-                best_k = -1
-                if seed >= 0:
-                    dx = pts[seed, 0] - yx
-                    dy = pts[seed, 1] - yy
-                    dz = pts[seed, 2] - yz
-                    s2 = dx * dx + dy * dy + dz * dz
-                    if s2 < best2:
-                        best2 = s2
-                        best_k = seed
-                best2, best_k = nearest(
-                    yx, yy, yz, px, py, pz, r2, best2, best_k,
+                best_k, tx, ty, tz = cell_nearest(
+                    px, py, pz, offsets[j], bound2[j], seed, r2,
                     origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart,
                     sbuckets, slo, shi,
                 )  # fmt: skip
+            elif best_k >= 0:
+                tx = pts[best_k, 0] - yx
+                ty = pts[best_k, 1] - yy
+                tz = pts[best_k, 2] - yz
             if best_k < 0:
                 continue
             seed = best_k
-            tx = pts[best_k, 0] - yx
-            ty = pts[best_k, 1] - yy
-            tz = pts[best_k, 2] - yz
             for e in range(cstart[j], cstart[j] + ccount[j]):
-                dx = tx - vrot[e, 0]
-                dy = ty - vrot[e, 1]
-                dz = tz - vrot[e, 2]
-                u = (dx * dx + dy * dy + dz * dz) * inv_mag2[e] * rate[e]
-                if u < 40.0:
-                    out[i, group[e]] += amp[e] * np.exp(-u)
+                out[i, group[e]] += entry_term(e, tx, ty, tz, vrot, inv_mag2, amp, rate)
         n_exact[i] = exact
