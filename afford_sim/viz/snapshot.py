@@ -128,16 +128,11 @@ def render_snapshot(
     t = (z - lo[2]) / max(float(hi[2] - lo[2]), 1e-9)
     base = np.stack([120 + 100 * t, 125 + 90 * t, 140 + 60 * (1 - t)], axis=1)
     layers: list[tuple[Array, Array, int]] = [(pts, base, 1)]
-    surfaces, colours_ = [], []
     for k, obj in enumerate(objects):
         T = check_pose(obj.T_world_object, f"objects[{k}].T_world_object")
         surface = transform_points(T, sample_surface(obj.mesh, object_points, rng).points)
-        surfaces.append(surface)
-        colours_.append(np.broadcast_to(np.asarray(obj.colour, dtype=np.float64), surface.shape))
-    if surfaces:
-        # all objects in one layer: each pixel still takes its nearest point (a depth test);
-        # one pass per splat offset instead of one per object (24 objects: 96 passes -> 4)
-        layers.append((np.concatenate(surfaces), np.concatenate(colours_), 2))
+        colour = np.broadcast_to(np.asarray(obj.colour, dtype=np.float64), surface.shape)
+        layers.append((surface, colour, 2))
     focal = 0.9 * width
     depth = np.full((height, width), np.inf)
     image = np.full((height, width, 3), 250.0)
