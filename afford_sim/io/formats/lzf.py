@@ -70,7 +70,9 @@ def lzf_decompress(data: bytes, expected_size: int) -> bytes:
     2.1 MB body (6.1 MB decoded, 663k tokens) took 0.63 s in the pure-Python loop that stays as
     the reference (:func:`_decompress_py`, the same bytes and the same errors, tested) and
     takes a few milliseconds compiled. The first use on a machine compiles it (about a second;
-    cached beside the module after that).
+    cached beside the module after that), and each process pays numba's load once: a
+    standalone read of learn3 is 0.64-0.80 s against 0.53-0.55 s in Python, while a process
+    that detects (and so loads numba anyway) saves the decoding.
     """
     if expected_size < 0:
         raise LZFError(f"expected a non-negative decompressed size, found {expected_size}")
