@@ -49,8 +49,9 @@ What the kernel computes, and why each shortcut is exact or has a bounded error:
    Cells are visited heaviest first (bands of the cells' total amplitude, Morton order inside
    each band, :func:`afford_sim.descriptors.multi_detection.pruning_order`): a heavy cell
    lowers the bound of many groups at once. Where most groups are accepted (Place at 0.5 on a
-   table top keeps 50-68 % of them) little is dropped and the bands' looser seeds cost about
-   5 % against the unpruned kernel (``validation/bench_prune.py``); a switch to Morton order
+   table top keeps 50-68 % of them) little is dropped, and the bands' looser seeds can cost up
+   to about 15 % against the unpruned kernel (0.83-1.45x of its speed in
+   ``validation/bench_prune.py``'s rounds on the captures); a switch to Morton order
    after the heaviest band for such test points was tried and dropped (it lost more on the
    selective descriptors than it gained).
 """

@@ -20,7 +20,8 @@ within the distance where its entries can still score; scores are exact for ever
 and low by less than ``exp(-bound_sigmas^2 / 2)`` otherwise; the argument is in
 :mod:`afford_sim.descriptors._multi_kernel`). ``"compiled"`` needs numba. With ``prune`` it
 also drops, per test point, every (affordance, orientation) that provably cannot reach the
-threshold (our addition, not the authors'; the same accepted set, 2-4x faster).
+threshold (our addition, not the authors'; the same accepted set, 1.1-3x faster:
+``validation/bench_prune.py``).
 """
 
 from __future__ import annotations
@@ -106,7 +107,7 @@ bucket_edge_for`: 2 cm for a 2 mm capture, 3 cm for a room scan). The scores do 
         score at or above the threshold are the unpruned path's (up to the order of a sum,
         ~1e-16); the other scores are lower bounds, below the threshold. For callers that use
         only what is accepted (the CLI's detect and demo); evaluations that rank every score,
-        the ``best`` mode and the gym env keep it off (default).
+        the saliency labeller and the gym env keep it off (default).
     free_space : bool
         Apply the free-space check to accepted placements.
     free_space_min_points : int
@@ -268,8 +269,9 @@ PRUNE_BANDS = (0.05, 0.2, 0.5)
 """Pruned path: cells are visited in bands of their total amplitude, the heaviest 5 % first,
 then up to 20 %, 50 % and the rest, each band in Morton order. On the default kitchen's scan
 (128 test points, 85 affordances x 8 orientations at 0.7) the kernel searched 6,557 cells per
-test point so, against 11,169 in plain Morton order and 34,740 unpruned (ad hoc;
+test point, against 11,169 in plain Morton order and 34,740 unpruned (ad hoc;
 ``validation/bench_prune.py`` gives the speeds)."""
+
 
 def pruning_order(desc: AgglomeratedDescriptor, amp: Array) -> NDArray[np.int64]:
     """Order in which the pruned kernel visits the cells (:data:`PRUNE_BANDS`).
