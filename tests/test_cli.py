@@ -496,3 +496,34 @@ def test_multi_affordance_detect_runs_the_normal_check_it_records(
     assert heights["checked"] and set(heights["checked"]) == {0.38}  # tops only
     assert 0.3 in heights["unchecked"]  # the underside scores high enough without the check
     assert heights["checked"] == [z for z in heights["unchecked"] if z == 0.38]
+
+
+def test_multi_affordance_detect_prunes_and_exact_detects_the_same(
+    capsys: pytest.CaptureFixture[str], descriptor: Path, tmp_path: Path
+) -> None:
+    """The default (compiled, pruned below the threshold) and --method exact (the reference
+    path, every score) write the same detections; the meta says which ran."""
+    multi = tmp_path / "multi.npz"
+    assert run(capsys, "agglomerate", descriptor, "-o", multi)[0] == 0
+    rng = np.random.default_rng(5)
+    n = 30_000
+    top = np.c_[rng.uniform(-0.4, 0.4, (n, 2)), np.full(n, 0.38)]
+    box = np.c_[rng.uniform(-0.05, 0.05, (4_000, 2)), rng.uniform(0.38, 0.5, 4_000)]
+    board = tmp_path / "board.ply"
+    write_points(board, PointCloud(np.concatenate([top, box])))
+    docs = {}
+    for name, extra in (("pruned", ()), ("exact", ("--method", "exact"))):
+        out = tmp_path / f"{name}.json"
+        code, _, _ = run(capsys, "detect", board, "--descriptor", multi, "-o", out, "-q",
+                         "--points", "24", "--seed", "2", *extra)  # fmt: skip
+        assert code == 0
+        docs[name] = json.loads(out.read_text(encoding="utf-8"))
+    assert docs["pruned"]["meta"]["params"]["pruned_below_threshold"] is True
+    assert docs["pruned"]["meta"]["params"]["method"] == "compiled"
+    assert docs["exact"]["meta"]["params"]["pruned_below_threshold"] is False
+    assert docs["exact"]["meta"]["params"]["method"] == "reference"
+    key = lambda d: (d["affordance"], d["object"], tuple(d["point"]), d["orientation"])  # noqa: E731
+    got = {key(d): d["score"] for d in docs["pruned"]["detections"]}
+    want = {key(d): d["score"] for d in docs["exact"]["detections"]}
+    assert got and got.keys() == want.keys()
+    assert max(abs(got[k] - want[k]) for k in got) < 3.4e-4  # the compiled path's bound

@@ -57,11 +57,14 @@ def register(subparsers: Any) -> None:
                     help="score formula: the authors' code (default) or the paper's Eq. 1")
     de.add_argument("--sampler", choices=("uniform", "weighted"), default="uniform",
                     help="keypoint set (default uniform, as the authors' test)")
-    de.add_argument("--method", choices=("fast", "reference", "compiled", "field"), default=None,
-                    help="nearest-neighbour path: fast (default for one iT) and reference give "
-                    "the same scores; compiled (numba, default for an agglomerated descriptor, "
-                    "about 16x faster) is within 4e-4 of them; field (numba, agglomerated only) "
-                    "looks nearest points up for long vectors (approximate, issue 16)")
+    de.add_argument("--method", choices=("fast", "reference", "exact", "compiled", "field"),
+                    default=None,
+                    help="nearest-neighbour path: fast (default for one iT) and reference "
+                    "(alias exact: a crop and KD-tree per test point, as the authors) give the "
+                    "same scores; compiled (numba, default for an agglomerated descriptor, about "
+                    "16x faster, and pruned below the threshold: the same detections) is within "
+                    "4e-4 of them; field (numba, agglomerated only) looks nearest points up for "
+                    "long vectors (approximate, issue 16)")  # fmt: skip
     de.add_argument("--device", type=device_choice, default="cpu", metavar="cpu|cuda",
                     help="where to score an agglomerated descriptor: cpu (default, the compiled "
                     "numba path) or cuda[:N] (the torch GPU path, the same scores; falls back to "
@@ -162,6 +165,8 @@ def run(args: argparse.Namespace) -> int:
     test_points = candidates[idx]
     test_normals = None if cand_normals is None or args.no_normal_check else cand_normals[idx]
     method = args.method or ("compiled" if multi else "fast")
+    if method == "exact":  # the faithful path every faster one is tested against
+        method = "reference"
     if method in ("compiled", "field") and not multi:
         raise InputFileError(
             f"{args.descriptor}: --method {method} is for agglomerated (multi-affordance) "
