@@ -73,8 +73,6 @@ def mass_properties(mesh: TriangleMesh, density_kg_m3: float) -> tuple[float, Ar
     ShapeError
         If the mesh encloses no positive volume (open, flat or inside out).
     """
-    import trimesh
-
     volume = _signed_volume(mesh) if len(mesh.faces) else 0.0
     extent = float(np.ptp(mesh.vertices, axis=0).max()) if len(mesh.vertices) else 0.0
     if not np.isfinite(volume) or volume <= 0.0 or volume < (extent * 1e-3) ** 3:
@@ -84,9 +82,56 @@ def mass_properties(mesh: TriangleMesh, density_kg_m3: float) -> tuple[float, Ar
             "outward (counter-clockwise) faces",
             name="object_mesh",
         )
-    tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
-    tm.density = density_kg_m3
-    return float(tm.mass), np.asarray(tm.center_mass), np.asarray(tm.moment_inertia)
+    return _polyhedral_mass(mesh.vertices[mesh.faces], density_kg_m3)
+
+
+def _polyhedral_mass(triangles: Array, density: float) -> tuple[float, Array, Array]:
+    """Mass, centre of mass and inertia about it of a closed triangle surface.
+
+    Eberly's polyhedral mass properties (geometrictools.com, PolyhedralMassProperties.pdf), in
+    the arithmetic of ``trimesh.triangles.mass_properties`` (trimesh 4.x/5.x, which the tests
+    compare against): the same offset to a local origin, the edge cross products taken before
+    the offset, the same sums. Written here so that a physics check does not import trimesh
+    (0.7 s per process, a cProfile of the learn3 demo's checks).
+    """
+    tri = np.asarray(triangles, dtype=np.float64)
+    vectors = tri[:, 1:, :] - tri[:, :2, :]
+    crosses = np.cross(vectors[:, 0], vectors[:, 1])
+    sample = tri[:: len(tri) // 10 + 1].reshape((-1, 3))
+    offset = (sample.min(axis=0) + sample.max(axis=0)) / 2.0
+    tri = tri - offset
+    f1 = tri[:, 0, :] + tri[:, 1, :] + tri[:, 2, :]
+    squares = tri[:, 0, :] ** 2 + tri[:, 1, :] ** 2
+    f2 = squares + tri[:, 0, :] * tri[:, 1, :] + tri[:, 2, :] * f1
+    f3 = (tri[:, 0, :] + tri[:, 1, :]) * squares + tri[:, 2, :] * f2
+    g0 = f2 + (tri[:, 0, :] + f1) * tri[:, 0, :]
+    g1 = f2 + (tri[:, 1, :] + f1) * tri[:, 1, :]
+    g2 = f2 + (tri[:, 2, :] + f1) * tri[:, 2, :]
+    integral = np.zeros((10, len(f1)))
+    integral[0] = crosses[:, 0] * f1[:, 0]
+    integral[1:4] = (crosses * f2).T
+    integral[4:7] = (crosses * f3).T
+    for i in range(3):
+        j = (i + 1) % 3
+        integral[i + 7] = crosses[:, i] * (
+            tri[:, 0, j] * g0[:, i] + tri[:, 1, j] * g1[:, i] + tri[:, 2, j] * g2[:, i]
+        )
+    integrated = integral.sum(axis=1) / np.array(
+        [6, 24, 24, 24, 60, 60, 60, 120, 120, 120], dtype=np.float64
+    )
+    volume = integrated[0]
+    com = integrated[1:4] / volume
+    inertia = np.zeros((3, 3))
+    inertia[0, 0] = integrated[5] + integrated[6] - volume * (com[[1, 2]] ** 2).sum()
+    inertia[1, 1] = integrated[4] + integrated[6] - volume * (com[[0, 2]] ** 2).sum()
+    inertia[2, 2] = integrated[4] + integrated[5] - volume * (com[[0, 1]] ** 2).sum()
+    inertia[0, 1] = -(integrated[7] - volume * np.prod(com[[0, 1]]))
+    inertia[1, 2] = -(integrated[8] - volume * np.prod(com[[1, 2]]))
+    inertia[0, 2] = -(integrated[9] - volume * np.prod(com[[0, 2]]))
+    inertia[2, 0] = inertia[0, 2]
+    inertia[2, 1] = inertia[1, 2]
+    inertia[1, 0] = inertia[0, 1]
+    return float(density * volume), com + offset, inertia * density
 
 
 def _cache_key(mesh: TriangleMesh, threshold: float, preprocess: str = "auto") -> str:
