@@ -291,31 +291,60 @@ def collision_pieces(
 
 _SYMMETRY_SAMPLES = 20_000
 """Surface samples of the symmetry test (:func:`object_symmetry`)."""
+_SYMMETRY_TOL_M = 0.001
+"""Tolerance of the symmetry test, metres (:func:`~afford_sim.geometry.symmetry.symmetry_axes`)."""
+_SYMMETRY_QUERIES = 2000
+"""Points turned by the symmetry test."""
 _SYMMETRY_CACHE: dict[str, Array] = {}
 
 
-def object_symmetry(mesh: TriangleMesh) -> Array:
+def object_symmetry(mesh: TriangleMesh, cache_dir: Path | None = None) -> Array:
     """Axes of continuous rotational symmetry of an object mesh (object frame; cached).
 
     :func:`afford_sim.geometry.symmetry.symmetry_axes` on 20,000 area-weighted surface samples
-    (seeded: the same mesh always gives the same axes), about 50 ms once per mesh. A settled
+    (seeded: the same mesh always gives the same axes), about 30 ms once per mesh. A settled
     pose is judged against the predicted one modulo these axes: a nail that rolled 6 deg about
     its shank on a scan's slope lies where it was predicted.
+
+    The axes are kept in memory and in ``cache_dir`` (default :func:`default_cache_dir`, beside
+    the decompositions) as ``symmetry-<key>.npy``, keyed by the mesh and the test's settings,
+    so a later run skips the test: the learn3 demo's 24 objects took 0.85 s of its checks
+    (cProfile). An unreadable cache file is computed again and replaced.
 
     Returns
     -------
     axes : (k, 3) float64
         k = 0 (no symmetry), 1 (a body of revolution) or 3 (a sphere).
     """
-    import hashlib
-
     from afford_sim.geometry.sampling import sample_surface
-    from afford_sim.geometry.symmetry import symmetry_axes
+    from afford_sim.geometry.symmetry import SYMMETRY_ANGLES_DEG, symmetry_axes
 
     digest = hashlib.sha1(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
     digest.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    settings = (_SYMMETRY_SAMPLES, SYMMETRY_ANGLES_DEG, _SYMMETRY_TOL_M, _SYMMETRY_QUERIES, 0)
+    digest.update(repr(settings).encode("ascii"))
     key = digest.hexdigest()
-    if key not in _SYMMETRY_CACHE:
+    if key in _SYMMETRY_CACHE:
+        return _SYMMETRY_CACHE[key].copy()
+    path = (default_cache_dir() if cache_dir is None else Path(cache_dir)) / f"symmetry-{key}.npy"
+    axes = None
+    if path.is_file():
+        try:
+            loaded = np.load(path, allow_pickle=False)
+            if loaded.ndim == 2 and loaded.shape[1] == 3 and np.isfinite(loaded).all():
+                axes = np.asarray(loaded, dtype=np.float64)
+        except (OSError, ValueError):
+            axes = None
+    if axes is None:
         samples = sample_surface(mesh, _SYMMETRY_SAMPLES, np.random.default_rng(0)).points
-        _SYMMETRY_CACHE[key] = symmetry_axes(samples)
-    return _SYMMETRY_CACHE[key].copy()
+        axes = symmetry_axes(samples, _SYMMETRY_TOL_M, n_queries=_SYMMETRY_QUERIES)
+        try:
+            from afford_sim.io.atomic import atomic_open
+
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_open(path) as fh:
+                np.save(fh, axes)
+        except OSError:  # a read-only cache: the axes still hold for this process
+            pass
+    _SYMMETRY_CACHE[key] = axes
+    return axes.copy()

@@ -91,3 +91,33 @@ def test_an_open_or_inside_out_mesh_is_refused() -> None:
         mass_properties(TriangleMesh(box.vertices, box.faces[:, ::-1]), 700.0)
     with pytest.raises(ShapeError, match="closed mesh"):
         mass_properties(TriangleMesh(box.vertices, box.faces[:0]), 700.0)
+
+
+# --- the object's symmetry axes, cached on disk ----------------------------------------------
+
+
+def test_symmetry_axes_are_cached_on_disk_and_a_bad_file_is_recomputed(
+    tmp_path, monkeypatch: pytest.MonkeyPatch
+) -> None:  # type: ignore[no-untyped-def]
+    import afford_sim.geometry.symmetry as symmetry
+    import afford_sim.validation.rigid_body as rb
+    from afford_sim.geometry.primitives import bowl_mesh
+
+    can = bowl_mesh()  # a body of revolution: one axis, +-z
+    calls: list[int] = []
+    real = symmetry.symmetry_axes
+    monkeypatch.setattr(symmetry, "symmetry_axes",
+                        lambda *a, **k: calls.append(1) or real(*a, **k))  # fmt: skip
+    monkeypatch.setattr(rb, "_SYMMETRY_CACHE", {})
+    axes = rb.object_symmetry(can, cache_dir=tmp_path)
+    assert len(axes) == 1 and abs(abs(axes[0][2]) - 1.0) < 1e-4 and calls == [1]
+    files = list(tmp_path.glob("symmetry-*.npy"))
+    assert len(files) == 1
+    monkeypatch.setattr(rb, "_SYMMETRY_CACHE", {})  # a new process: read from disk
+    np.testing.assert_array_equal(rb.object_symmetry(can, cache_dir=tmp_path), axes)
+    assert calls == [1]
+    files[0].write_bytes(b"not an npy file")
+    monkeypatch.setattr(rb, "_SYMMETRY_CACHE", {})
+    np.testing.assert_array_equal(rb.object_symmetry(can, cache_dir=tmp_path), axes)
+    assert calls == [1, 1]  # recomputed and written again
+    np.testing.assert_array_equal(np.load(files[0]), axes)
