@@ -229,7 +229,8 @@ def _measure(
         "field_mb": round(field.nbytes / 2**20, 1) if field is not None else float("nan"),
         "accepted_agreement_field": round(agree["field"], 4),
         "p99_score_diff_field": p99["field"], "max_score_diff_field": diff["field"],
-        "p99_score_diff_compiled": p99["compiled"], "field_fidelity_met": bool(fidelity),
+        "p99_score_diff_compiled": p99["compiled"],
+        "field_fidelity_met": bool(fidelity) if with_field else None,
         **gpu,
     }  # fmt: skip
 
