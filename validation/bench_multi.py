@@ -123,8 +123,8 @@ def _measure(
         t_field = time.perf_counter() - t0
         score_multi(scene, test_points[:1], desc, config_f, grid=grid, field=field)  # load
         print(
-            f"nearest-point field {config_f.field_levels}: {t_field:.2f} s, "
-            f"{field.nbytes / 2**20:.0f} MB"
+            f"nearest-point field {config_f.field_levels}: set up in {t_field:.2f} s (lazy: "
+            "its nodes are filled as the queries need them, timed with the field path)"
         )
     rates, scores = {}, {}
     configs = {"compiled": config_c, "pruned": config_p, "field": config_f}

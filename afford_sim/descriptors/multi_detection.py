@@ -101,11 +101,12 @@ bucket_edge_for`: 2 cm for a 2 mm capture, 3 cm for a room scan). The scores do 
         Field path: (shortest vector, field step) of each level, metres, by growing shortest
         vector; a cell whose vectors are all at least that long is looked up in that level.
     prune : bool
-        Compiled path: stop scoring an (affordance, orientation) group at a test point once it
-        provably cannot reach ``threshold``, and search a cell only while one of its groups
-        can (:mod:`afford_sim.descriptors._multi_kernel`, item 5). The accepted set and every
-        score at or above the threshold are the unpruned path's (up to the order of a sum,
-        ~1e-16); the other scores are lower bounds, below the threshold. For callers that use
+        Compiled and field paths: stop scoring an (affordance, orientation) group at a test
+        point once it provably cannot reach ``threshold``, and search a cell only while one of
+        its groups can (:mod:`afford_sim.descriptors._multi_kernel`, item 5). The accepted
+        set and every score at or above the threshold are the unpruned path's (of the same
+        method; up to the order of a sum, ~1e-16); the other scores are lower bounds, below
+        the threshold. For callers that use
         only what is accepted (the CLI's detect and demo); evaluations that rank every score,
         the saliency labeller and the gym env keep it off (default).
     free_space : bool
@@ -152,10 +153,10 @@ bucket_edge_for`: 2 cm for a 2 mm capture, 3 cm for a room scan). The scores do 
             )
         if not 0.0 <= self.threshold <= 1.0:
             raise ConfigError(f"threshold: expected a value in [0, 1], found {self.threshold}")
-        if self.prune and self.method != "compiled":
+        if self.prune and self.method not in ("compiled", "field"):
             raise ConfigError(
-                f'prune: needs method="compiled" (the numba kernel), found method='
-                f"{self.method!r}; use method=\"compiled\" or prune=False"
+                f'prune: needs method="compiled" or "field" (the numba kernels), found method='
+                f"{self.method!r}; use one of those or prune=False"
             )
 
 
@@ -358,6 +359,14 @@ def _score_compiled(
         if field is None:
             field = multi_field.field_for(grid, desc, config.field_levels)
         level = multi_field.cell_levels(desc, tables[0], config.field_levels)[order]
+        if len(field.step_m) != len(config.field_levels) or not np.allclose(
+            field.step_m, [h for _, h in config.field_levels]
+        ):
+            raise ConfigError(
+                f"field: its steps {field.step_m.tolist()} are not config.field_levels' "
+                f"{[h for _, h in config.field_levels]}; build it with field_for(grid, desc, "
+                "config.field_levels)"
+            )
     n_groups = len(norm)
     safe_norm = np.where(norm > 0, norm, 1.0)
     scores = np.zeros((len(pts), n_groups))
@@ -365,10 +374,10 @@ def _score_compiled(
     for start in range(0, len(pts), step):
         if config.method == "field":
             assert field is not None
-            sums, _ = multi_field.score_field(
+            sums, _, _ = multi_field.score_field(
                 grid, field, pts[start : start + step], desc.centroids[order], bound[order],
-                level, desc.starts[order], desc.counts[order], tables, n_groups,
-                desc.crop_radius_m,
+                level, desc.starts[order], desc.counts[order], tables, norm,
+                desc.crop_radius_m, threshold=config.threshold if config.prune else None,
             )  # fmt: skip
         elif config.prune:
             sums, _, _ = score_cells_pruned(
@@ -396,6 +405,7 @@ def detect_affordances(
     test_normals: Points3 | None = None,
     progress: Callable[[int], None] | None = None,
     grid: BucketGrid | None = None,
+    field: NearestField | None = None,
     scores: Array | None = None,
 ) -> DetectionResult:
     """Detect every affordance of a multi-affordance descriptor at the given test points.
@@ -420,6 +430,9 @@ def detect_affordances(
         Called with the number of test points finished since the last call.
     grid : BucketGrid, optional
         Compiled path: the scene's bucket grid (built when not given).
+    field : NearestField, optional
+        Field path: the lazy nearest-point field of ``grid`` (built when not given; share one
+        between descriptors of the same scene to reuse the nodes it has filled).
     scores : (n, n_affordances, n_orientations) float64, optional
         Scores computed elsewhere (the GPU path of :mod:`afford_sim.gpu`); the checks and the
         detections then follow from them, and ``config.method`` only picks the free-space
@@ -438,7 +451,8 @@ def detect_affordances(
     if grid is None and config.method in ("compiled", "field"):
         grid = scene_grid(scene, config)  # shared with free space
     if scores is None:
-        scores = score_multi(scene, pts, desc, config, progress=progress, grid=grid)
+        scores = score_multi(scene, pts, desc, config, progress=progress, grid=grid,
+                             field=field)  # fmt: skip
     else:
         scores = check_shape(scores, (len(pts), desc.n_affordances, desc.n_orientations),
                              "scores")  # fmt: skip

@@ -34,15 +34,17 @@ from afford_sim.errors import DependencyNotInstalled
 from afford_sim.geometry.bucket_grid import BucketGrid
 from afford_sim.geometry.nearest_field import NearestField, build_nearest_field
 
-__all__ = ["DEFAULT_FIELD_LEVELS", "cell_levels", "field_for", "score_field"]
+__all__ = ["DEFAULT_FIELD_LEVELS", "cell_levels", "field_for", "field_margin", "score_field"]
 
-DEFAULT_FIELD_LEVELS = ((0.05, 0.02),)
+DEFAULT_FIELD_LEVELS = ((0.05, 0.01), (0.1, 0.02))
 """(shortest vector, field step) per level, metres: cells whose vectors are all >= 5 cm long
-are looked up in a 2 cm field (measured in ``validation/RESULTS.md``)."""
+are looked up in a 1 cm field, >= 10 cm in a 2 cm one (``validation/bench_field.py`` measures
+the fidelity rule; finer steps for 1.5-5 cm vectors broke its accepted-set agreement on the
+library at 0.7, ``validation/RESULTS.md``)."""
 
 
 @functools.cache
-def _kernel() -> Callable[..., Any]:
+def _kernel() -> tuple[Callable[..., Any], Callable[..., Any]]:
     try:
         module = importlib.import_module("afford_sim.descriptors._multi_field_jit")
     except ImportError as err:
@@ -50,7 +52,7 @@ def _kernel() -> Callable[..., Any]:
             'method="field" needs numba, which is not installed; run '
             '`pip install "numba>=0.68"` or use method="fast"'
         ) from err
-    return module.score_points_field
+    return module.mark_blocks, module.score_points_field
 
 
 def cell_levels(
@@ -80,32 +82,44 @@ def cell_levels(
     return level
 
 
-FIELD_MARGIN_M = 0.1
-"""How far beyond the scene's box the field reaches, metres; centroids farther out are searched
-exactly (a wider margin costs nodes in proportion to the box's volume)."""
+def field_margin(
+    descs: list[AgglomeratedDescriptor], levels: tuple[tuple[float, float], ...]
+) -> float:
+    """How far beyond the scene's box a descriptor's queries can land, metres.
+
+    A query is a test point plus a yaw-rotated cell centroid; test points drawn from the scene
+    lie in its box, so every query of such a point lies within the longest centroid (plus one
+    step, for the far nodes around it) of the box.
+    """
+    reach = max((float(np.linalg.norm(d.centroids, axis=1).max(initial=0.0)) for d in descs),
+                default=0.0)  # fmt: skip
+    return reach + max((h for _, h in levels), default=0.0)
 
 
 def field_for(
-    grid: BucketGrid, desc: AgglomeratedDescriptor, levels: tuple[tuple[float, float], ...]
+    grid: BucketGrid,
+    descs: AgglomeratedDescriptor | list[AgglomeratedDescriptor],
+    levels: tuple[tuple[float, float], ...],
 ) -> NearestField:
-    """Build the field of a scene for a descriptor (margin :data:`FIELD_MARGIN_M`).
+    """Return an empty lazy field of a scene for one or more descriptors (:func:`field_margin`).
 
     Parameters
     ----------
     grid : BucketGrid
         The scene's bucket grid.
-    desc : AgglomeratedDescriptor
-        The descriptor (its crop radius caps the margin).
+    descs : AgglomeratedDescriptor or list of them
+        The descriptors whose queries it will answer (their cell centroids set the margin).
     levels : tuple of (float, float)
         (shortest vector, step) of each level, metres.
 
     Returns
     -------
     field : NearestField
-        One level per entry of ``levels``.
+        One level per entry of ``levels``; :func:`score_field` fills what it needs.
     """
-    margin = min(FIELD_MARGIN_M, desc.crop_radius_m)
-    return build_nearest_field(grid, tuple(h for _, h in levels), margin_m=margin)
+    descs = [descs] if isinstance(descs, AgglomeratedDescriptor) else list(descs)
+    return build_nearest_field(grid, tuple(h for _, h in levels),
+                               margin_m=field_margin(descs, levels))  # fmt: skip
 
 
 def score_field(
@@ -118,9 +132,12 @@ def score_field(
     cell_start: NDArray[np.int64],
     cell_count: NDArray[np.int64],
     entry_tables: tuple[Array, Array, Array, Array, NDArray[np.int64]],
-    n_groups: int,
+    norm: Array,
     radius_m: float,
-) -> tuple[Array, NDArray[np.int64]]:
+    *,
+    threshold: float | None = None,
+    alive: NDArray[np.bool_] | None = None,
+) -> tuple[Array, NDArray[np.bool_], NDArray[np.int64]]:
     """Unnormalised group sums of every test point, field lookups where a cell has a level.
 
     Parameters
@@ -128,7 +145,8 @@ def score_field(
     grid : BucketGrid
         Scene grid, world frame.
     field : NearestField
-        Nearest-point field of the same grid.
+        Lazy nearest-point field of the same grid; blocks the queries need are reserved and
+        nodes filled in place.
     test_points : (n, 3) float64
         Test points (crop centres), world frame, metres.
     offsets : (r, 3) float64
@@ -136,34 +154,63 @@ def score_field(
     bound_m : (r,) float64
         Search bound of each cell, metres.
     level : (r,) int64
-        Field level of each cell, -1 for an exact search.
+        Field level of each cell, -1 for an exact search (all -1: the compiled path's terms).
     cell_start, cell_count : (r,) int64
         Entry rows of each cell.
     entry_tables : tuple of arrays
         As :func:`afford_sim.descriptors._multi_kernel.score_cells_compiled`.
-    n_groups : int
-        Number of (affordance, orientation) groups.
+    norm : (n_groups,) float64
+        Each group's normaliser (the score is ``sum / norm``).
     radius_m : float
         Crop radius, metres.
+    threshold : float, optional
+        Prune groups that cannot reach it (:mod:`afford_sim.descriptors._multi_kernel`, item
+        5, which holds for any terms at most their amplitudes, looked up or searched); ``None``
+        scores every group in full.
+    alive : (n, n_groups) bool, optional
+        Groups to score at each test point (default all); the others keep a sum of 0.
 
     Returns
     -------
     sums : (n, n_groups) float64
-        Sum of the terms of each group.
+        Sum of the terms of each group (a lower bound below ``threshold`` where dropped).
+    alive : (n, n_groups) bool
+        Groups scored to the end (with ``threshold``: those that can reach it).
     n_exact : (n,) int64
         Exact searches of each test point.
     """
     from afford_sim.descriptors._multi_kernel import _grid_args
 
-    kernel = _kernel()
+    mark_blocks, kernel = _kernel()
     vrot, inv_mag2, amp, rate, group = entry_tables
-    tests = np.ascontiguousarray(test_points, dtype=np.float64)
+    tests = np.ascontiguousarray(test_points, dtype=np.float64).reshape(-1, 3)
+    offsets = np.ascontiguousarray(offsets, dtype=np.float64)
+    level = np.ascontiguousarray(level, dtype=np.int64)
+    n_groups = len(norm)
+    total = np.bincount(group, weights=amp, minlength=n_groups).astype(np.float64)
+    if threshold is None:
+        need = np.full(n_groups, -np.inf)
+        start = np.ones(n_groups, dtype=np.bool_)
+    else:
+        need = float(threshold) * norm - 1e-9 * norm  # rounding margin, as the pruned kernel
+        start = np.where(norm > 0, total >= need, threshold <= 0.0)
+    alive0 = np.broadcast_to(start, (len(tests), n_groups)).copy()
+    if alive is not None:
+        alive0 &= alive
+    if field.n_levels and (level >= 0).any():
+        mark = np.zeros(len(field.block_of), dtype=np.bool_)
+        mark_blocks(tests, offsets, level, field.origin, field.step_m, field.dims,
+                    field.block_dims, field.block_start, mark)  # fmt: skip
+        field.reserve(mark)
     out = np.zeros((len(tests), n_groups))
+    alive_out = np.zeros((len(tests), n_groups), dtype=np.bool_)
     n_exact = np.zeros(len(tests), dtype=np.int64)
+    nodes = field.nodes if len(field.nodes) else np.full(1, -1, dtype=np.int32)
     kernel(
-        tests, np.ascontiguousarray(offsets), np.asarray(bound_m, float) ** 2,
-        np.ascontiguousarray(level), cell_start, cell_count, vrot, inv_mag2, amp, rate, group,
-        float(radius_m) ** 2, field.origin, field.step_m, field.dims, field.start,
-        field.nearest, *_grid_args(grid), out, n_exact,
+        tests, offsets, np.asarray(bound_m, float) ** 2, level, cell_start, cell_count, vrot,
+        inv_mag2, amp, rate, group, float(radius_m) ** 2, need, total, alive0,
+        field.origin,
+        field.step_m, field.dims, field.block_dims, field.block_start, field.block_of, nodes,
+        *_grid_args(grid), out, alive_out, n_exact,
     )  # fmt: skip
-    return out, n_exact
+    return out, alive_out, n_exact

@@ -1,4 +1,4 @@
-"""A nearest-point field: the nearest scene point of every node of regular grids over a scene.
+"""A nearest-point field: the nearest scene point of the nodes of regular grids, filled lazily.
 
 The approximate (``"field"``) path of multi-affordance detection looks the nearest scene point of
 a query up instead of searching for it: among the nearest points of the 8 nodes around the
@@ -7,29 +7,39 @@ the detector sends a query to the level whose step suits the relative tolerance 
 it is compared with (:mod:`afford_sim.descriptors.multi_field`). Node values index the points of
 the scene's :class:`~afford_sim.geometry.bucket_grid.BucketGrid` (its sorted order), so the
 field and the exact search share one point array.
+
+The field is block-sparse and lazy. Each level is cut into blocks of 4 x 4 x 4 nodes; a block
+gets memory only when a query will land in it (:meth:`NearestField.reserve`, before each
+kernel call), and a node's nearest point is searched (exactly, by the bucket grid) the first
+time a query needs it, then kept for every later query of any test point. A dense field over
+a room at 1 cm would be hundreds of millions of nodes, and filling it would cost more than
+the detection it serves (``validation/RESULTS.md``: 103 s for 3.5M nodes with a KD-tree);
+the nodes the queries of a few hundred test points touch are a few hundred thousand.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from afford_sim._typing import Array
 from afford_sim.errors import ConfigError
 from afford_sim.geometry.bucket_grid import BucketGrid
 
-__all__ = ["NearestField", "build_nearest_field"]
+__all__ = ["BLOCK_SHIFT", "UNKNOWN", "NearestField", "build_nearest_field"]
 
-_MAX_NODES = 1 << 27
-"""Largest field, all levels together (128M int32 = 512 MB)."""
+BLOCK_SHIFT = 2
+"""Blocks are ``2**BLOCK_SHIFT`` nodes per axis (4: 64 nodes, 256 bytes)."""
+
+UNKNOWN = -2
+"""Node value before its nearest point is searched."""
+
+_MAX_BLOCK_SLOTS = 1 << 28
+"""Largest block table, all levels together (256M int32 = 1 GiB; a room at 1 cm needs ~4M)."""
 
 
-@dataclass(frozen=True)
 class NearestField:
-    """Nearest scene point of the nodes of one or more regular grids.
+    """Nearest scene point of the nodes of one or more regular grids (block-sparse, lazy).
 
     Attributes
     ----------
@@ -39,70 +49,109 @@ class NearestField:
         Node spacing of each level, metres.
     dims : (n_levels, 3) int64
         Nodes per axis of each level.
-    start : (n_levels + 1,) int64
-        Level ``l``'s nodes are ``nearest[start[l]:start[l + 1]]``, x-major.
-    nearest : (start[-1],) int32
-        Index into ``grid.points`` of each node's nearest scene point.
+    block_dims : (n_levels, 3) int64
+        Blocks per axis of each level (``ceil(dims / 4)``).
+    block_start : (n_levels + 1,) int64
+        Level ``l``'s block slots are ``block_of[block_start[l]:block_start[l + 1]]``, x-major.
+    block_of : (block_start[-1],) int32
+        Index of each block's memory in ``nodes`` (in units of 64 nodes), -1 if none.
+    nodes : (64 n_blocks,) int32
+        Index into ``grid.points`` of each node's nearest scene point, :data:`UNKNOWN` until
+        a query has needed it (the kernel writes it).
     """
 
-    origin: Array
-    step_m: Array
-    dims: NDArray[np.int64]
-    start: NDArray[np.int64]
-    nearest: NDArray[np.int32]
+    def __init__(self, origin: Array, step_m: Array, dims: NDArray[np.int64]) -> None:
+        self.origin = np.ascontiguousarray(origin, dtype=np.float64).reshape(-1, 3)
+        self.step_m = np.ascontiguousarray(step_m, dtype=np.float64).reshape(-1)
+        self.dims = np.ascontiguousarray(dims, dtype=np.int64).reshape(-1, 3)
+        side = 1 << BLOCK_SHIFT
+        self.block_dims = -(-self.dims // side)
+        sizes = self.block_dims.prod(axis=1)
+        self.block_start = np.r_[0, np.cumsum(sizes)].astype(np.int64)
+        if int(self.block_start[-1]) > _MAX_BLOCK_SLOTS:
+            raise ConfigError(
+                f"field of {int(self.block_start[-1]):,} blocks exceeds {_MAX_BLOCK_SLOTS:,}; "
+                "use larger field steps or a smaller scene"
+            )
+        self.block_of = np.full(int(self.block_start[-1]), -1, dtype=np.int32)
+        self.nodes = np.zeros(0, dtype=np.int32)
+
+    @property
+    def n_levels(self) -> int:
+        """Number of levels."""
+        return len(self.step_m)
+
+    @property
+    def n_blocks(self) -> int:
+        """Blocks with memory."""
+        return len(self.nodes) >> (3 * BLOCK_SHIFT)
+
+    @property
+    def n_known(self) -> int:
+        """Nodes whose nearest point has been searched."""
+        return int(np.count_nonzero(self.nodes != UNKNOWN))
 
     @property
     def nbytes(self) -> int:
-        """Memory held by the node table, bytes."""
-        return int(self.nearest.nbytes)
+        """Memory held by the block and node tables, bytes."""
+        return int(self.nodes.nbytes + self.block_of.nbytes)
+
+    def reserve(self, mark: NDArray[np.bool_]) -> int:
+        """Give memory to the marked blocks that have none (their nodes :data:`UNKNOWN`).
+
+        Parameters
+        ----------
+        mark : (block_start[-1],) bool
+            Blocks queries will land in.
+
+        Returns
+        -------
+        added : int
+            Blocks given memory by this call.
+        """
+        new = np.flatnonzero(mark & (self.block_of < 0))
+        if len(new):
+            first = self.n_blocks
+            self.block_of[new] = np.arange(first, first + len(new), dtype=np.int32)
+            fresh = np.full(len(new) << (3 * BLOCK_SHIFT), UNKNOWN, dtype=np.int32)
+            self.nodes = np.concatenate([self.nodes, fresh])
+        return len(new)
 
 
 def build_nearest_field(
     grid: BucketGrid, steps_m: tuple[float, ...], margin_m: float
 ) -> NearestField:
-    """Nearest scene point of every node of grids of the given steps over the scene's box.
+    """Return an empty field over the scene's box (plus a margin), one level per step.
 
     Parameters
     ----------
     grid : BucketGrid
-        The scene's bucket grid (its sorted points are searched).
+        The scene's bucket grid (its sorted points are what nodes index).
     steps_m : tuple of float
         Node spacing of each level, metres (positive).
     margin_m : float
-        How far beyond the scene's box the nodes reach, metres.
+        How far beyond the scene's box the nodes reach, metres; the field path searches a
+        query outside exactly.
 
     Returns
     -------
     field : NearestField
-        The field; a query outside a level's nodes is the caller's to search exactly.
+        No block has memory yet; :func:`afford_sim.descriptors.multi_field.score_field`
+        reserves and fills what its queries need.
 
     Raises
     ------
     ConfigError
-        If a step is not positive or the field would exceed 128M nodes.
+        If a step is not positive, the margin is negative, or the block table would exceed
+        256M slots.
     """
     if any(not h > 0 for h in steps_m):
         raise ConfigError(f"field steps: expected positive metres, found {steps_m}")
+    if not margin_m >= 0:
+        raise ConfigError(f"margin_m: expected metres >= 0, found {margin_m}")
     pts = grid.points
     lo = pts.min(axis=0) - margin_m
     hi = pts.max(axis=0) + margin_m
     dims = np.array([np.floor((hi - lo) / h).astype(np.int64) + 2 for h in steps_m])
-    total = int(dims.prod(axis=1).sum()) if len(steps_m) else 0
-    if total > _MAX_NODES:
-        raise ConfigError(
-            f"field of {total:,} nodes exceeds {_MAX_NODES:,}; use larger field steps or a "
-            "smaller scene"
-        )
-    tree = cKDTree(pts)
-    parts = []
-    for h, d in zip(steps_m, dims, strict=True):
-        axes = [lo[k] + h * np.arange(d[k]) for k in range(3)]
-        nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        _, idx = tree.query(nodes, workers=-1)
-        parts.append(idx.astype(np.int32))
-    start = np.r_[0, np.cumsum([len(x) for x in parts])].astype(np.int64)
-    return NearestField(
-        origin=np.tile(lo, (len(steps_m), 1)), step_m=np.asarray(steps_m, dtype=np.float64),
-        dims=dims.reshape(-1, 3).astype(np.int64), start=start,
-        nearest=np.concatenate(parts) if parts else np.zeros(0, dtype=np.int32),
-    )  # fmt: skip
+    return NearestField(np.tile(lo, (len(steps_m), 1)), np.asarray(steps_m, dtype=np.float64),
+                        dims.reshape(-1, 3))  # fmt: skip

@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from afford_sim.descriptors.detection import Detection, DetectionResult
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig
     from afford_sim.geometry.bucket_grid import BucketGrid
+    from afford_sim.geometry.nearest_field import NearestField
     from afford_sim.geometry.neighbours import SceneIndex
     from afford_sim.pipeline.scene import ObservedScene
 
@@ -205,6 +206,7 @@ def detect(
     progress: Callable[[int], None] | None = None,
     gpu: str | None = None,
     grid: BucketGrid | None = None,
+    field: NearestField | None = None,
 ) -> DetectionResult:
     """Score every affordance and orientation at the scene's test points.
 
@@ -231,6 +233,9 @@ def detect(
         The compiled path's bucket grid of ``prepared.index.points``
         (:func:`~afford_sim.descriptors.multi_detection.scene_grid`), if already built
         (:func:`detect_parts` shares one between its parts); built when not.
+    field : NearestField, optional
+        The field path's lazy nearest-point field of that grid
+        (:func:`~afford_sim.descriptors.multi_field.field_for`), likewise.
     """
     from afford_sim.descriptors.multi_detection import MultiDetectionConfig
 
@@ -239,7 +244,7 @@ def detect(
     config = config or MultiDetectionConfig(method="compiled", prune=True)
     return detect_multi(prepared.index, scene.test_points[pick], descriptor, config,
                         test_normals=scene.test_normals[pick], progress=progress,
-                        gpu=gpu, grid=grid)  # fmt: skip
+                        gpu=gpu, grid=grid, field=field)  # fmt: skip
 
 
 def detect_multi(
@@ -252,20 +257,22 @@ def detect_multi(
     progress: Callable[[int], None] | None = None,
     gpu: str | None = None,
     grid: BucketGrid | None = None,
+    field: NearestField | None = None,
 ) -> DetectionResult:
     """:func:`~afford_sim.descriptors.multi_detection.detect_affordances`, scored on a GPU if asked.
 
     With ``gpu`` (a torch device), the scores come from
     :func:`afford_sim.gpu.score_multi_torch` and the checks run as on the CPU path; the stats'
     ``score_time_s`` and ``test_points_per_s`` then time the GPU scoring. ``grid``: the scene's
-    bucket grid, if already built (:func:`detect_parts` shares one between its parts).
+    bucket grid, if already built (:func:`detect_parts` shares one between its parts);
+    ``field``: likewise the field path's nearest-point field.
     """
     from afford_sim.descriptors.multi_detection import detect_affordances
 
     if gpu is None:
         return detect_affordances(index, test_points, descriptor, config,
                                   test_normals=test_normals, progress=progress,
-                                  grid=grid)  # fmt: skip
+                                  grid=grid, field=field)  # fmt: skip
     from afford_sim.gpu import score_multi_torch
 
     t0 = time.perf_counter()
@@ -353,15 +360,21 @@ def detect_parts(
 
     if not parts:
         raise InputFileError("parts: expected at least one descriptor, found none")
-    prune = prune and method == "compiled"
+    prune = prune and method in ("compiled", "field")
     configs = [MultiDetectionConfig(method=method, threshold=p.threshold, prune=prune)
                for p in parts]  # fmt: skip
     grid = None  # one grid for every part: building it per part cost the default demo 0.44 s
+    field = None  # and one field: a node filled for one part serves the others
     if method in ("compiled", "field"):  # the parts' configs differ in their thresholds only
         from afford_sim.descriptors.multi_detection import scene_grid
 
         grid = scene_grid(prepared.index, configs[0])
-    results = [detect(prepared, p.descriptor, c, progress=progress, gpu=gpu, grid=grid)
+    if method == "field" and gpu is None and grid is not None:
+        from afford_sim.descriptors.multi_field import field_for
+
+        field = field_for(grid, [p.descriptor for p in parts], configs[0].field_levels)
+    results = [detect(prepared, p.descriptor, c, progress=progress, gpu=gpu, grid=grid,
+                      field=field)
                for p, c in zip(parts, configs, strict=True)]  # fmt: skip
     detections = sorted((d for r in results for d in r.detections), key=lambda d: -d.score)
     stats: dict[str, float] = {}

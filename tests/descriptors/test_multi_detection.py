@@ -59,7 +59,7 @@ def desc(trained: tuple[list[InteractionTensor], np.ndarray]) -> AgglomeratedDes
     return agglomerate(trained[0], AgglomerationConfig(cell_m=0.01))
 
 
-def _random_scene(seed: int) -> tuple[SceneIndex, np.ndarray]:
+def _random_scene(seed: int, n_test: int = 8) -> tuple[SceneIndex, np.ndarray]:
     """A table-like slab with random boxes on it, and test points drawn from its points."""
     rng = np.random.default_rng(seed)
     meshes = [TABLE] + [
@@ -68,7 +68,7 @@ def _random_scene(seed: int) -> tuple[SceneIndex, np.ndarray]:
     ]
     pts = np.concatenate([sample_surface(m, 6_000, rng).points for m in meshes])
     tops = pts[pts[:, 2] > -1e-6]
-    return SceneIndex(pts), tops[rng.choice(len(tops), 8, replace=False)]
+    return SceneIndex(pts), tops[rng.choice(len(tops), n_test, replace=False)]
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -419,22 +419,23 @@ def test_field_path_without_levels_is_the_compiled_path(desc: AgglomeratedDescri
     np.testing.assert_array_equal(score_multi(scene, test_points, desc, none), compiled)
 
 
-@pytest.mark.slow  # 30 s a seed on 2 cores: the field build dominates
 @pytest.mark.parametrize("seed", [0, 2])
 def test_field_path_meets_the_fidelity_rule(desc: AgglomeratedDescriptor, seed: int) -> None:
     """Issue 16's rule against the exact reference: p99 <= 0.01, max <= 0.05, borderline flips."""
     pytest.importorskip("numba")
     from afford_sim.descriptors.multi_field import cell_levels, field_for
 
-    scene, test_points = _random_scene(seed)
-    levels = ((0.01, 0.004), (0.03, 0.008))  # fine steps: the small scene's vectors are short
+    scene, test_points = _random_scene(seed, 32)  # 512 scores: a 99th percentile means something
+    # steps a fifth of the shortest vector, as DEFAULT_FIELD_LEVELS (the scene's vectors are short)
+    levels = ((0.01, 0.002), (0.03, 0.006))
     config = MultiDetectionConfig(method="field", field_levels=levels)
     grid = build_bucket_grid(scene.points, bucket_m=0.03)
     field = field_for(grid, desc, levels)
-    assert field.dims.shape == (2, 3) and field.nearest.max() < len(scene.points)
+    assert field.dims.shape == (2, 3) and field.n_blocks == 0  # lazy: filled by the queries
     v_rot = np.einsum("eij,ej->ei", yaw_matrices(8)[desc.orientations], desc.vectors)
     assert (cell_levels(desc, v_rot, levels) >= 0).mean() > 0.15  # a share is looked up
     got = score_multi(scene, test_points, desc, config, grid=grid, field=field)
+    assert 0 < field.n_known < field.n_blocks * 64 and field.nodes.max() < len(scene.points)
     ref = score_multi(scene, test_points, desc, MultiDetectionConfig(method="reference"))
     diff = np.abs(got - ref)
     assert ref.max() > 0.05 and not np.array_equal(got, ref)
@@ -446,7 +447,7 @@ def test_field_path_meets_the_fidelity_rule(desc: AgglomeratedDescriptor, seed: 
         assert (a & b).sum() >= 0.9 * (a | b).sum()
         assert np.all(np.abs(ref[a ^ b] - threshold) <= diff.max())
     result = detect_affordances(scene, test_points, desc, replace_threshold(config, 0.3))
-    assert result.scores.shape == (8, 2, 8)
+    assert result.scores.shape == (32, 2, 8)
 
 
 def replace_threshold(config: MultiDetectionConfig, threshold: float) -> MultiDetectionConfig:
@@ -548,6 +549,45 @@ def test_pruned_detections_are_the_unpruned_ones(desc: AgglomeratedDescriptor) -
         np.testing.assert_array_equal(a.T_world_object, b.T_world_object)
 
 
-def test_pruning_needs_the_compiled_path() -> None:
-    with pytest.raises(ConfigError, match='prune: needs method="compiled"'):
+def test_pruning_needs_a_numba_path() -> None:
+    with pytest.raises(ConfigError, match='prune: needs method="compiled" or "field"'):
         MultiDetectionConfig(method="fast", prune=True)
+    MultiDetectionConfig(method="field", prune=True)  # allowed
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_pruned_field_path_accepts_what_the_unpruned_field_path_accepts(
+    desc: AgglomeratedDescriptor, seed: int
+) -> None:
+    """Pruning holds for looked-up terms too (each is at most its amplitude): the same accepted
+    set and scores there as the unpruned field path, lower bounds below the threshold."""
+    pytest.importorskip("numba")
+    from afford_sim.descriptors.multi_field import field_for
+
+    scene, test_points = _random_scene(seed)
+    levels = ((0.01, 0.004), (0.03, 0.008))
+    grid = build_bucket_grid(scene.points, bucket_m=0.03)
+    plain_cfg = MultiDetectionConfig(0.4, method="field", field_levels=levels)
+    plain = score_multi(scene, test_points, desc, plain_cfg, grid=grid,
+                        field=field_for(grid, desc, levels))  # fmt: skip
+    assert (plain >= 0.4).sum() > 5  # something to accept
+    shared = field_for(grid, desc, levels)
+    for threshold in (0.3, 0.4, 0.6):
+        cfg = MultiDetectionConfig(threshold, method="field", field_levels=levels, prune=True)
+        pruned = score_multi(scene, test_points, desc, cfg, grid=grid, field=shared)
+        np.testing.assert_array_equal(pruned >= threshold, plain >= threshold)
+        above = plain >= threshold
+        np.testing.assert_allclose(pruned[above], plain[above], rtol=0, atol=1e-12)
+        assert np.all(pruned[~above] <= plain[~above] + 1e-12)
+
+
+def test_field_steps_must_match_the_config(desc: AgglomeratedDescriptor) -> None:
+    pytest.importorskip("numba")
+    from afford_sim.descriptors.multi_field import field_for
+
+    scene, test_points = _random_scene(0)
+    grid = build_bucket_grid(scene.points, bucket_m=0.03)
+    other = field_for(grid, desc, ((0.02, 0.01),))
+    with pytest.raises(ConfigError, match="field_levels"):
+        score_multi(scene, test_points, desc, MultiDetectionConfig(method="field"), grid=grid,
+                    field=other)  # fmt: skip
