@@ -502,7 +502,8 @@ def test_multi_affordance_detect_prunes_and_exact_detects_the_same(
     capsys: pytest.CaptureFixture[str], descriptor: Path, tmp_path: Path
 ) -> None:
     """The default (compiled, pruned below the threshold) and --method exact (the reference
-    path, every score) write the same detections; the meta says which ran."""
+    path, every score) write the same detections, --method field (approximate) nearly the same;
+    the meta says which ran."""
     multi = tmp_path / "multi.npz"
     assert run(capsys, "agglomerate", descriptor, "-o", multi)[0] == 0
     rng = np.random.default_rng(5)
@@ -512,7 +513,8 @@ def test_multi_affordance_detect_prunes_and_exact_detects_the_same(
     board = tmp_path / "board.ply"
     write_points(board, PointCloud(np.concatenate([top, box])))
     docs = {}
-    for name, extra in (("pruned", ()), ("exact", ("--method", "exact"))):
+    for name, extra in (("pruned", ()), ("exact", ("--method", "exact")),
+                        ("field", ("--method", "field"))):  # fmt: skip
         out = tmp_path / f"{name}.json"
         code, _, _ = run(capsys, "detect", board, "--descriptor", multi, "-o", out, "-q",
                          "--points", "24", "--seed", "2", *extra)  # fmt: skip
@@ -527,3 +529,10 @@ def test_multi_affordance_detect_prunes_and_exact_detects_the_same(
     want = {key(d): d["score"] for d in docs["exact"]["detections"]}
     assert got and got.keys() == want.keys()
     assert max(abs(got[k] - want[k]) for k in got) < 3.4e-4  # the compiled path's bound
+    # the field path (approximate) is pruned as well, and lands within issue 16's score bound
+    assert docs["field"]["meta"]["params"]["pruned_below_threshold"] is True
+    assert docs["field"]["meta"]["params"]["method"] == "field"
+    field = {key(d): d["score"] for d in docs["field"]["detections"]}
+    common = field.keys() & want.keys()
+    assert len(common) >= 0.9 * len(want.keys() | field.keys())
+    assert max(abs(field[k] - want[k]) for k in common) <= 0.05

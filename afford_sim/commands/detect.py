@@ -63,8 +63,9 @@ def register(subparsers: Any) -> None:
                     "(alias exact: a crop and KD-tree per test point, as the authors) give the "
                     "same scores; compiled (numba, default for an agglomerated descriptor, about "
                     "16x faster, and pruned below the threshold: the same detections) is within "
-                    "4e-4 of them; field (numba, agglomerated only) looks nearest points up for "
-                    "long vectors (approximate, issue 16)")  # fmt: skip
+                    "4e-4 of them; field (numba, agglomerated only, pruned too) looks nearest "
+                    "points up in a lazily filled field for long vectors (approximate: "
+                    "validation/bench_field.py measures it against issue 16's rule)")  # fmt: skip
     de.add_argument("--device", type=device_choice, default="cpu", metavar="cpu|cuda",
                     help="where to score an agglomerated descriptor: cpu (default, the compiled "
                     "numba path) or cuda[:N] (the torch GPU path, the same scores; falls back to "

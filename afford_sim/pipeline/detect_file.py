@@ -135,7 +135,7 @@ def _detect_multi(
     # early (the same detections; MultiDetectionConfig.prune)
     mconfig = MultiDetectionConfig(threshold=s.threshold, score=s.score, method=s.method,
                                    free_space=s.free_space,
-                                   prune=s.method == "compiled")  # fmt: skip
+                                   prune=s.method in ("compiled", "field"))  # fmt: skip
     label = f"{descriptor.n_affordances} affordances"
     params = {"descriptor_kind": "agglomerated", "alpha": mconfig.alpha, "device": s.gpu or "cpu",
               "pruned_below_threshold": mconfig.prune and s.gpu is None}  # fmt: skip
