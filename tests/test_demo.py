@@ -78,6 +78,8 @@ def test_demo_end_to_end(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> 
     assert (out / "demo.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     paths = {chunk.entity_path for chunk in RrdReader(out / "demo.rrd").stream()}
     assert "/world/scene" in paths and "/world/test_points" in paths
+    for v in verdicts["verdicts"]:  # each checked object is drawn (its mesh was built)
+        assert any(p.startswith(f"/world/detections/{v['index']}/") for p in paths), v
     assert "what can I do here?" in stdout and "affordance" in stdout
     claim_out(out, force=False)  # the demo's own folder needs no --force
 

@@ -49,6 +49,17 @@ class DemoRun:
     """Where detection scored: ``"cpu"`` (compiled) or the torch device of the GPU path."""
     descriptor_label: str = ""
     """What the descriptors are (recorded in ``detections.json`` and ``summary.json``)."""
+    meshes: dict[str, Any] = field(default_factory=dict)
+    """Query-object meshes built so far, by object name (the picture and the recording share
+    them)."""
+
+    def mesh(self, name: str) -> Any:
+        """Return the query object's mesh (:func:`afford_sim.scenes.build_object`), built once."""
+        if name not in self.meshes:
+            from afford_sim.scenes import build_object
+
+            self.meshes[name] = build_object(name)
+        return self.meshes[name]
 
     @property
     def n_affordances(self) -> int:
@@ -140,16 +151,12 @@ def write_json(path: Path, doc: dict[str, Any]) -> None:
 
 
 def _objects(detections: list[Detection], run: DemoRun) -> list[Any]:
-    from afford_sim.scenes import build_object
     from afford_sim.viz.snapshot import SnapshotObject, verdict_colour
 
-    meshes: dict[str, Any] = {}
     objects = []
     for i, v in zip(run.chosen, run.verdicts, strict=True):
         d = detections[i]
-        if d.object_name not in meshes:
-            meshes[d.object_name] = build_object(d.object_name)
-        objects.append(SnapshotObject(meshes[d.object_name], d.T_world_object,
+        objects.append(SnapshotObject(run.mesh(d.object_name), d.T_world_object,
                                       verdict_colour(v.verdict)))  # fmt: skip
     return objects
 
@@ -165,13 +172,17 @@ def _write_picture(path: Path, run: DemoRun) -> None:
 
 
 def _write_recording(path: Path, run: DemoRun) -> None:
-    from afford_sim.scenes import build_object
     from afford_sim.viz import close_recording, log_detection_run, open_recording
+    from afford_sim.viz.rerun_log import MAX_OBJECTS
 
     detections = run.result.detections
     rec = open_recording("afford-sim-demo", rrd_path=path)
     try:
-        meshes = {n: build_object(n) for n in {d.object_name for d in detections}}
+        # the recording draws the objects of the best MAX_OBJECTS detections and of the checked
+        # ones: only their meshes are built (all 74 detected objects' took 0.2 s)
+        drawn = {d.object_name for d in detections[:MAX_OBJECTS]}
+        drawn |= {detections[i].object_name for i in run.chosen}
+        meshes = {n: run.mesh(n) for n in sorted(drawn)}
         log_detection_run(
             rec, scene_points=run.scene.cloud, test_points=run.scene.test_points,
             detections=detections, meshes=meshes,

@@ -162,10 +162,14 @@ def render_snapshot(
                 ok = (iu >= 0) & (iu < width) & (iv >= 0) & (iv < height)
                 iu, iv, dd, cc = iu[ok], iv[ok], d[ok], rgb[ok]
                 flat = iv * width + iu
+                if not len(flat):
+                    continue
                 # last occurrence of each pixel = nearest point of this pass (a scatter-max of
-                # the positions: the same winners as np.unique's, without its sort)
-                winner = np.full(width * height, -1, dtype=np.int64)
-                np.maximum.at(winner, flat, np.arange(len(flat)))
+                # the positions: the same winners as np.unique's, without its sort), over the
+                # span of pixels the pass touches (an object covers a few rows of the picture)
+                first = int(flat.min())
+                winner = np.full(int(flat.max()) - first + 1, -1, dtype=np.int64)
+                np.maximum.at(winner, flat - first, np.arange(len(flat)))
                 last = winner[winner >= 0]
                 win = dd[last] < depth.flat[flat[last]]
                 sel = last[win]
