@@ -40,29 +40,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from bench_prune import bench_descriptors, bench_parser, load_bench_scene, pick_scenes
 
-from afford_sim.descriptors.multi_detection import MultiDetectionConfig, scene_grid, score_multi
+from afford_sim.descriptors.multi_detection import MultiDetectionConfig, score_multi
 from afford_sim.descriptors.multi_field import DEFAULT_FIELD_LEVELS, field_for
 from afford_sim.geometry.neighbours import SceneIndex
-from afford_sim.io.scene_frame import SceneOptions
-from afford_sim.pipeline.detect import (
-    DescriptorPart,
-    best_descriptors,
-    descriptor_threshold,
-    library_descriptor,
-)
-from afford_sim.pipeline.scene import load_scene
-
-_REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real"
-
-
-def _sources() -> dict[str, Path | None]:
-    scenes: dict[str, Path | None] = {"kitchen": None}
-    if (_REAL / "kitchen5.ply").is_file():
-        scenes["kitchen5"] = _REAL / "kitchen5.ply"
-    for path in sorted((_REAL / "sensor").glob("*.pcd")):
-        scenes[path.stem] = path
-    return scenes
+from afford_sim.pipeline.detect import DescriptorPart
 
 
 def _jaccard(a: np.ndarray, b: np.ndarray) -> float:
@@ -131,14 +114,7 @@ def _descriptor(
 def measure(name: str, source: Path | None, args: argparse.Namespace,
             descriptors: dict[str, list[DescriptorPart]]) -> dict[str, Any]:  # fmt: skip
     """Every descriptor of one scene."""
-    is_mesh = source is not None and source.suffix == ".ply"
-    options = SceneOptions(up="auto") if source is not None and not is_mesh else None
-    scene = load_scene(source, np.random.default_rng(0), args.points, options=options)
-    index = SceneIndex(scene.cloud, tree=scene.tree)
-    points = np.ascontiguousarray(scene.test_points)
-    grid = scene_grid(index, MultiDetectionConfig(method="compiled"))
-    row: dict[str, Any] = {"points": len(scene.cloud), "test_points": len(points)}
-    print(f"{name}: {len(scene.cloud):,} points, {len(points)} test points")
+    index, points, grid, row = load_bench_scene(name, source, args.points)
     for dname, parts in descriptors.items():
         r = _descriptor(parts, index, points, grid, args.levels, args.rounds)
         row[dname] = r
@@ -154,11 +130,7 @@ def measure(name: str, source: Path | None, args: argparse.Namespace,
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--points", type=int, default=150)
-    ap.add_argument("--rounds", type=int, default=2)
-    ap.add_argument("--scenes", nargs="+", default=None, help="default: all there are")
+    ap = bench_parser(__doc__)
     ap.add_argument("--levels", type=float, nargs="+", default=None,
                     help="shortest vector and step of each level, metres (default "
                          f"{[x for lev in DEFAULT_FIELD_LEVELS for x in lev]})")  # fmt: skip
@@ -169,17 +141,9 @@ def main() -> None:
         if len(args.levels) % 2:
             ap.error("--levels: expected pairs of (shortest vector, step)")
         args.levels = tuple(zip(args.levels[::2], args.levels[1::2], strict=True))
-    sources = _sources()
-    if args.scenes:
-        missing = sorted(set(args.scenes) - set(sources))
-        if missing:
-            ap.error(f"--scenes: {missing} not found; there are {sorted(sources)}")
-        sources = {k: v for k, v in sources.items() if k in args.scenes}
-    library = library_descriptor()
-    descriptors = {"library": [DescriptorPart("library", library,
-                                              descriptor_threshold(library, "the library"))],
-                   "demo": best_descriptors()}  # fmt: skip
-    out = {name: measure(name, src, args, descriptors) for name, src in sources.items()}
+    scenes = pick_scenes(ap, args.scenes)
+    descriptors = bench_descriptors()
+    out = {name: measure(name, src, args, descriptors) for name, src in scenes.items()}
     met = all(s[d]["fidelity_rule_met"] for s in out.values() for d in descriptors)
     print(json.dumps({"bench": "field", "points": args.points,
                       "levels": [list(x) for x in args.levels], "fidelity_rule_met": met,

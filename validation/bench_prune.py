@@ -48,7 +48,8 @@ from afford_sim.pipeline.scene import load_scene
 _REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real"
 
 
-def _sources() -> dict[str, Path | None]:
+def sources() -> dict[str, Path | None]:
+    """The benchmark scenes that are here: the default kitchen, kitchen5, the sensor captures."""
     scenes: dict[str, Path | None] = {"kitchen": None}
     if (_REAL / "kitchen5.ply").is_file():
         scenes["kitchen5"] = _REAL / "kitchen5.ply"
@@ -81,17 +82,53 @@ def _part_pair(part: DescriptorPart, index: SceneIndex, points: np.ndarray, grid
             "max_score_diff_accepted": float(diff.max()) if diff.size else 0.0}  # fmt: skip
 
 
-def measure(name: str, source: Path | None, args: argparse.Namespace,
-            descriptors: dict[str, list[DescriptorPart]]) -> dict[str, Any]:  # fmt: skip
-    """Every descriptor of one scene."""
+def load_bench_scene(
+    name: str, source: Path | None, n_points: int
+) -> tuple[SceneIndex, np.ndarray, Any, dict[str, Any]]:
+    """A scene as the demo reads it: its index, test points, bucket grid and a report row."""
     is_mesh = source is not None and source.suffix == ".ply"
     options = SceneOptions(up="auto") if source is not None and not is_mesh else None
-    scene = load_scene(source, np.random.default_rng(0), args.points, options=options)
+    scene = load_scene(source, np.random.default_rng(0), n_points, options=options)
     index = SceneIndex(scene.cloud, tree=scene.tree)
     points = np.ascontiguousarray(scene.test_points)
     grid = scene_grid(index, MultiDetectionConfig(method="compiled"))
-    row: dict[str, Any] = {"points": len(scene.cloud), "test_points": len(points)}
     print(f"{name}: {len(scene.cloud):,} points, {len(points)} test points")
+    return index, points, grid, {"points": len(scene.cloud), "test_points": len(points)}
+
+
+def bench_descriptors() -> dict[str, list[DescriptorPart]]:
+    """``library`` (85 affordances at 0.7) and ``demo`` (the demo's two parts)."""
+    library = library_descriptor()
+    return {"library": [DescriptorPart("library", library,
+                                       descriptor_threshold(library, "the library"))],
+            "demo": best_descriptors()}  # fmt: skip
+
+
+def bench_parser(doc: str | None) -> argparse.ArgumentParser:
+    """The options the scene benchmarks share: ``--points``, ``--rounds``, ``--scenes``."""
+    ap = argparse.ArgumentParser(description=doc,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--points", type=int, default=150)
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--scenes", nargs="+", default=None, help="default: all there are")
+    return ap
+
+
+def pick_scenes(ap: argparse.ArgumentParser, wanted: list[str] | None) -> dict[str, Path | None]:
+    """The scenes ``--scenes`` names (all there are by default); a usage error for one missing."""
+    found = sources()
+    if wanted:
+        missing = sorted(set(wanted) - set(found))
+        if missing:
+            ap.error(f"--scenes: {missing} not found; there are {sorted(found)}")
+        found = {k: v for k, v in found.items() if k in wanted}
+    return found
+
+
+def measure(name: str, source: Path | None, args: argparse.Namespace,
+            descriptors: dict[str, list[DescriptorPart]]) -> dict[str, Any]:  # fmt: skip
+    """Every descriptor of one scene."""
+    index, points, grid, row = load_bench_scene(name, source, args.points)
     for dname, parts in descriptors.items():
         rows = [_part_pair(p, index, points, grid, args.rounds) for p in parts]
         # a descriptor of several parts: each round's time is the sum of its parts' times
@@ -115,23 +152,11 @@ def measure(name: str, source: Path | None, args: argparse.Namespace,
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--points", type=int, default=150)
-    ap.add_argument("--rounds", type=int, default=2)
-    ap.add_argument("--scenes", nargs="+", default=None, help="default: all there are")
+    ap = bench_parser(__doc__)
     args = ap.parse_args()
-    sources = _sources()
-    if args.scenes:
-        missing = sorted(set(args.scenes) - set(sources))
-        if missing:
-            ap.error(f"--scenes: {missing} not found; there are {sorted(sources)}")
-        sources = {k: v for k, v in sources.items() if k in args.scenes}
-    library = library_descriptor()
-    descriptors = {"library": [DescriptorPart("library", library,
-                                              descriptor_threshold(library, "the library"))],
-                   "demo": best_descriptors()}  # fmt: skip
-    out = {name: measure(name, src, args, descriptors) for name, src in sources.items()}
+    scenes = pick_scenes(ap, args.scenes)
+    descriptors = bench_descriptors()
+    out = {name: measure(name, src, args, descriptors) for name, src in scenes.items()}
     print(json.dumps({"bench": "prune", "points": args.points, "scenes": out}))
 
 

@@ -20,7 +20,13 @@ os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
 import numpy as np
 from numba import njit, prange
 
-from afford_sim.descriptors._multi_jit import cell_nearest, entry_term, nearest
+from afford_sim.descriptors._multi_jit import (
+    add_terms_pruned,
+    cell_live,
+    cell_nearest,
+    nearest,
+    seeded,
+)
 
 __all__ = ["mark_blocks", "score_points_field"]
 
@@ -89,14 +95,7 @@ def field_node(lev, ix, iy, iz, seed, fld, fnodes, grd):
     nx = forigin[lev, 0] + ix * h
     ny = forigin[lev, 1] + iy * h
     nz = forigin[lev, 2] + iz * h
-    best2 = np.inf
-    best_k = -1
-    if seed >= 0:
-        dx = pts[seed, 0] - nx
-        dy = pts[seed, 1] - ny
-        dz = pts[seed, 2] - nz
-        best2 = dx * dx + dy * dy + dz * dz
-        best_k = seed
+    best2, best_k = seeded(seed, nx, ny, nz, np.inf, pts)
     # crop ball of infinite radius about the node itself: a plain nearest neighbour
     best2, best_k = nearest(
         nx, ny, nz, nx, ny, nz, np.inf, best2, best_k,
@@ -175,12 +174,7 @@ def score_points_field(
         for j in range(offsets.shape[0]):
             if n_alive == 0:
                 break
-            live = False
-            for e in range(cstart[j], cstart[j] + ccount[j]):
-                if alive[group[e]]:
-                    live = True
-                    break
-            if not live:
+            if not cell_live(j, cstart, ccount, group, alive):
                 continue
             yx = px + offsets[j, 0]
             yy = py + offsets[j, 1]
@@ -204,16 +198,10 @@ def score_points_field(
                 )  # fmt: skip
             if best_k >= 0:
                 seed = best_k
-            for e in range(cstart[j], cstart[j] + ccount[j]):
-                g = group[e]
-                if not alive[g]:
-                    continue
-                if best_k >= 0:
-                    out[i, g] += entry_term(e, tx, ty, tz, vrot, inv_mag2, amp, rate)
-                rem[g] -= amp[e]
-                if out[i, g] + rem[g] < need[g]:
-                    alive[g] = False
-                    n_alive -= 1
+            n_alive = add_terms_pruned(
+                i, j, best_k >= 0, tx, ty, tz, cstart, ccount, group, vrot, inv_mag2, amp, rate,
+                need, rem, alive, out, n_alive,
+            )  # fmt: skip
         for g in range(n_groups):
             alive_out[i, g] = alive[g]
         n_exact[i] = exact

@@ -136,6 +136,19 @@ def nearest_many(
         out_d2[i] = d2
 
 @njit(inline="always", cache=True)
+def seeded(seed, yx, yy, yz, best2, pts):
+    # the search's start: point `seed` (a real point, so a valid upper bound) when it is nearer
+    # to y than best2, else nothing found yet within best2
+    if seed >= 0:
+        dx = pts[seed, 0] - yx
+        dy = pts[seed, 1] - yy
+        dz = pts[seed, 2] - yz
+        s2 = dx * dx + dy * dy + dz * dz
+        if s2 < best2:
+            return s2, seed
+    return best2, -1
+
+@njit(inline="always", cache=True)
 def cell_nearest(
     px, py, pz, oj, bound2, seed, r2,
     origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart, sbuckets, slo, shi,
@@ -145,16 +158,7 @@ def cell_nearest(
     yx = px + oj[0]
     yy = py + oj[1]
     yz = pz + oj[2]
-    best2 = bound2
-    best_k = -1
-    if seed >= 0:
-        dx = pts[seed, 0] - yx
-        dy = pts[seed, 1] - yy
-        dz = pts[seed, 2] - yz
-        s2 = dx * dx + dy * dy + dz * dz
-        if s2 < best2:
-            best2 = s2
-            best_k = seed
+    best2, best_k = seeded(seed, yx, yy, yz, bound2, pts)
     best2, best_k = nearest(
         yx, yy, yz, px, py, pz, r2, best2, best_k,
         origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart, sbuckets, slo, shi,
@@ -199,6 +203,33 @@ def score_points(
                 out[i, group[e]] += entry_term(e, tx, ty, tz, vrot, inv_mag2, amp, rate)
         n_found[i] = found
 
+@njit(inline="always", cache=True)
+def cell_live(j, cstart, ccount, group, alive):
+    # whether any of cell j's entries belongs to a group still alive
+    for e in range(cstart[j], cstart[j] + ccount[j]):
+        if alive[group[e]]:
+            return True
+    return False
+
+@njit(inline="always", cache=True)
+def add_terms_pruned(
+    i, j, found, tx, ty, tz, cstart, ccount, group, vrot, inv_mag2, amp, rate, need, rem, alive,
+    out, n_alive,
+):  # fmt: skip
+    # cell j's terms into the sums of its live groups (none when no point was found), each
+    # group's remaining amplitude lowered, and a group dropped once it cannot reach need
+    for e in range(cstart[j], cstart[j] + ccount[j]):
+        g = group[e]
+        if not alive[g]:
+            continue
+        if found:
+            out[i, g] += entry_term(e, tx, ty, tz, vrot, inv_mag2, amp, rate)
+        rem[g] -= amp[e]
+        if out[i, g] + rem[g] < need[g]:
+            alive[g] = False
+            n_alive -= 1
+    return n_alive
+
 @njit(parallel=True, nogil=True, cache=True)
 def score_points_pruned(
     tests, offsets, bound2, cstart, ccount, vrot, inv_mag2, amp, rate, group, r2,
@@ -225,12 +256,7 @@ def score_points_pruned(
         for j in range(offsets.shape[0]):
             if n_alive == 0:
                 break
-            live = False
-            for e in range(cstart[j], cstart[j] + ccount[j]):
-                if alive[group[e]]:
-                    live = True
-                    break
-            if not live:
+            if not cell_live(j, cstart, ccount, group, alive):
                 continue
             best_k, tx, ty, tz = cell_nearest(
                 px, py, pz, offsets[j], bound2[j], seed, r2,
@@ -240,16 +266,10 @@ def score_points_pruned(
             if best_k >= 0:
                 seed = best_k
                 found += 1
-            for e in range(cstart[j], cstart[j] + ccount[j]):
-                g = group[e]
-                if not alive[g]:
-                    continue
-                if best_k >= 0:
-                    out[i, g] += entry_term(e, tx, ty, tz, vrot, inv_mag2, amp, rate)
-                rem[g] -= amp[e]
-                if out[i, g] + rem[g] < need[g]:
-                    alive[g] = False
-                    n_alive -= 1
+            n_alive = add_terms_pruned(
+                i, j, best_k >= 0, tx, ty, tz, cstart, ccount, group, vrot, inv_mag2, amp, rate,
+                need, rem, alive, out, n_alive,
+            )  # fmt: skip
         for g in range(n_groups):
             alive_out[i, g] = alive[g]
         n_found[i] = found
