@@ -34,8 +34,9 @@ BLOCK_SHIFT = 2
 UNKNOWN = -2
 """Node value before its nearest point is searched."""
 
-_MAX_BLOCK_SLOTS = 1 << 28
-"""Largest block table, all levels together (256M int32 = 1 GiB; a room at 1 cm needs ~4M)."""
+_MAX_BLOCK_SLOTS = 1 << 25
+"""Largest block table, all levels together (32M int32 = 128 MiB; the default kitchen's box
+with the library's margin needs 2.7M at 1 cm and 2 cm)."""
 
 
 class NearestField:
@@ -70,8 +71,9 @@ class NearestField:
         self.block_start = np.r_[0, np.cumsum(sizes)].astype(np.int64)
         if int(self.block_start[-1]) > _MAX_BLOCK_SLOTS:
             raise ConfigError(
-                f"field of {int(self.block_start[-1]):,} blocks exceeds {_MAX_BLOCK_SLOTS:,}; "
-                "use larger field steps or a smaller scene"
+                f"field of {int(self.block_start[-1]):,} blocks exceeds {_MAX_BLOCK_SLOTS:,} "
+                f"(a {_MAX_BLOCK_SLOTS * 4 >> 20} MiB table): use larger field steps "
+                "(MultiDetectionConfig.field_levels), crop the scene, or method=\"compiled\""
             )
         self.block_of = np.full(int(self.block_start[-1]), -1, dtype=np.int32)
         self.nodes = np.zeros(0, dtype=np.int32)
@@ -143,7 +145,7 @@ def build_nearest_field(
     ------
     ConfigError
         If a step is not positive, the margin is negative, or the block table would exceed
-        256M slots.
+        32M slots (128 MiB).
     """
     if any(not h > 0 for h in steps_m):
         raise ConfigError(f"field steps: expected positive metres, found {steps_m}")

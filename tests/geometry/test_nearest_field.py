@@ -30,6 +30,9 @@ def test_empty_field_has_no_memory_and_refuses_bad_steps() -> None:
         build_nearest_field(grid, (0.0,), margin_m=0.1)
     with pytest.raises(ConfigError, match="margin_m"):
         build_nearest_field(grid, (0.01,), margin_m=-1.0)
+    far = build_bucket_grid(np.array([[0.0, 0.0, 0.0], [40.0, 40.0, 10.0]]), bucket_m=1.0)
+    with pytest.raises(ConfigError, match="field_levels"):  # 1.6e11 nodes at 1 cm: refused
+        build_nearest_field(far, (0.01,), margin_m=0.0)
 
 
 def test_reserve_gives_memory_once_per_block() -> None:
