@@ -153,8 +153,8 @@ def score_points_field(
     origin, b, dims, sf, sdims, pts, bucket_of, bstart_pts, blo, bhi, sstart, sbuckets, slo, shi,
     out, alive_out, n_exact,
 ):  # fmt: skip
-    # score_points_pruned with a per-test-point starting set of live groups (alive0[i]) and
-    # field lookups for cells with a level; need = -inf keeps every group (no pruning)
+    # score_points_pruned with field lookups for cells with a level; need = -inf keeps every
+    # group (no pruning)
     n_groups = need.shape[0]
     fld = (forigin, fstep, fdims, bdims, bstart, block_of)
     grd = (origin, b, dims, sf, sdims, pts, bucket_of, bstart_pts, blo, bhi, sstart, sbuckets, slo,
@@ -164,7 +164,7 @@ def score_points_field(
         py = tests[i, 1]
         pz = tests[i, 2]
         rem = total.copy()
-        alive = alive0[i].copy()
+        alive = alive0.copy()
         n_alive = 0
         for g in range(n_groups):
             if alive[g]:

@@ -106,9 +106,9 @@ bucket_edge_for`: 2 cm for a 2 mm capture, 3 cm for a room scan). The scores do 
         its groups can (:mod:`afford_sim.descriptors._multi_kernel`, item 5). The accepted
         set and every score at or above the threshold are the unpruned path's (of the same
         method; up to the order of a sum, ~1e-16); the other scores are lower bounds, below
-        the threshold. For callers that use
-        only what is accepted (the CLI's detect and demo); evaluations that rank every score,
-        the saliency labeller and the gym env keep it off (default).
+        the threshold. For callers that use only what is accepted (the CLI's detect and
+        demo); evaluations that rank every score, the saliency labeller and the gym env keep
+        it off (default).
     free_space : bool
         Apply the free-space check to accepted placements.
     free_space_min_points : int

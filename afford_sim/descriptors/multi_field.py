@@ -136,7 +136,6 @@ def score_field(
     radius_m: float,
     *,
     threshold: float | None = None,
-    alive: NDArray[np.bool_] | None = None,
 ) -> tuple[Array, NDArray[np.bool_], NDArray[np.int64]]:
     """Unnormalised group sums of every test point, field lookups where a cell has a level.
 
@@ -167,8 +166,6 @@ def score_field(
         Prune groups that cannot reach it (:mod:`afford_sim.descriptors._multi_kernel`, item
         5, which holds for any terms at most their amplitudes, looked up or searched); ``None``
         scores every group in full.
-    alive : (n, n_groups) bool, optional
-        Groups to score at each test point (default all); the others keep a sum of 0.
 
     Returns
     -------
@@ -194,9 +191,7 @@ def score_field(
     else:
         need = float(threshold) * norm - 1e-9 * norm  # rounding margin, as the pruned kernel
         start = np.where(norm > 0, total >= need, threshold <= 0.0)
-    alive0 = np.broadcast_to(start, (len(tests), n_groups)).copy()
-    if alive is not None:
-        alive0 &= alive
+    alive0 = start.astype(np.bool_)
     if field.n_levels and (level >= 0).any():
         mark = np.zeros(len(field.block_of), dtype=np.bool_)
         mark_blocks(tests, offsets, level, field.origin, field.step_m, field.dims,
@@ -208,8 +203,7 @@ def score_field(
     nodes = field.nodes if len(field.nodes) else np.full(1, -1, dtype=np.int32)
     kernel(
         tests, offsets, np.asarray(bound_m, float) ** 2, level, cell_start, cell_count, vrot,
-        inv_mag2, amp, rate, group, float(radius_m) ** 2, need, total, alive0,
-        field.origin,
+        inv_mag2, amp, rate, group, float(radius_m) ** 2, need, total, alive0, field.origin,
         field.step_m, field.dims, field.block_dims, field.block_start, field.block_of, nodes,
         *_grid_args(grid), out, alive_out, n_exact,
     )  # fmt: skip

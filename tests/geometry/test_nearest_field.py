@@ -35,6 +35,14 @@ def test_empty_field_has_no_memory_and_refuses_bad_steps() -> None:
         build_nearest_field(far, (0.01,), margin_m=0.0)
 
 
+def test_the_kernel_reads_the_layout_this_module_writes() -> None:
+    pytest.importorskip("numba")
+    from afford_sim.descriptors import _multi_field_jit as jit
+    from afford_sim.geometry.nearest_field import BLOCK_SHIFT
+
+    assert (jit._SHIFT, jit._UNKNOWN) == (BLOCK_SHIFT, UNKNOWN)
+
+
 def test_reserve_gives_memory_once_per_block() -> None:
     grid = build_bucket_grid(_scene(np.random.default_rng(1)), bucket_m=0.03)
     field = build_nearest_field(grid, (0.02,), margin_m=0.05)
