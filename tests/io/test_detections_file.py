@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from afford_sim.descriptors.detection import Detection
-from afford_sim.errors import FileFormatError, InputFileError
+from afford_sim.errors import FileFormatError, InputFileError, ShapeError
 from afford_sim.geometry.rotations import yaw_matrix
 from afford_sim.geometry.transforms import make_pose
 from afford_sim.io.project.detections import read_detections, write_detections
@@ -28,6 +28,32 @@ def _detection(o: int, score: float) -> Detection:
         score=score,
         T_world_object=make_pose(yaw_matrix(o * np.pi / 4), point + np.array([0.0, 0.0, 0.003])),
     )
+
+
+def test_file_entries_are_to_dicts_byte_for_byte(tmp_path: Path) -> None:
+    """The writer builds its entries in one batch; they are the detections' to_dict, encoded
+    one per line as json.dumps does, with no NaN allowed."""
+    rng = np.random.default_rng(0)
+    dets = [
+        Detection("Place", "bowl", rng.normal(size=3).astype(np.float32), int(o), 0.3 * o,
+                  float(rng.uniform()), make_pose(yaw_matrix(0.3 * o), rng.normal(size=3)))
+        for o in range(8)
+    ]  # fmt: skip
+    write_detections(tmp_path / "d.json", dets, {"seed": 0})
+    text = (tmp_path / "d.json").read_text(encoding="utf-8")
+    lines = text.splitlines()
+    assert lines[1 : 1 + len(dets)] == [
+        json.dumps(d.to_dict(), allow_nan=False) + ("," if i < len(dets) - 1 else "")
+        for i, d in enumerate(dets)
+    ]
+    assert json.loads(text)["detections"] == [d.to_dict() for d in dets]
+    bad = [Detection("Place", "bowl", np.zeros(3), 0, 0.0, float("nan"), np.eye(4))]
+    with pytest.raises(ValueError, match="not JSON compliant"):
+        write_detections(tmp_path / "nan.json", bad, {})
+    with pytest.raises(ShapeError, match="poses"):
+        write_detections(tmp_path / "s.json", [Detection("Place", "bowl", np.zeros(3), 0, 0.0,
+                                                         0.5, np.eye(3))], {})  # fmt: skip
+    assert not (tmp_path / "nan.json").exists() and not (tmp_path / "s.json").exists()
 
 
 def test_to_dict_schema() -> None:
