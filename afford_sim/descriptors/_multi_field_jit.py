@@ -24,6 +24,7 @@ from afford_sim.descriptors._multi_jit import (
     add_terms_pruned,
     cell_live,
     cell_nearest,
+    count_true,
     nearest,
     seeded,
 )
@@ -165,10 +166,7 @@ def score_points_field(
         pz = tests[i, 2]
         rem = total.copy()
         alive = alive0.copy()
-        n_alive = 0
-        for g in range(n_groups):
-            if alive[g]:
-                n_alive += 1
+        n_alive = count_true(alive)
         seed = -1
         exact = 0
         for j in range(offsets.shape[0]):

@@ -204,6 +204,14 @@ def score_points(
         n_found[i] = found
 
 @njit(inline="always", cache=True)
+def count_true(mask):
+    n = 0
+    for g in range(mask.shape[0]):
+        if mask[g]:
+            n += 1
+    return n
+
+@njit(inline="always", cache=True)
 def cell_live(j, cstart, ccount, group, alive):
     # whether any of cell j's entries belongs to a group still alive
     for e in range(cstart[j], cstart[j] + ccount[j]):
@@ -247,10 +255,7 @@ def score_points_pruned(
         pz = tests[i, 2]
         rem = total.copy()
         alive = alive0.copy()
-        n_alive = 0
-        for g in range(n_groups):
-            if alive[g]:
-                n_alive += 1
+        n_alive = count_true(alive)
         seed = -1
         found = 0
         for j in range(offsets.shape[0]):

@@ -73,6 +73,7 @@ from afford_sim.geometry.bucket_grid import BucketGrid
 __all__ = [
     "load_kernels",
     "nearest_in_crops_compiled",
+    "pruning_start",
     "score_cells_compiled",
     "score_cells_pruned",
 ]
@@ -211,6 +212,40 @@ def score_cells_compiled(
     return out, n_found
 
 
+def pruning_start(
+    group: NDArray[np.int64], amp: Array, norm: Array, threshold: float | None
+) -> tuple[Array, Array, NDArray[np.bool_]]:
+    """Return what the pruned kernels start from (item 5) for each group.
+
+    Per group: the sum to reach, the amplitudes still to visit, and whether it can be accepted
+    at all.
+
+    Parameters
+    ----------
+    group, amp : (e,) int64, float64
+        Each entry's group and amplitude.
+    norm : (n_groups,) float64
+        Each group's normaliser.
+    threshold : float or None
+        Acceptance threshold of the normalised score; ``None``: no pruning (every group kept).
+
+    Returns
+    -------
+    need, total : (n_groups,) float64
+        ``threshold * norm`` less a rounding margin of ``1e-9 * norm`` (never drop a reachable
+        group; ``-inf`` without a threshold), and the sum of each group's amplitudes.
+    alive0 : (n_groups,) bool
+        Groups whose amplitudes can reach ``need``; an empty group (norm 0) scores 0, so it
+        can be accepted only at threshold 0.
+    """
+    n_groups = len(norm)
+    total = np.bincount(group, weights=amp, minlength=n_groups).astype(np.float64)
+    if threshold is None:
+        return np.full(n_groups, -np.inf), total, np.ones(n_groups, dtype=np.bool_)
+    need = float(threshold) * norm - 1e-9 * norm
+    return need, total, np.where(norm > 0, total >= need, threshold <= 0.0)
+
+
 def score_cells_pruned(
     grid: BucketGrid,
     test_points: Array,
@@ -246,10 +281,7 @@ def score_cells_pruned(
     vrot, inv_mag2, amp, rate, group = entry_tables
     tests = np.ascontiguousarray(test_points, dtype=np.float64)
     n_groups = len(norm)
-    total = np.bincount(group, weights=amp, minlength=n_groups).astype(np.float64)
-    need = float(threshold) * norm - 1e-9 * norm  # rounding margin: never drop a reachable group
-    # an empty group (norm 0) scores 0: it can be accepted only at threshold 0
-    alive0 = np.where(norm > 0, total >= need, threshold <= 0.0)
+    need, total, alive0 = pruning_start(group, amp, norm, threshold)
     out = np.zeros((len(tests), n_groups))
     alive = np.zeros((len(tests), n_groups), dtype=np.bool_)
     n_found = np.zeros(len(tests), dtype=np.int64)

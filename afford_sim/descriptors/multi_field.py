@@ -176,7 +176,7 @@ def score_field(
     n_exact : (n,) int64
         Exact searches of each test point.
     """
-    from afford_sim.descriptors._multi_kernel import _grid_args
+    from afford_sim.descriptors._multi_kernel import _grid_args, pruning_start
 
     mark_blocks, kernel = _kernel()
     vrot, inv_mag2, amp, rate, group = entry_tables
@@ -184,14 +184,7 @@ def score_field(
     offsets = np.ascontiguousarray(offsets, dtype=np.float64)
     level = np.ascontiguousarray(level, dtype=np.int64)
     n_groups = len(norm)
-    total = np.bincount(group, weights=amp, minlength=n_groups).astype(np.float64)
-    if threshold is None:
-        need = np.full(n_groups, -np.inf)
-        start = np.ones(n_groups, dtype=np.bool_)
-    else:
-        need = float(threshold) * norm - 1e-9 * norm  # rounding margin, as the pruned kernel
-        start = np.where(norm > 0, total >= need, threshold <= 0.0)
-    alive0 = start.astype(np.bool_)
+    need, total, alive0 = pruning_start(group, amp, norm, threshold)
     if field.n_levels and (level >= 0).any():
         mark = np.zeros(len(field.block_of), dtype=np.bool_)
         mark_blocks(tests, offsets, level, field.origin, field.step_m, field.dims,
