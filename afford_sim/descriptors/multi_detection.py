@@ -274,15 +274,6 @@ test point, against 11,169 in plain Morton order and 34,740 unpruned (ad hoc;
 ``validation/bench_prune.py`` gives the speeds)."""
 
 
-DENSE_ACCEPT_SHARE = 0.5
-"""Pruned paths: when at least this share of the groups survives (is accepted) at the first
-batch of test points, the rest are scored with the cells in plain Morton order, whose seeds are
-tighter, instead of :data:`PRUNE_BANDS` (exact either way: the order changes only the speed).
-``validation/RESULTS.md``: the saliency descriptor's Place and Fill at 0.5 on the captures
-(51-62 % accepted) ran 1.03-1.07x faster in Morton order; on the default kitchen's scan (24 %)
-0.89x."""
-
-
 def pruning_order(desc: AgglomeratedDescriptor, amp: Array) -> NDArray[np.int64]:
     """Order in which the pruned kernel visits the cells (:data:`PRUNE_BANDS`).
 
@@ -364,11 +355,10 @@ def _score_compiled(
     grid = scene_grid(scene, config) if grid is None else grid
     tables, bound, norm = kernel_tables(desc, config)
     order = pruning_order(desc, tables[2]) if config.prune else _morton_order(desc.centroids)
-    levels = np.full(len(desc.counts), -1, dtype=np.int64)
     if config.method == "field":
         if field is None:
             field = multi_field.field_for(grid, desc, config.field_levels)
-        levels = multi_field.cell_levels(desc, tables[0], config.field_levels)
+        level = multi_field.cell_levels(desc, tables[0], config.field_levels)[order]
         if len(field.step_m) != len(config.field_levels) or not np.allclose(
             field.step_m, [h for _, h in config.field_levels]
         ):
@@ -382,16 +372,15 @@ def _score_compiled(
     scores = np.zeros((len(pts), n_groups))
     step = max(1, config.batch_size) * 16
     for start in range(0, len(pts), step):
-        alive = None
         if config.method == "field":
             assert field is not None
-            sums, alive, _ = multi_field.score_field(
+            sums, _, _ = multi_field.score_field(
                 grid, field, pts[start : start + step], desc.centroids[order], bound[order],
-                levels[order], desc.starts[order], desc.counts[order], tables, norm,
+                level, desc.starts[order], desc.counts[order], tables, norm,
                 desc.crop_radius_m, threshold=config.threshold if config.prune else None,
             )  # fmt: skip
         elif config.prune:
-            sums, alive, _ = score_cells_pruned(
+            sums, _, _ = score_cells_pruned(
                 grid, pts[start : start + step], desc.centroids[order], bound[order],
                 desc.starts[order], desc.counts[order], tables, norm, config.threshold,
                 desc.crop_radius_m,
@@ -402,8 +391,6 @@ def _score_compiled(
                 desc.starts[order], desc.counts[order], tables, n_groups, desc.crop_radius_m,
             )  # fmt: skip
         scores[start : start + step] = np.where(norm > 0, sums / safe_norm, 0.0)
-        if config.prune and start == 0 and alive is not None and alive.mean() >= DENSE_ACCEPT_SHARE:
-            order = _morton_order(desc.centroids)  # most groups are accepted: seeds matter more
         if progress is not None:
             progress(len(sums))
     return scores.reshape(len(pts), desc.n_affordances, desc.n_orientations)

@@ -549,33 +549,6 @@ def test_pruned_detections_are_the_unpruned_ones(desc: AgglomeratedDescriptor) -
         np.testing.assert_array_equal(a.T_world_object, b.T_world_object)
 
 
-def test_pruned_path_turns_to_morton_order_where_most_is_accepted(
-    desc: AgglomeratedDescriptor, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """After a first batch that accepts most groups, the cells go in Morton order (only the
-    speed changes): the same accepted set and scores as the unpruned path, either way."""
-    pytest.importorskip("numba")
-    import afford_sim.descriptors.multi_detection as md
-
-    scene, test_points = _random_scene(3, 40)
-    grid = build_bucket_grid(scene.points, bucket_m=0.03)
-    calls = []
-    real = md._morton_order
-    monkeypatch.setattr(md, "_morton_order", lambda c: calls.append(1) or real(c))
-    for threshold, switched in ((0.02, True), (0.6, False)):
-        plain_cfg = MultiDetectionConfig(threshold, method="compiled", batch_size=1)  # 16 a batch
-        plain = score_multi(scene, test_points, desc, plain_cfg, grid=grid)
-        share = (plain[:16] >= threshold).mean()
-        assert (share >= md.DENSE_ACCEPT_SHARE) == switched, share
-        calls.clear()
-        pruned_cfg = MultiDetectionConfig(threshold, method="compiled", batch_size=1, prune=True)
-        pruned = score_multi(scene, test_points, desc, pruned_cfg, grid=grid)
-        assert len(calls) == (2 if switched else 1)  # pruning_order's own, then the switch
-        above = plain >= threshold
-        np.testing.assert_array_equal(pruned >= threshold, above)
-        np.testing.assert_allclose(pruned[above], plain[above], rtol=0, atol=1e-12)
-
-
 def test_pruning_needs_a_numba_path() -> None:
     with pytest.raises(ConfigError, match='prune: needs method="compiled" or "field"'):
         MultiDetectionConfig(method="fast", prune=True)
