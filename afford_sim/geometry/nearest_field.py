@@ -14,7 +14,8 @@ kernel call), and a node's nearest point is searched (exactly, by the bucket gri
 time a query needs it, then kept for every later query of any test point. A dense field over
 a room at 1 cm would be hundreds of millions of nodes, and filling it would cost more than
 the detection it serves (``validation/RESULTS.md``: 103 s for 3.5M nodes with a KD-tree);
-the nodes the queries of a few hundred test points touch are a few hundred thousand.
+the queries of 150 test points fill 0.1-0.7M nodes on a table-top capture and 0.7-2.4M on a
+room (``validation/bench_field.py`` prints them).
 """
 
 from __future__ import annotations
