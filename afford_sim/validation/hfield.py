@@ -19,22 +19,43 @@ diagonal. A static geom's position is fixed at compile time; a mocap body's foll
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from afford_sim.errors import ConfigError, SimulationError
+from afford_sim.errors import AffordSimError, ConfigError, SimulationError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.mujoco_scene import OBJECT_PREFIX, PhysicsScene
-from afford_sim.validation.rigid_body import collision_pieces, mass_properties, object_symmetry
+from afford_sim.validation.rigid_body import (
+    collision_pieces,
+    default_cache_dir,
+    mass_properties,
+    object_symmetry,
+)
 from afford_sim.validation.scan_patch import HeightPatch, ScanPatchConfig, patch_samples
 
 _MEMORY = "64M"
 
+MODEL_CACHE = "scan-models"
+"""Sub-folder of the collision cache that keeps compiled scan-patch models (``<key>.mjb``, and
+``<key>.npy`` the collision pieces' vertices).
+
+A scan-patch model depends on its object alone (the patch is written in per pose), so it is
+compiled once per object, configuration and MuJoCo version and reloaded from there: 5-8 ms
+instead of 117 ms for the hat's 339 pieces, measured 2026-12-18 (the demo compiles one model
+per checked object and thread, 24 on learn3). The key hashes the object mesh, the density,
+both configurations, the versions of MuJoCo and afford_sim and the source of the modules that
+write the model (this one, ``rigid_body``, ``tight_pieces``), so a change to any of them
+compiles afresh. An unreadable entry is compiled again and replaced."""
+_KEY_SOURCES = ("hfield.py", "rigid_body.py", "tight_pieces.py")
+
 __all__ = ["SCAN_PART", "ScanPhysics", "build_scan_physics", "object_radius"]
+
+_log = logging.getLogger(__name__)
 
 SCAN_PART = "scene"
 """Part name of the scan's collision geometry (geoms ``"scene/<k>"``), as for mesh scenes."""
@@ -135,7 +156,9 @@ def build_scan_physics(
     density_kg_m3 : float, optional
         Object density; ``config.density_kg_m3`` by default.
     cache_dir : str or Path, optional
-        Cache of convex decompositions.
+        Cache of convex decompositions and, in its ``scan-models`` folder, of compiled models
+        (:data:`MODEL_CACHE`); :func:`~afford_sim.validation.rigid_body.default_cache_dir`
+        when not given.
 
     Returns
     -------
@@ -161,13 +184,37 @@ def build_scan_physics(
             f"density_kg_m3: expected a finite density > 0 kg/m^3, found {density_kg_m3!r}; "
             "water is 1000, ceramic about 2400"
         )
-    mass, com, inertia = mass_properties(object_mesh, density)
-    pieces = collision_pieces(object_mesh, config, cache_dir)
     centroid, radius = object_radius(object_mesh)
-    tc, cell = patch_config.tile_cells, patch_config.cell_m
+    tc = patch_config.tile_cells
     n = patch_samples(radius, patch_config)
     tiles = (n - 1) // tc
     span = patch_config.depth_below_m + 2.0 * radius + patch_config.clear_above_m
+    folder = (Path(cache_dir) if cache_dir is not None else default_cache_dir()) / MODEL_CACHE
+    key = _model_key(object_mesh, config, patch_config, density)
+    cached = _load_model(folder, key)
+    if cached is not None:
+        model, points = cached
+    else:
+        model, points = _compile(object_mesh, config, patch_config, density, cache_dir,
+                                 tiles, span)  # fmt: skip
+        _store_model(folder, key, model, points)
+    mass = mass_properties(object_mesh, density)[0]
+    names = tuple(f"{SCAN_PART}/{k}" for k in range(tiles * tiles))
+    physics = PhysicsScene(model, mujoco.MjData(model), names, len(names), mass,
+                           points, {}, frozenset(range(len(names))),
+                           object_symmetry(object_mesh))  # fmt: skip
+    return ScanPhysics(physics, n, span, radius, centroid, tc)
+
+
+def _compile(object_mesh: TriangleMesh, config: ValidationConfig, patch_config: ScanPatchConfig,
+             density: float, cache_dir: str | Path | None, tiles: int,
+             span: float) -> tuple[Any, np.ndarray]:  # fmt: skip
+    """Compile the model; return it and the object's collision-piece vertices (object frame)."""
+    import mujoco
+
+    mass, com, inertia = mass_properties(object_mesh, density)
+    pieces = collision_pieces(object_mesh, config, cache_dir)
+    tc, cell = patch_config.tile_cells, patch_config.cell_m
     half = 0.5 * tc * cell
     cone = "elliptic" if config.elliptic_cones else "pyramidal"
     i = np.asarray(inertia, dtype=np.float64)
@@ -209,8 +256,68 @@ def build_scan_physics(
             f"MuJoCo could not compile the scan-patch model ({tiles * tiles} tiles, "
             f"{len(pieces)} object pieces): {err}; check the object mesh"
         ) from err
-    names = tuple(f"{SCAN_PART}/{k}" for k in range(tiles * tiles))
-    physics = PhysicsScene(model, mujoco.MjData(model), names, len(names), mass,
-                           np.concatenate(pieces), {}, frozenset(range(len(names))),
-                           object_symmetry(object_mesh))  # fmt: skip
-    return ScanPhysics(physics, n, span, radius, centroid, tc)
+    return model, np.concatenate(pieces)
+
+
+def _model_key(object_mesh: TriangleMesh, config: ValidationConfig,
+               patch_config: ScanPatchConfig, density: float) -> str:  # fmt: skip
+    """Content key of a scan-patch model (see :data:`MODEL_CACHE`)."""
+    import hashlib
+
+    import mujoco
+
+    from afford_sim import __version__
+
+    h = hashlib.sha256(f"scan-patch/{mujoco.__version__}/{__version__}/".encode())
+    for name in _KEY_SOURCES:
+        h.update((Path(__file__).parent / name).read_bytes())
+    h.update(f"{config!r}/{patch_config!r}/{float(density)!r}".encode())
+    for array, dtype in ((object_mesh.vertices, np.float64), (object_mesh.faces, np.int64)):
+        a = np.ascontiguousarray(array, dtype=dtype)
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:40]
+
+
+def _load_model(folder: Path, key: str) -> tuple[Any, np.ndarray] | None:
+    """Return the cached model and piece vertices of ``key``; None if absent or unreadable."""
+    import mujoco
+
+    mjb, npy = folder / f"{key}.mjb", folder / f"{key}.npy"
+    if not (mjb.is_file() and npy.is_file()):
+        return None
+    try:  # from the file's path: 5 ms for 4.7 MB, against 20 ms from bytes
+        points = np.load(npy, allow_pickle=False)
+        model = mujoco.MjModel.from_binary_path(str(mjb))
+    except (OSError, ValueError, EOFError) as err:  # a torn or foreign file
+        _log.info("scan model cache: %s unreadable (%s); compiling afresh", mjb, err)
+        return None
+    if points.dtype != np.float64 or points.ndim != 2 or points.shape[1] != 3:
+        return None
+    return model, points
+
+
+def _store_model(folder: Path, key: str, model: Any, points: np.ndarray) -> None:
+    """Keep a compiled model for :func:`_load_model` (atomically; a failure only logs).
+
+    The vertices go first and the model last: a model file vouches for its vertices (both are
+    content-addressed by ``key``, so a pair never mixes two versions).
+    """
+    import io
+
+    import mujoco
+
+    from afford_sim.io.atomic import atomic_open
+
+    blob = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, blob)
+    buf = io.BytesIO()
+    np.save(buf, np.ascontiguousarray(points, dtype=np.float64), allow_pickle=False)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        for path, data in ((folder / f"{key}.npy", buf.getvalue()),
+                           (folder / f"{key}.mjb", blob.tobytes())):  # fmt: skip
+            with atomic_open(path) as fh:
+                fh.write(data)
+    except (OSError, AffordSimError) as err:  # a read-only cache: compile every time
+        _log.info("scan model cache: cannot write %s (%s)", folder, err)

@@ -141,3 +141,76 @@ def test_boxes_dropped_on_a_real_table_capture_hold(engine: str, real_data_dir) 
                 continue
             assert result.stable, result.reason
             assert result.release_lift_m < 0.01
+
+
+def _arrays(model: object) -> dict[str, np.ndarray]:
+    names = ("body_mass", "body_inertia", "body_ipos", "geom_size", "geom_pos", "geom_quat",
+             "mesh_vert", "mesh_vertadr", "hfield_size", "geom_friction", "opt.timestep")  # fmt: skip
+    out = {}
+    for name in names:
+        obj = model
+        for part in name.split("."):
+            obj = getattr(obj, part)
+        out[name] = np.array(obj)
+    return out
+
+
+def test_a_cached_model_is_the_compiled_one(tmp_path, monkeypatch, table_scan) -> None:
+    # The second build of an object loads the first one's model (no compile at all) and checks
+    # every pose exactly as the freshly compiled model does.
+    import afford_sim.validation.hfield as hfield
+
+    first = build_scan_physics(BOOK, cache_dir=tmp_path)
+    assert sorted(p.suffix for p in (tmp_path / hfield.MODEL_CACHE).iterdir()) == [".mjb", ".npy"]
+
+    def no_compile(*args: object, **kwargs: object) -> None:
+        raise AssertionError("compiled although the model is cached")
+
+    monkeypatch.setattr(hfield, "_compile", no_compile)
+    second = build_scan_physics(BOOK, cache_dir=tmp_path)
+    a, b = _arrays(first.physics.model), _arrays(second.physics.model)
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    np.testing.assert_array_equal(first.physics.points_object, second.physics.points_object)
+    assert second.physics.mass_kg == first.physics.mass_kg
+    monkeypatch.undo()
+    T = make_pose(yaw_matrix(0.3), np.array([0.0, 0.1, TOP]))
+    verdicts = []
+    for _ in range(2):  # cold, then warm: the same numbers to the last bit
+        with ScanChecker(table_scan, BOOK, cache_dir=tmp_path / "run") as checker:
+            verdicts.append(checker.check(T, "Place"))
+    assert verdicts[0].verdict == "stable"
+    assert verdicts[0] == verdicts[1]
+
+
+def test_a_changed_setting_or_a_torn_file_compiles_afresh(tmp_path) -> None:
+    import afford_sim.validation.hfield as hfield
+    from afford_sim.validation import ValidationConfig
+
+    build_scan_physics(BOX, cache_dir=tmp_path)
+    folder = tmp_path / hfield.MODEL_CACHE
+    build_scan_physics(BOX, ValidationConfig(friction=(0.5, 0.005, 0.0001)), cache_dir=tmp_path)
+    assert len(list(folder.glob("*.mjb"))) == 2  # another key: another model
+    build_scan_physics(BOX, density_kg_m3=2400.0, cache_dir=tmp_path)
+    assert len(list(folder.glob("*.mjb"))) == 3
+    for path in folder.glob("*.mjb"):
+        path.write_bytes(b"torn")
+    scan = build_scan_physics(BOX, cache_dir=tmp_path)  # read fails: compiled and rewritten
+    assert scan.physics.model.ngeom > 1
+    assert sum(p.stat().st_size > 1000 for p in folder.glob("*.mjb")) == 1  # its own, rewritten
+
+
+def test_a_cache_that_cannot_be_written_still_builds(tmp_path, monkeypatch) -> None:
+    import afford_sim.io.atomic as atomic
+    import afford_sim.validation.hfield as hfield
+
+    def refuse(path: object) -> None:
+        raise OSError(30, "Read-only file system")
+
+    build_scan_physics(BOX, cache_dir=tmp_path)  # the collision pieces cached
+    for path in (tmp_path / hfield.MODEL_CACHE).iterdir():
+        path.unlink()
+    monkeypatch.setattr(atomic, "atomic_open", refuse)
+    scan = build_scan_physics(BOX, cache_dir=tmp_path)
+    assert scan.physics.model.ngeom > 1
+    assert not list((tmp_path / hfield.MODEL_CACHE).glob("*.mjb"))
