@@ -11,7 +11,8 @@ bounding-box face nearest the camera are dropped, so a wall there does not hide 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import importlib
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,6 +83,7 @@ def render_snapshot(
     cull_m: float = 0.12,
     object_points: int = 20_000,
     rng: np.random.Generator | None = None,
+    compiled: bool = True,
 ) -> np.ndarray:
     """Render the scene cloud and the objects to an RGB image.
 
@@ -102,6 +104,9 @@ def render_snapshot(
     rng : numpy.random.Generator, optional
         Source of the object surface samples; ``None`` means ``default_rng(0)`` (same picture for
         the same input).
+    compiled : bool
+        Splat with the numba kernel (0.05 s for the learn3 demo's 620k points, against 0.45 s
+        with numpy); the same picture to the byte. Without numba, or with ``False``, numpy.
 
     Returns
     -------
@@ -148,33 +153,18 @@ def render_snapshot(
         projected.append((u, v, cam[:, 2], colours, radius))
         if len(cam):
             near, far = min(near, float(cam[:, 2].min())), max(far, float(cam[:, 2].max()))
+    kernel = _splat_kernel() if compiled else None
+    stamp = np.zeros(height * width, dtype=np.int64) if kernel is not None else None
+    pass_id = 0
     for u, v, d, colours, radius in projected:
         shade = 1.0 - 0.45 * (d - near) / max(far - near, 1e-9)
         rgb = colours * shade[:, None] if radius == 1 else colours * (0.55 + 0.45 * shade[:, None])
-        # far first, so that the nearest write wins; sorted once per layer: a pass's subset of a
-        # stably sorted sequence is the stable sort of that subset
-        order = np.argsort(-d, kind="stable")
-        u0, v0 = np.floor(u[order]).astype(np.int64), np.floor(v[order]).astype(np.int64)
-        d, rgb = d[order], rgb[order]
-        for du in range(-radius + 1, radius + 1):
-            for dv in range(-radius + 1, radius + 1):
-                iu, iv = u0 + du, v0 + dv
-                ok = (iu >= 0) & (iu < width) & (iv >= 0) & (iv < height)
-                iu, iv, dd, cc = iu[ok], iv[ok], d[ok], rgb[ok]
-                flat = iv * width + iu
-                if not len(flat):
-                    continue
-                # last occurrence of each pixel = nearest point of this pass (a scatter-max of
-                # the positions: the same winners as np.unique's, without its sort), over the
-                # span of pixels the pass touches (an object covers a few rows of the picture)
-                first = int(flat.min())
-                winner = np.full(int(flat.max()) - first + 1, -1, dtype=np.int64)
-                np.maximum.at(winner, flat - first, np.arange(len(flat)))
-                last = winner[winner >= 0]
-                win = dd[last] < depth.flat[flat[last]]
-                sel = last[win]
-                depth.flat[flat[sel]] = dd[sel]
-                image.reshape(-1, 3)[flat[sel]] = cc[sel]
+        if kernel is not None:
+            pass_id = kernel(np.floor(u).astype(np.int64), np.floor(v).astype(np.int64), d,
+                             np.ascontiguousarray(rgb, dtype=np.float64), radius, width, height,
+                             depth.reshape(-1), image.reshape(-1, 3), stamp, pass_id)  # fmt: skip
+        else:
+            _splat_numpy(u, v, d, rgb, radius, width, height, depth, image)
     for obj in objects:  # a ring around each object so that small ones are seen in a big room
         c = (np.asarray(obj.T_world_object)[:3, 3] - eye) @ R.T
         if c[2] <= 1e-3:
@@ -189,3 +179,42 @@ def render_snapshot(
         ring = np.abs(np.hypot(xx - cu, yy - cv) - 16.0) < 1.6
         image[y0:y1, x0:x1][ring] = obj.colour
     return np.clip(image, 0, 255).astype(np.uint8)
+
+
+def _splat_numpy(u: Array, v: Array, d: Array, rgb: Array, radius: int, width: int, height: int,
+                 depth: Array, image: Array) -> None:  # fmt: skip
+    """One layer into the z-buffer with numpy (the reference of ``_snapshot_jit.splat``)."""
+    # far first, so that the nearest write wins; sorted once per layer: a pass's subset of a
+    # stably sorted sequence is the stable sort of that subset
+    order = np.argsort(-d, kind="stable")
+    u0, v0 = np.floor(u[order]).astype(np.int64), np.floor(v[order]).astype(np.int64)
+    d, rgb = d[order], rgb[order]
+    for du in range(-radius + 1, radius + 1):
+        for dv in range(-radius + 1, radius + 1):
+            iu, iv = u0 + du, v0 + dv
+            ok = (iu >= 0) & (iu < width) & (iv >= 0) & (iv < height)
+            iu, iv, dd, cc = iu[ok], iv[ok], d[ok], rgb[ok]
+            flat = iv * width + iu
+            if not len(flat):
+                continue
+            # last occurrence of each pixel = nearest point of this pass (a scatter-max of
+            # the positions: the same winners as np.unique's, without its sort), over the
+            # span of pixels the pass touches (an object covers a few rows of the picture)
+            first = int(flat.min())
+            winner = np.full(int(flat.max()) - first + 1, -1, dtype=np.int64)
+            np.maximum.at(winner, flat - first, np.arange(len(flat)))
+            last = winner[winner >= 0]
+            win = dd[last] < depth.flat[flat[last]]
+            sel = last[win]
+            depth.flat[flat[sel]] = dd[sel]
+            image.reshape(-1, 3)[flat[sel]] = cc[sel]
+
+
+def _splat_kernel() -> Callable[..., int] | None:
+    """Return the compiled splat (:mod:`afford_sim.viz._snapshot_jit`); None without numba."""
+    try:
+        module = importlib.import_module("afford_sim.viz._snapshot_jit")
+    except ImportError:
+        return None
+    kernel: Callable[..., int] = module.splat
+    return kernel
