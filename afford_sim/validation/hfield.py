@@ -38,7 +38,14 @@ from afford_sim.validation.rigid_body import (
 )
 from afford_sim.validation.scan_patch import HeightPatch, ScanPatchConfig, patch_samples
 
-_MEMORY = "64M"
+MEMORY_MB = 64
+"""Arena of a scan-patch model, MiB: enough for the library's objects on thinned captures. An
+object of hundreds of pieces on a rough patch can outgrow it (the hat's 339 pieces made 803
+contacts on learn3 at full density); :class:`~afford_sim.validation.scan_check.ScanChecker`
+then checks that pose again on a model with four times the arena (up to
+:data:`MAX_MEMORY_MB`)."""
+MAX_MEMORY_MB = 1024
+"""The largest arena a retry asks for, MiB (MuJoCo reserves it per model and thread)."""
 
 MODEL_CACHE = "scan-models"
 """Sub-folder of the collision cache that keeps compiled scan-patch models (``<key>.mjb``, and
@@ -142,6 +149,7 @@ def build_scan_physics(
     *,
     density_kg_m3: float | None = None,
     cache_dir: str | Path | None = None,
+    memory_mb: int = MEMORY_MB,
 ) -> ScanPhysics:
     """Compile the patch model of one query object.
 
@@ -159,6 +167,8 @@ def build_scan_physics(
         Cache of convex decompositions and, in its ``scan-models`` folder, of compiled models
         (:data:`MODEL_CACHE`); :func:`~afford_sim.validation.rigid_body.default_cache_dir`
         when not given.
+    memory_mb : int
+        MuJoCo's arena for contacts and constraints, MiB (:data:`MEMORY_MB`).
 
     Returns
     -------
@@ -190,13 +200,15 @@ def build_scan_physics(
     tiles = (n - 1) // tc
     span = patch_config.depth_below_m + 2.0 * radius + patch_config.clear_above_m
     folder = (Path(cache_dir) if cache_dir is not None else default_cache_dir()) / MODEL_CACHE
-    key = _model_key(object_mesh, config, patch_config, density)
+    if isinstance(memory_mb, bool) or not isinstance(memory_mb, int) or memory_mb < 1:
+        raise ConfigError(f"memory_mb: expected a whole number of MiB >= 1, found {memory_mb!r}")
+    key = _model_key(object_mesh, config, patch_config, density, memory_mb)
     cached = _load_model(folder, key)
     if cached is not None:
         model, points = cached
     else:
         model, points = _compile(object_mesh, config, patch_config, density, cache_dir,
-                                 tiles, span)  # fmt: skip
+                                 tiles, span, memory_mb)  # fmt: skip
         _store_model(folder, key, model, points)
     mass = mass_properties(object_mesh, density)[0]
     names = tuple(f"{SCAN_PART}/{k}" for k in range(tiles * tiles))
@@ -207,8 +219,8 @@ def build_scan_physics(
 
 
 def _compile(object_mesh: TriangleMesh, config: ValidationConfig, patch_config: ScanPatchConfig,
-             density: float, cache_dir: str | Path | None, tiles: int,
-             span: float) -> tuple[Any, np.ndarray]:  # fmt: skip
+             density: float, cache_dir: str | Path | None, tiles: int, span: float,
+             memory_mb: int) -> tuple[Any, np.ndarray]:  # fmt: skip
     """Compile the model; return it and the object's collision-piece vertices (object frame)."""
     import mujoco
 
@@ -222,7 +234,7 @@ def _compile(object_mesh: TriangleMesh, config: ValidationConfig, patch_config: 
     lines = [
         '<mujoco model="afford_sim_scan_patch">',
         '  <compiler angle="radian"/>',
-        f'  <size memory="{_MEMORY}"/>',
+        f'  <size memory="{int(memory_mb)}M"/>',
         f'  <option timestep="{config.timestep_s!r}" cone="{cone}" '
         f'noslip_iterations="{patch_config.noslip_iterations}" '
         f'impratio="{patch_config.impratio!r}" gravity="0 0 -9.81"/>',
@@ -260,18 +272,18 @@ def _compile(object_mesh: TriangleMesh, config: ValidationConfig, patch_config: 
 
 
 def _model_key(object_mesh: TriangleMesh, config: ValidationConfig,
-               patch_config: ScanPatchConfig, density: float) -> str:  # fmt: skip
+               patch_config: ScanPatchConfig, density: float, memory_mb: int) -> str:  # fmt: skip
     """Content key of a scan-patch model (see :data:`MODEL_CACHE`)."""
     import hashlib
 
     import mujoco
 
-    from afford_sim import __version__
+    from afford_sim._version import __version__
 
     h = hashlib.sha256(f"scan-patch/{mujoco.__version__}/{__version__}/".encode())
     for name in _KEY_SOURCES:
         h.update((Path(__file__).parent / name).read_bytes())
-    h.update(f"{config!r}/{patch_config!r}/{float(density)!r}".encode())
+    h.update(f"{config!r}/{patch_config!r}/{float(density)!r}/{memory_mb}".encode())
     for array, dtype in ((object_mesh.vertices, np.float64), (object_mesh.faces, np.int64)):
         a = np.ascontiguousarray(array, dtype=dtype)
         h.update(repr(a.shape).encode())

@@ -35,7 +35,14 @@ from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.criteria import FillOpening
-from afford_sim.validation.hfield import SCAN_PART, build_scan_physics, object_radius
+from afford_sim.validation.hfield import (
+    MAX_MEMORY_MB,
+    MEMORY_MB,
+    SCAN_PART,
+    build_scan_physics,
+    object_radius,
+)
+from afford_sim.validation.protocol import OVERFLOW
 from afford_sim.validation.protocol import check_pose as run_protocol
 from afford_sim.validation.result import PoseValidation
 from afford_sim.validation.scan_patch import (
@@ -132,10 +139,12 @@ class ScanChecker:
         self._mujoco: Any = None
         self._bullet: Any = None
         self._patch_bodies: list[int] = []
+        self._build = (object_mesh, density_kg_m3, cache_dir)
+        self._memory_mb = MEMORY_MB
         if engine == "mujoco":
             self._mujoco = build_scan_physics(object_mesh, self.config, self.patch_config,
-                                              density_kg_m3=density_kg_m3,
-                                              cache_dir=cache_dir)  # fmt: skip
+                                              density_kg_m3=density_kg_m3, cache_dir=cache_dir,
+                                              memory_mb=self._memory_mb)  # fmt: skip
             self.points_object = self._mujoco.physics.points_object
             self.symmetry_axes = self._mujoco.physics.symmetry_axes
         else:
@@ -233,20 +242,35 @@ class ScanChecker:
                 support=SCAN_PART,
             )
         patch = self.patch_for(T)
-        engine: Any
-        if self._mujoco is not None:
-            from afford_sim.validation.settle import _MujocoEngine
-
-            self._mujoco.load_patch(patch)
-            model = self._mujoco.physics.model
-            apply_options(model, self._mujoco_config)
-            model.opt.impratio = self.patch_config.impratio
-            engine = _MujocoEngine(self._mujoco.physics, self._mujoco_config)
-        else:
+        if self._mujoco is None:
             from afford_sim.validation.bullet import _BulletEngine
 
             self._load_bullet_patch(patch)
-            engine = _BulletEngine(self._bullet)
+            return run_protocol(_BulletEngine(self._bullet), T, kind, SCAN_PART, self.config,
+                                sources_world=sources, fill_opening=fill_opening,
+                                trajectory=trajectory)  # fmt: skip
+        while True:
+            result = self._check_mujoco(patch, T, kind, sources, fill_opening, trajectory)
+            if OVERFLOW not in result.reason or self._memory_mb >= MAX_MEMORY_MB:
+                return result
+            # the arena ran out (constraints were dropped): the same pose on a bigger arena
+            self._memory_mb = min(4 * self._memory_mb, MAX_MEMORY_MB)
+            mesh, density, cache_dir = self._build
+            log.info("scan check: MuJoCo's arena overflowed; again with %d MiB", self._memory_mb)
+            self._mujoco = build_scan_physics(mesh, self.config, self.patch_config,
+                                              density_kg_m3=density, cache_dir=cache_dir,
+                                              memory_mb=self._memory_mb)  # fmt: skip
+
+    def _check_mujoco(self, patch: HeightPatch, T: Pose, kind: Any, sources: Points3 | None,
+                      fill_opening: FillOpening | None,
+                      trajectory: Trajectory | None) -> PoseValidation:  # fmt: skip
+        from afford_sim.validation.settle import _MujocoEngine
+
+        self._mujoco.load_patch(patch)
+        model = self._mujoco.physics.model
+        apply_options(model, self._mujoco_config)
+        model.opt.impratio = self.patch_config.impratio
+        engine = _MujocoEngine(self._mujoco.physics, self._mujoco_config)
         return run_protocol(engine, T, kind, SCAN_PART, self.config, sources_world=sources,
                             fill_opening=fill_opening, trajectory=trajectory)  # fmt: skip
 

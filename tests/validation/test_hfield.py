@@ -145,7 +145,8 @@ def test_boxes_dropped_on_a_real_table_capture_hold(engine: str, real_data_dir) 
 
 def _arrays(model: object) -> dict[str, np.ndarray]:
     names = ("body_mass", "body_inertia", "body_ipos", "geom_size", "geom_pos", "geom_quat",
-             "mesh_vert", "mesh_vertadr", "hfield_size", "geom_friction", "opt.timestep")  # fmt: skip
+             "mesh_vert", "mesh_vertadr", "hfield_size", "geom_friction",
+             "opt.timestep")  # fmt: skip
     out = {}
     for name in names:
         obj = model
@@ -214,3 +215,23 @@ def test_a_cache_that_cannot_be_written_still_builds(tmp_path, monkeypatch) -> N
     scan = build_scan_physics(BOX, cache_dir=tmp_path)
     assert scan.physics.model.ngeom > 1
     assert not list((tmp_path / hfield.MODEL_CACHE).glob("*.mjb"))
+
+
+def test_an_arena_overflow_is_checked_again_on_a_bigger_arena(tmp_path, monkeypatch) -> None:
+    # A 1 MiB arena cannot hold a book's contacts on a flat scan: the check overflows, and the
+    # checker runs the same pose again on 4, then 16 MiB instead of reporting "invalid".
+    import afford_sim.validation.scan_check as scan_check
+
+    rng = np.random.default_rng(2)
+    flat = np.c_[rng.uniform(-0.35, 0.35, (30_000, 2)), np.zeros(30_000)]
+    T = make_pose(yaw_matrix(0.3), np.zeros(3))
+    monkeypatch.setattr(scan_check, "MAX_MEMORY_MB", 1)  # no retry: what the overflow gives
+    monkeypatch.setattr(scan_check, "MEMORY_MB", 1)
+    with ScanChecker(flat, BOOK, cache_dir=tmp_path) as small:
+        overflowed = small.check(T, "Place")
+    assert overflowed.verdict == "invalid" and "overflowed" in overflowed.reason
+    monkeypatch.setattr(scan_check, "MAX_MEMORY_MB", 64)
+    with ScanChecker(flat, BOOK, cache_dir=tmp_path) as growing:
+        again = growing.check(T, "Place")
+        assert growing._memory_mb > 1
+    assert again.verdict == "stable", again.reason
