@@ -165,7 +165,7 @@ def score_points_field(
         py = tests[i, 1]
         pz = tests[i, 2]
         rem = total.copy()
-        alive = alive0.copy()
+        alive = alive0[i].copy()
         n_alive = count_true(alive)
         seed = -1
         exact = 0

@@ -254,7 +254,7 @@ def score_points_pruned(
         py = tests[i, 1]
         pz = tests[i, 2]
         rem = total.copy()
-        alive = alive0.copy()
+        alive = alive0[i].copy()
         n_alive = count_true(alive)
         seed = -1
         found = 0

@@ -67,7 +67,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from afford_sim._typing import Array
-from afford_sim.errors import DependencyNotInstalled
+from afford_sim.errors import DependencyNotInstalled, ShapeError
 from afford_sim.geometry.bucket_grid import BucketGrid
 
 __all__ = [
@@ -76,6 +76,7 @@ __all__ = [
     "pruning_start",
     "score_cells_compiled",
     "score_cells_pruned",
+    "start_alive",
 ]
 
 NUMBA_REQUIREMENT = "numba>=0.68"
@@ -246,6 +247,23 @@ def pruning_start(
     return need, total, np.where(norm > 0, total >= need, threshold <= 0.0)
 
 
+def start_alive(alive0: NDArray[np.bool_], n: int,
+                allowed: NDArray[np.bool_] | None) -> NDArray[np.bool_]:  # fmt: skip
+    """Return the ``(n, n_groups)`` groups alive at each test point's start.
+
+    ``alive0`` of :func:`pruning_start`, and where ``allowed`` is given only its groups.
+    """
+    if allowed is None:
+        return np.ascontiguousarray(np.broadcast_to(alive0, (n, len(alive0))))
+    allowed = np.asarray(allowed, dtype=np.bool_)
+    if allowed.shape != (n, len(alive0)):
+        raise ShapeError(
+            f"allowed: expected shape ({n}, {len(alive0)}) (test points, groups), found "
+            f"{allowed.shape}"
+        )
+    return np.ascontiguousarray(alive0[None, :] & allowed)
+
+
 def score_cells_pruned(
     grid: BucketGrid,
     test_points: Array,
@@ -257,6 +275,7 @@ def score_cells_pruned(
     norm: Array,
     threshold: float,
     radius_m: float,
+    allowed: NDArray[np.bool_] | None = None,
 ) -> tuple[Array, NDArray[np.bool_], NDArray[np.int64]]:
     """:func:`score_cells_compiled` for groups that can still reach ``threshold`` (item 5).
 
@@ -266,12 +285,15 @@ def score_cells_pruned(
         Each group's normaliser (the score is ``sum / norm``).
     threshold : float
         Acceptance threshold of the normalised score, in [0, 1].
+    allowed : (n, n_groups) bool, optional
+        Groups each test point may accept at all (e.g. those whose anchor normal its surface
+        faces); the others are not scored (their sums stay 0). All by default.
 
     Returns
     -------
     sums : (n, n_groups) float64
         Sum of the terms of each group: complete where ``alive``, else the sum when it was
-        dropped (a lower bound; its score is below ``threshold``).
+        dropped (a lower bound; its score is below ``threshold``, or the group not allowed).
     alive : (n, n_groups) bool
         Groups that could reach the threshold (every one with a score at or above it is).
     n_found : (n,) int64
@@ -282,6 +304,7 @@ def score_cells_pruned(
     tests = np.ascontiguousarray(test_points, dtype=np.float64)
     n_groups = len(norm)
     need, total, alive0 = pruning_start(group, amp, norm, threshold)
+    alive0 = start_alive(alive0, len(tests), allowed)
     out = np.zeros((len(tests), n_groups))
     alive = np.zeros((len(tests), n_groups), dtype=np.bool_)
     n_found = np.zeros(len(tests), dtype=np.int64)

@@ -30,7 +30,7 @@ from afford_sim.geometry.bucket_grid import BucketGrid, build_bucket_grid
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.rotations import yaw_matrices
 
-__all__ = ["Triples", "accept_placements", "blocked_placements"]
+__all__ = ["Triples", "accept_placements", "blocked_placements", "normal_allowed"]
 
 Triples = tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
 """(test point, affordance, orientation) indices, three equal-length ``(k,) int64`` arrays."""
@@ -138,6 +138,43 @@ def blocked_placements(
     return rejected
 
 
+def _dot3(a: Array, b: Array) -> Array:
+    """Row-wise dot products of (..., 3) arrays, written out: the same bits at any batch shape."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def _anchors(desc: AgglomeratedDescriptor, rot: Array) -> Array:
+    """(n_affordances, n_orientations, 3): each anchor normal turned to each orientation."""
+    return np.einsum("oij,aj->aoi", rot, desc.anchor_normals)
+
+
+def normal_allowed(desc: AgglomeratedDescriptor, normals: Points3,
+                   normal_min_cos: float = NORMAL_MIN_COS) -> NDArray[np.bool_]:  # fmt: skip
+    """Return the triples the normal check of :func:`accept_placements` lets through.
+
+    Parameters
+    ----------
+    desc : AgglomeratedDescriptor
+        The descriptor.
+    normals : (n, 3) float64
+        Outward unit surface normals at the test points, world frame; rows of zeros mean
+        "unknown" (every triple of such a point passes).
+    normal_min_cos : float
+        Smallest cosine between the normal and the turned anchor normal.
+
+    Returns
+    -------
+    allowed : (n, n_affordances, n_orientations) bool
+        Whether the check passes (a triple that fails it is never accepted, whatever it
+        scores, so the pruned paths need not score it).
+    """
+    n = np.asarray(normals, dtype=np.float64)
+    anchor = _anchors(desc, yaw_matrices(desc.n_orientations))
+    known = _dot3(n, n) > 0
+    facing = _dot3(n[:, None, None, :], anchor[None]) >= normal_min_cos
+    return ~known[:, None, None] | facing
+
+
 def accept_placements(
     scene: SceneIndex,
     pts: Points3,
@@ -200,7 +237,7 @@ def accept_placements(
     ii, aa = np.nonzero(scores.max(axis=2) >= threshold)
     counts = {"rejected_free_space": 0, "rejected_normal": 0}
     if normals is not None:  # (n_aff, n_o, 3) each anchor normal at each orientation
-        anchor = np.einsum("oij,aj->aoi", rot, desc.anchor_normals)
+        anchor = _anchors(desc, rot)
     kept: list[tuple[NDArray[np.int64], ...]] = []
     compiled = numba_available() if compiled is None else compiled
     tables = None
@@ -213,8 +250,8 @@ def accept_placements(
         ok = np.ones(len(ii), dtype=bool)
         if normals is not None:
             n = normals[ii]
-            known = np.einsum("ij,ij->i", n, n) > 0
-            facing = np.einsum("ij,ij->i", n, anchor[aa, oo]) >= normal_min_cos
+            known = _dot3(n, n) > 0
+            facing = _dot3(n, anchor[aa, oo]) >= normal_min_cos
             ok = ~known | facing
             counts["rejected_normal"] += int((~ok).sum())
         if free_space_min_points is not None and ok.any():

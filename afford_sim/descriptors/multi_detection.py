@@ -44,10 +44,10 @@ from afford_sim.descriptors.detection import (
     map_placed_batches,
 )
 from afford_sim.descriptors.free_space import FREE_SPACE_MIN_POINTS
-from afford_sim.descriptors.multi_acceptance import accept_placements
+from afford_sim.descriptors.multi_acceptance import accept_placements, normal_allowed
 from afford_sim.descriptors.multi_field import DEFAULT_FIELD_LEVELS
 from afford_sim.descriptors.scoring import _MIN_MAGNITUDE_M, SCORE_KINDS, entry_terms
-from afford_sim.errors import ConfigError
+from afford_sim.errors import ConfigError, ShapeError
 from afford_sim.geometry.bucket_grid import BucketGrid, bucket_edge_for, build_bucket_grid
 from afford_sim.geometry.nearest_field import NearestField
 from afford_sim.geometry.neighbours import SceneIndex
@@ -193,6 +193,7 @@ def score_multi(
     progress: Callable[[int], None] | None = None,
     grid: BucketGrid | None = None,
     field: NearestField | None = None,
+    allowed: NDArray[np.bool_] | None = None,
 ) -> Array:
     """Score every affordance and orientation at every test point.
 
@@ -214,22 +215,44 @@ def score_multi(
     field : NearestField, optional
         Field path: :func:`~afford_sim.descriptors.multi_field.field_for` of ``grid`` with
         ``config.field_levels``; built here when not given.
+    allowed : (n, n_affordances, n_orientations) bool, optional
+        With ``config.prune``: the triples each test point may accept at all (those whose
+        normal check passes, :func:`normal_allowed`); the others are not scored and score 0.
 
     Returns
     -------
     scores : (n, n_affordances, n_orientations) float64
         Normalised scores in [0, 1]; with ``config.prune``, exact at and above
-        ``config.threshold`` and lower bounds below it.
+        ``config.threshold`` where allowed, and lower bounds below it or where not allowed.
 
     Raises
     ------
     DependencyNotInstalled
         If ``config.method == "compiled"`` and numba is not installed.
+    ConfigError
+        ``allowed`` without ``config.prune``.
+    ShapeError
+        ``allowed`` of another shape than the scores.
     """
     config = MultiDetectionConfig() if config is None else config
     pts = check_points(test_points, "test_points")
+    groups: NDArray[np.bool_] | None = None
+    if allowed is not None:
+        if not config.prune:
+            raise ConfigError(
+                "allowed: skips scoring, which only the pruned paths do; pass "
+                'MultiDetectionConfig(prune=True, method="compiled") or leave allowed out'
+            )
+        shape = (len(pts), desc.n_affordances, desc.n_orientations)
+        mask = np.asarray(allowed)
+        if mask.shape != shape or mask.dtype != np.bool_:
+            raise ShapeError(
+                f"allowed: expected a bool array of shape {shape} (test points, affordances, "
+                f"orientations), found {mask.dtype} {mask.shape}"
+            )
+        groups = mask.reshape(len(pts), -1)
     if config.method in ("compiled", "field"):
-        return _score_compiled(scene, pts, desc, config, progress, grid, field)
+        return _score_compiled(scene, pts, desc, config, progress, grid, field, groups)
     v_rot, weights, group, norm = _entry_tables(desc, config.score)
     cells = desc.entry_cells
     n_groups = len(norm)
@@ -339,8 +362,12 @@ def _score_compiled(
     progress: Callable[[int], None] | None,
     grid: BucketGrid | None,
     field: NearestField | None = None,
+    allowed: NDArray[np.bool_] | None = None,
 ) -> Array:
     """Score by the compiled kernel, or the field kernel for ``method="field"``.
+
+    ``allowed`` (``(n, n_groups)`` bool, pruned paths only): groups each test point may accept;
+    the others are not scored (score 0).
 
     See :mod:`afford_sim.descriptors._multi_kernel` and :mod:`afford_sim.descriptors.multi_field`.
     """
@@ -378,12 +405,13 @@ def _score_compiled(
                 grid, field, pts[start : start + step], desc.centroids[order], bound[order],
                 level, desc.starts[order], desc.counts[order], tables, norm,
                 desc.crop_radius_m, threshold=config.threshold if config.prune else None,
+                allowed=None if allowed is None else allowed[start : start + step],
             )  # fmt: skip
         elif config.prune:
             sums, _, _ = score_cells_pruned(
                 grid, pts[start : start + step], desc.centroids[order], bound[order],
                 desc.starts[order], desc.counts[order], tables, norm, config.threshold,
-                desc.crop_radius_m,
+                desc.crop_radius_m, None if allowed is None else allowed[start : start + step],
             )  # fmt: skip
         else:
             sums, _ = score_cells_compiled(
@@ -425,7 +453,11 @@ def detect_affordances(
         vertex normals, a scan's camera-facing normals); rows of zeros mean "unknown". When
         given (and ``config.normal_check``), a placement is accepted only where the surface
         faces like the affordance's training anchor: a bowl is not placed on the underside of a
-        board. ``stats["normal_check"]`` is 1.0 when the check ran, else 0.0.
+        board. ``stats["normal_check"]`` is 1.0 when the check ran, else 0.0. With
+        ``config.prune`` the check also runs before scoring: the triples it rejects are not
+        scored (score 0; ``stats["n_skipped_normal"]`` counts them) and so are not counted in
+        ``stats["n_rejected_normal"]``, which counts the triples rejected after scoring at or
+        above the threshold. The detections are those of the check after scoring alone.
     progress : callable, optional
         Called with the number of test points finished since the last call.
     grid : BucketGrid, optional
@@ -450,17 +482,20 @@ def detect_affordances(
     t0 = time.perf_counter()
     if grid is None and config.method in ("compiled", "field"):
         grid = scene_grid(scene, config)  # shared with free space
+    normals = None
+    if test_normals is not None and config.normal_check:
+        normals = check_shape(test_normals, (len(pts), 3), "test_normals")
+    allowed = None
     if scores is None:
+        if normals is not None and config.prune:  # what the normal check rejects: not scored
+            allowed = normal_allowed(desc, normals, config.normal_min_cos)
         scores = score_multi(scene, pts, desc, config, progress=progress, grid=grid,
-                             field=field)  # fmt: skip
+                             field=field, allowed=allowed)  # fmt: skip
     else:
         scores = check_shape(scores, (len(pts), desc.n_affordances, desc.n_orientations),
                              "scores")  # fmt: skip
     elapsed = time.perf_counter() - t0
     t1 = time.perf_counter()
-    normals = None
-    if test_normals is not None and config.normal_check:
-        normals = check_shape(test_normals, (len(pts), 3), "test_normals")
     (ii, aa, oo), rejected = accept_placements(
         scene, pts, desc, scores, config.threshold,
         free_space_min_points=config.free_space_min_points if config.free_space else None,
@@ -488,6 +523,7 @@ def detect_affordances(
         "n_detections": float(len(detections)),
         "n_rejected_free_space": float(rejected["rejected_free_space"]),
         "n_rejected_normal": float(rejected["rejected_normal"]),
+        "n_skipped_normal": float(0 if allowed is None else (~allowed).sum()),
         "normal_check": float(normals is not None),
         "score_time_s": elapsed,
         "free_space_time_s": free_space_s,

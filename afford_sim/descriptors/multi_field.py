@@ -136,6 +136,7 @@ def score_field(
     radius_m: float,
     *,
     threshold: float | None = None,
+    allowed: NDArray[np.bool_] | None = None,
 ) -> tuple[Array, NDArray[np.bool_], NDArray[np.int64]]:
     """Unnormalised group sums of every test point, field lookups where a cell has a level.
 
@@ -166,6 +167,9 @@ def score_field(
         Prune groups that cannot reach it (:mod:`afford_sim.descriptors._multi_kernel`, item
         5, which holds for any terms at most their amplitudes, looked up or searched); ``None``
         scores every group in full.
+    allowed : (n, n_groups) bool, optional
+        With ``threshold``: groups each test point may accept at all; the others are not
+        scored (:func:`~afford_sim.descriptors._multi_kernel.start_alive`).
 
     Returns
     -------
@@ -176,7 +180,7 @@ def score_field(
     n_exact : (n,) int64
         Exact searches of each test point.
     """
-    from afford_sim.descriptors._multi_kernel import _grid_args, pruning_start
+    from afford_sim.descriptors._multi_kernel import _grid_args, pruning_start, start_alive
 
     mark_blocks, kernel = _kernel()
     vrot, inv_mag2, amp, rate, group = entry_tables
@@ -185,6 +189,7 @@ def score_field(
     level = np.ascontiguousarray(level, dtype=np.int64)
     n_groups = len(norm)
     need, total, alive0 = pruning_start(group, amp, norm, threshold)
+    alive0 = start_alive(alive0, len(tests), allowed if threshold is not None else None)
     if field.n_levels and (level >= 0).any():
         mark = np.zeros(len(field.block_of), dtype=np.bool_)
         mark_blocks(tests, offsets, level, field.origin, field.step_m, field.dims,

@@ -549,6 +549,65 @@ def test_pruned_detections_are_the_unpruned_ones(desc: AgglomeratedDescriptor) -
         np.testing.assert_array_equal(a.T_world_object, b.T_world_object)
 
 
+@pytest.mark.parametrize("method", ["compiled", "field"])
+def test_pruned_paths_skip_what_the_normal_check_rejects_and_detect_the_same(
+    desc: AgglomeratedDescriptor, method: str
+) -> None:
+    """The pruned paths do not score a triple the normal check rejects (it can never be
+    accepted); the detections stay those of the unpruned path with the check after scoring.
+
+    The box's anchor normal is tilted 60 degrees off +z here, so that its orientations face
+    differently and only some of them pass at a given normal; the test normals mix +z,
+    sideways, tilted and unknown (zero) rows.
+    """
+    pytest.importorskip("numba")
+    from dataclasses import replace
+
+    from afford_sim.descriptors.multi_acceptance import normal_allowed
+
+    tilted = np.array([[0.0, 0.0, 1.0], [np.sin(np.pi / 3), 0.0, np.cos(np.pi / 3)]])
+    d = replace(desc, meta={**desc.meta, "anchor_normals": tilted.tolist()})
+    scene, test_points = _random_scene(6, n_test=12)
+    rng = np.random.default_rng(3)
+    normals = np.array([[0, 0, 1], [1, 0, 0], [0, 0, 0], [0.6, 0, 0.8], [-0.6, 0, 0.8],
+                        [0, 0.6, 0.8]] * 2, dtype=np.float64)  # fmt: skip
+    normals[rng.permutation(12)] = normals  # mixed over the points
+    allowed = normal_allowed(d, normals)
+    assert allowed[:, 0].all(axis=1).sum() >= 4 and not allowed[:, 0].all()  # up: all or none
+    some = allowed[:, 1].any(axis=1) & ~allowed[:, 1].all(axis=1)
+    assert some.any()  # the tilted anchor: some orientations of a point pass, others not
+    grid = build_bucket_grid(scene.points, bucket_m=0.03)
+    levels = ((0.01, 0.004), (0.03, 0.008))
+    plain = detect_affordances(scene, test_points, d, MultiDetectionConfig(
+        0.3, method=method, field_levels=levels), test_normals=normals, grid=grid)  # fmt: skip
+    pruned = detect_affordances(scene, test_points, d, MultiDetectionConfig(
+        0.3, method=method, field_levels=levels, prune=True), test_normals=normals,
+        grid=grid)  # fmt: skip
+    assert plain.detections and plain.stats["n_rejected_normal"] > 0
+    assert pruned.stats["n_skipped_normal"] == int((~allowed).sum()) > 0
+    assert pruned.stats["n_rejected_normal"] == 0
+    assert [(d.affordance, d.object_name, d.orientation, d.point.tolist())
+            for d in pruned.detections] == [(d.affordance, d.object_name, d.orientation,
+                                             d.point.tolist()) for d in plain.detections]
+    for a, b in zip(pruned.detections, plain.detections, strict=True):
+        assert a.score == pytest.approx(b.score, abs=1e-12)
+    assert np.all(pruned.scores[~allowed] == 0.0)  # not scored
+
+
+def test_allowed_needs_pruning_and_the_scores_shape(desc: AgglomeratedDescriptor) -> None:
+    from afford_sim.errors import ShapeError
+
+    scene, test_points = _random_scene(1, n_test=3)
+    shape = (3, desc.n_affordances, desc.n_orientations)
+    with pytest.raises(ConfigError, match="allowed: skips scoring"):
+        score_multi(scene, test_points, desc, MultiDetectionConfig(method="compiled"),
+                    allowed=np.ones(shape, dtype=bool))  # fmt: skip
+    with pytest.raises(ShapeError, match="allowed"):
+        score_multi(scene, test_points, desc,
+                    MultiDetectionConfig(method="compiled", prune=True),
+                    allowed=np.ones((3, desc.n_affordances), dtype=bool))  # fmt: skip
+
+
 def test_pruning_needs_a_numba_path() -> None:
     with pytest.raises(ConfigError, match='prune: needs method="compiled" or "field"'):
         MultiDetectionConfig(method="fast", prune=True)
