@@ -114,7 +114,7 @@ def _descriptor(
 def measure(name: str, source: Path | None, args: argparse.Namespace,
             descriptors: dict[str, list[DescriptorPart]]) -> dict[str, Any]:  # fmt: skip
     """Every descriptor of one scene."""
-    index, points, grid, row = load_bench_scene(name, source, args.points)
+    index, points, grid, row, _ = load_bench_scene(name, source, args.points)
     for dname, parts in descriptors.items():
         r = _descriptor(parts, index, points, grid, args.levels, args.rounds)
         row[dname] = r
