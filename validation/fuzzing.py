@@ -200,10 +200,29 @@ class _Worker:
     t_boot: float = field(default_factory=time.monotonic)
 
 
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                     "NUMBA_NUM_THREADS")  # fmt: skip
+"""Thread pools a spawned worker sizes from its environment when it starts: one thread each."""
+
+
 def _start_worker(ctx: Any, corpus_path: str, seed: int) -> _Worker:
+    """Spawn a worker with one thread per pool; the variables are set for the spawn only.
+
+    Setting them in this process for good (as this did until 2026-12-18) leaked
+    ``NUMBA_NUM_THREADS=1`` into the caller: a numba pool launched after it has one thread, and
+    numba refuses every later compile once the variable is gone again ("Cannot set
+    NUMBA_NUM_THREADS to a different value once the threads have been launched").
+    """
     parent, child = ctx.Pipe()
     proc = ctx.Process(target=_worker_main, args=(child, corpus_path, seed), daemon=True)
-    proc.start()
+    added = [v for v in _THREAD_VARIABLES if v not in os.environ]
+    for v in added:
+        os.environ[v] = "1"
+    try:
+        proc.start()
+    finally:
+        for v in added:
+            os.environ.pop(v, None)
     child.close()
     return _Worker(proc, parent)
 
@@ -247,8 +266,6 @@ def run_campaign(
     A worker that passes ``case_timeout_s`` on a case is killed (outcome ``timeout``); one that
     dies on a case gives ``crash``; both are replaced and the campaign goes on.
     """
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
     corpus = build_corpus() if corpus is None else corpus
     tasks = interleave(counts)[::-1]  # popped from the end
     total, records = len(tasks), []

@@ -11,6 +11,7 @@ directory stays well under a minute on two cores.
 
 from __future__ import annotations
 
+import os
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -23,6 +24,9 @@ if str(VALIDATION) not in sys.path:
     sys.path.insert(0, str(VALIDATION))
 
 import fuzzing  # noqa: E402
+
+THREADS_AT_START = {v: os.environ.get(v) for v in fuzzing._THREAD_VARIABLES}
+"""The thread variables of this process before any campaign (a campaign must leave them)."""
 
 SEED = 0
 """Campaign seed of the default suite (a failure's reproducer names it)."""
