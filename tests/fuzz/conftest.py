@@ -37,6 +37,12 @@ CLI_CASES = 25
 
 
 @pytest.fixture(scope="session")
+def threads_at_start() -> dict[str, str | None]:
+    """:data:`THREADS_AT_START` (taken when this file was imported, before any campaign)."""
+    return THREADS_AT_START
+
+
+@pytest.fixture(scope="session")
 def corpus() -> Any:
     return fuzzing.build_corpus()
 

@@ -194,13 +194,13 @@ def test_script_ends_with_one_json_line(capsys: pytest.CaptureFixture[str]) -> N
     assert doc["cases"] == 12 and set(doc["per_reader"]) == {"lzf", "stl"}
 
 
-def test_a_campaign_leaves_this_processs_thread_variables_alone(campaign: Any) -> None:
+def test_a_campaign_leaves_this_processs_thread_variables_alone(
+    campaign: Any, threads_at_start: dict[str, str | None]
+) -> None:
     # The workers get one thread per pool through their environment at spawn. Left set here,
     # NUMBA_NUM_THREADS=1 gave a later numba pool one thread, and numba then refused every
     # later compile ("Cannot set NUMBA_NUM_THREADS to a different value ...").
     import os
 
-    from conftest import THREADS_AT_START
-
     assert campaign  # the session's campaign has run
-    assert {v: os.environ.get(v) for v in fuzzing._THREAD_VARIABLES} == THREADS_AT_START
+    assert {v: os.environ.get(v) for v in fuzzing._THREAD_VARIABLES} == threads_at_start
