@@ -380,7 +380,7 @@ def detect_parts(
     stats: dict[str, float] = {}
     for r in results:
         for k, v in r.stats.items():
-            if k.endswith("_s") or k.startswith("n_rejected") or k == "n_detections":
+            if k.endswith("_s") or k.startswith(("n_rejected", "n_skipped")) or k == "n_detections":
                 stats[k] = stats.get(k, 0.0) + v
             else:
                 stats.setdefault(k, v)

@@ -102,12 +102,16 @@ class ScanChecker:
     density_kg_m3 : float, optional
         Object density; ``config.density_kg_m3`` by default.
     cache_dir : str or Path, optional
-        Cache of convex decompositions.
+        Cache of convex decompositions and compiled scan-patch models.
 
     Notes
     -----
     One checker runs one pose at a time (it rewrites its model per pose); use one per thread.
-    Call :meth:`close` (or use it as a context manager) to free a PyBullet client.
+    Call :meth:`close` (or use it as a context manager) to free a PyBullet client. With
+    MuJoCo, a pose whose contacts overflow the model's arena (constraints dropped: the verdict
+    would be ``"invalid"``) is checked again on a model with four times the arena, up to
+    :data:`~afford_sim.validation.hfield.MAX_MEMORY_MB`; the checker keeps the bigger arena
+    for its later poses.
     """
 
     def __init__(

@@ -104,10 +104,15 @@ def test_pruned_parts_detect_what_unpruned_parts_detect(table_file: Path, descri
     scene.test_points = np.column_stack([np.linspace(-0.3, 0.3, 12), np.zeros(12),
                                          np.full(12, TOP)])  # fmt: skip
     scene.test_normals = np.tile([0, 0, 1.0], (12, 1))
+    scene.test_normals[::3] = [1.0, 0.0, 0.0]  # a wall's: the normal check rejects them all
     parts = [DescriptorPart("strict", descriptor, 0.8), DescriptorPart("loose", descriptor, 0.5)]
-    pruned = detect_parts(prepare(scene), parts).detections
+    result = detect_parts(prepare(scene), parts)
+    pruned = result.detections
     plain = detect_parts(prepare(scene), parts, prune=False).detections
     assert pruned and len(pruned) == len(plain)
+    # the wall points' triples are not scored, in either part: the stats add them up
+    per_part = 4 * descriptor.n_affordances * descriptor.n_orientations
+    assert result.stats["n_skipped_normal"] == 2 * per_part
     for a, b in zip(pruned, plain, strict=True):
         da, db = a.to_dict(), b.to_dict()
         assert da.pop("score") == pytest.approx(db.pop("score"), abs=1e-12)
