@@ -53,11 +53,12 @@ MODEL_CACHE = "scan-models"
 
 A scan-patch model depends on its object alone (the patch is written in per pose), so it is
 compiled once per object, configuration and MuJoCo version and reloaded from there: 5-8 ms
-instead of 117 ms for the hat's 339 pieces, measured 2026-12-18 (the demo compiles one model
-per checked object and thread, 24 on learn3). The key hashes the object mesh, the density,
-both configurations, the versions of MuJoCo and afford_sim and the source of the modules that
-write the model (this one, ``rigid_body``, ``tight_pieces``), so a change to any of them
-compiles afresh. An unreadable entry is compiled again and replaced."""
+instead of 117 ms for the hat's 339 pieces (ad hoc, 2026-12-18; the demo compiles one model
+per checked object and thread, 24 on learn3, and its physics stage went from 2.5 to 2.0 s).
+The key hashes the object mesh, the density, both configurations, the versions of MuJoCo and
+afford_sim and the source of the modules that write the model (this one, ``rigid_body``,
+``tight_pieces``), so a change to any of them compiles afresh. An unreadable entry is compiled
+again and replaced."""
 _KEY_SOURCES = ("hfield.py", "rigid_body.py", "tight_pieces.py")
 
 __all__ = ["SCAN_PART", "ScanPhysics", "build_scan_physics", "object_radius"]

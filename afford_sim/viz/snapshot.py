@@ -105,8 +105,9 @@ def render_snapshot(
         Source of the object surface samples; ``None`` means ``default_rng(0)`` (same picture for
         the same input).
     compiled : bool
-        Splat with the numba kernel (0.05 s for the learn3 demo's 620k points, against 0.45 s
-        with numpy); the same picture to the byte. Without numba, or with ``False``, numpy.
+        Splat with the numba kernel (it took the learn3 demo's files stage, 620k points drawn,
+        from 1.7 to 1.3-1.4 s); the same picture to the byte. Without numba, or with ``False``,
+        numpy.
 
     Returns
     -------
