@@ -169,10 +169,14 @@ def normal_allowed(desc: AgglomeratedDescriptor, normals: Points3,
         scores, so the pruned paths need not score it).
     """
     n = np.asarray(normals, dtype=np.float64)
-    anchor = _anchors(desc, yaw_matrices(desc.n_orientations))
-    known = _dot3(n, n) > 0
-    facing = _dot3(n[:, None, None, :], anchor[None]) >= normal_min_cos
-    return ~known[:, None, None] | facing
+    anchor = _anchors(desc, yaw_matrices(desc.n_orientations))[None]
+    allowed = np.zeros((len(n), desc.n_affordances, desc.n_orientations), dtype=np.bool_)
+    for start in range(0, len(n), 1024):  # (1024, a, o) float64 temporaries: 5.6 MB at 85 x 8
+        rows = n[start : start + 1024]
+        known = _dot3(rows, rows) > 0
+        facing = _dot3(rows[:, None, None, :], anchor) >= normal_min_cos
+        allowed[start : start + 1024] = ~known[:, None, None] | facing
+    return allowed
 
 
 def accept_placements(

@@ -594,6 +594,27 @@ def test_pruned_paths_skip_what_the_normal_check_rejects_and_detect_the_same(
     assert np.all(pruned.scores[~allowed] == 0.0)  # not scored
 
 
+def test_normal_allowed_is_the_check_triple_by_triple(desc: AgglomeratedDescriptor) -> None:
+    # over more points than one block of its loop, against the check written out per triple
+    from afford_sim.descriptors.detection import NORMAL_MIN_COS
+    from afford_sim.descriptors.multi_acceptance import normal_allowed
+    from afford_sim.geometry.rotations import yaw_matrices
+
+    rng = np.random.default_rng(4)
+    normals = rng.normal(size=(2100, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    normals[::9] = 0.0  # unknown: every triple passes
+    got = normal_allowed(desc, normals)
+    rot = yaw_matrices(desc.n_orientations)
+    for i in range(0, 2100, 97):
+        for a in range(desc.n_affordances):
+            for o in range(desc.n_orientations):
+                turned = rot[o] @ desc.anchor_normals[a]
+                want = not normals[i].any() or float(normals[i] @ turned) >= NORMAL_MIN_COS
+                assert got[i, a, o] == want, (i, a, o)
+    assert 0.2 < got.mean() < 0.8
+
+
 def test_allowed_needs_pruning_and_the_scores_shape(desc: AgglomeratedDescriptor) -> None:
     from afford_sim.errors import ShapeError
 
