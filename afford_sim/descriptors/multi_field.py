@@ -168,8 +168,8 @@ def score_field(
         5, which holds for any terms at most their amplitudes, looked up or searched); ``None``
         scores every group in full.
     allowed : (n, n_groups) bool, optional
-        With ``threshold``: groups each test point may accept at all; the others are not
-        scored (:func:`~afford_sim.descriptors._multi_kernel.start_alive`).
+        Groups each test point may accept at all; the others are not scored (their sums stay
+        0; :func:`~afford_sim.descriptors._multi_kernel.start_alive`). All by default.
 
     Returns
     -------
@@ -189,7 +189,7 @@ def score_field(
     level = np.ascontiguousarray(level, dtype=np.int64)
     n_groups = len(norm)
     need, total, alive0 = pruning_start(group, amp, norm, threshold)
-    alive0 = start_alive(alive0, len(tests), allowed if threshold is not None else None)
+    alive0 = start_alive(alive0, len(tests), allowed)
     if field.n_levels and (level >= 0).any():
         mark = np.zeros(len(field.block_of), dtype=np.bool_)
         mark_blocks(tests, offsets, level, field.origin, field.step_m, field.dims,

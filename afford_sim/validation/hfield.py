@@ -19,6 +19,7 @@ diagonal. A static geom's position is fixed at compile time; a mocap body's foll
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -203,15 +204,15 @@ def build_scan_physics(
     folder = (Path(cache_dir) if cache_dir is not None else default_cache_dir()) / MODEL_CACHE
     if isinstance(memory_mb, bool) or not isinstance(memory_mb, int) or memory_mb < 1:
         raise ConfigError(f"memory_mb: expected a whole number of MiB >= 1, found {memory_mb!r}")
+    mass, com, inertia = mass_properties(object_mesh, density)
     key = _model_key(object_mesh, config, patch_config, density, memory_mb)
     cached = _load_model(folder, key)
     if cached is not None:
         model, points = cached
     else:
-        model, points = _compile(object_mesh, config, patch_config, density, cache_dir,
-                                 tiles, span, memory_mb)  # fmt: skip
+        model, points = _compile(object_mesh, config, patch_config, (mass, com, inertia),
+                                 cache_dir, tiles, span, memory_mb)  # fmt: skip
         _store_model(folder, key, model, points)
-    mass = mass_properties(object_mesh, density)[0]
     names = tuple(f"{SCAN_PART}/{k}" for k in range(tiles * tiles))
     physics = PhysicsScene(model, mujoco.MjData(model), names, len(names), mass,
                            points, {}, frozenset(range(len(names))),
@@ -220,12 +221,16 @@ def build_scan_physics(
 
 
 def _compile(object_mesh: TriangleMesh, config: ValidationConfig, patch_config: ScanPatchConfig,
-             density: float, cache_dir: str | Path | None, tiles: int, span: float,
-             memory_mb: int) -> tuple[Any, np.ndarray]:  # fmt: skip
-    """Compile the model; return it and the object's collision-piece vertices (object frame)."""
+             inertial: tuple[float, Any, Any], cache_dir: str | Path | None, tiles: int,
+             span: float, memory_mb: int) -> tuple[Any, np.ndarray]:  # fmt: skip
+    """Compile the model; return it and the object's collision-piece vertices (object frame).
+
+    ``inertial`` is :func:`~afford_sim.validation.rigid_body.mass_properties`' (mass, centre of
+    mass, inertia) of the object.
+    """
     import mujoco
 
-    mass, com, inertia = mass_properties(object_mesh, density)
+    mass, com, inertia = inertial
     pieces = collision_pieces(object_mesh, config, cache_dir)
     tc, cell = patch_config.tile_cells, patch_config.cell_m
     half = 0.5 * tc * cell
@@ -282,14 +287,24 @@ def _model_key(object_mesh: TriangleMesh, config: ValidationConfig,
     from afford_sim._version import __version__
 
     h = hashlib.sha256(f"scan-patch/{mujoco.__version__}/{__version__}/".encode())
-    for name in _KEY_SOURCES:
-        h.update((Path(__file__).parent / name).read_bytes())
+    h.update(_code_digest())
     h.update(f"{config!r}/{patch_config!r}/{float(density)!r}/{memory_mb}".encode())
     for array, dtype in ((object_mesh.vertices, np.float64), (object_mesh.faces, np.int64)):
         a = np.ascontiguousarray(array, dtype=dtype)
         h.update(repr(a.shape).encode())
         h.update(a.tobytes())
     return h.hexdigest()[:40]
+
+
+@functools.cache
+def _code_digest() -> bytes:
+    """Digest of the modules that write a scan-patch model (read once per process)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for name in _KEY_SOURCES:
+        h.update((Path(__file__).parent / name).read_bytes())
+    return h.digest()
 
 
 def _load_model(folder: Path, key: str) -> tuple[Any, np.ndarray] | None:
