@@ -108,3 +108,13 @@ def test_filled_nodes_hold_the_exact_nearest_point() -> None:
     )  # fmt: skip
     np.testing.assert_array_equal(field.nodes, before)
     np.testing.assert_array_equal(again, sums)
+    # groups a test point may not accept are not scored, with or without a threshold
+    allowed = np.ones((40, 2), dtype=bool)
+    allowed[::2, 1] = False
+    for threshold in (None, 0.0):
+        masked, _, _ = score_field(
+            grid, field, tests, offsets, np.full(2, 1.0), np.array([0, 1]), np.array([0, 1]),
+            np.array([1, 1]), tables, np.ones(2), 0.6, threshold=threshold, allowed=allowed,
+        )  # fmt: skip
+        np.testing.assert_array_equal(masked[allowed], sums[allowed])
+        assert np.all(masked[~allowed] == 0.0)
