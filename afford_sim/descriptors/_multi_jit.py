@@ -238,16 +238,30 @@ def add_terms_pruned(
             n_alive -= 1
     return n_alive
 
+@njit(inline="always", cache=True)
+def closer_seed(seed, yx, yy, yz, best2, best_k, pts):
+    # point `seed` replaces the start when it is strictly nearer to y (a real point: exact)
+    if seed >= 0 and seed != best_k:
+        dx = pts[seed, 0] - yx
+        dy = pts[seed, 1] - yy
+        dz = pts[seed, 2] - yz
+        s2 = dx * dx + dy * dy + dz * dz
+        if s2 < best2:
+            return s2, seed
+    return best2, best_k
+
 @njit(parallel=True, nogil=True, cache=True)
 def score_points_pruned(
     tests, offsets, bound2, cstart, ccount, vrot, inv_mag2, amp, rate, group, r2,
-    need, total, alive0,
+    need, total, alive0, seed_cell, n_seed_cells,
     origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart, sbuckets, slo, shi,
     out, alive_out, n_found,
 ):  # fmt: skip
     # score_points, but a group stops once its sum so far plus the amplitudes of its entries not
     # yet visited (each term is at most its amplitude) is below need, and a cell is searched
-    # only while one of its groups is alive (the argument: _multi_kernel, item 5).
+    # only while one of its groups is alive (the argument: _multi_kernel, item 5). Searched
+    # cells are far apart in the heaviest-first order, so a search starts from the nearer of
+    # the last searched cell's answer and the last answer in its seed cell (item 2).
     n_groups = need.shape[0]
     for i in prange(tests.shape[0]):
         px = tests[i, 0]
@@ -256,6 +270,7 @@ def score_points_pruned(
         rem = total.copy()
         alive = alive0[i].copy()
         n_alive = count_true(alive)
+        last = np.full(n_seed_cells, -1, dtype=np.int64)
         seed = -1
         found = 0
         for j in range(offsets.shape[0]):
@@ -263,13 +278,25 @@ def score_points_pruned(
                 break
             if not cell_live(j, cstart, ccount, group, alive):
                 continue
-            best_k, tx, ty, tz = cell_nearest(
-                px, py, pz, offsets[j], bound2[j], seed, r2,
-                origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart,
-                sbuckets, slo, shi,
+            yx = px + offsets[j, 0]
+            yy = py + offsets[j, 1]
+            yz = pz + offsets[j, 2]
+            best2, best_k = seeded(seed, yx, yy, yz, bound2[j], pts)
+            best2, best_k = closer_seed(last[seed_cell[j]], yx, yy, yz, best2, best_k, pts)
+            best2, best_k = nearest(
+                yx, yy, yz, px, py, pz, r2, best2, best_k,
+                origin, b, dims, sf, sdims, pts, bucket_of, bstart, blo, bhi, sstart, sbuckets,
+                slo, shi,
             )  # fmt: skip
+            tx = 0.0
+            ty = 0.0
+            tz = 0.0
             if best_k >= 0:
+                tx = pts[best_k, 0] - yx
+                ty = pts[best_k, 1] - yy
+                tz = pts[best_k, 2] - yz
                 seed = best_k
+                last[seed_cell[j]] = best_k
                 found += 1
             n_alive = add_terms_pruned(
                 i, j, best_k >= 0, tx, ty, tz, cstart, ccount, group, vrot, inv_mag2, amp, rate,

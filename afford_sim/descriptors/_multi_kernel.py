@@ -21,7 +21,14 @@ What the kernel computes, and why each shortcut is exact or has a bounded error:
 2. **Seeded upper bound.** Queries are visited in Morton order of the centroids, and the search
    starts with the previous query's nearest point as its candidate: a real crop point, so its
    distance is a valid upper bound (exactness unchanged), and a tight one because consecutive
-   centroids are millimetres apart.
+   centroids are millimetres apart. The pruned kernel (item 5) visits the cells in bands and
+   skips those whose groups are all dropped, so consecutive searches can be far apart; there
+   the search starts from the nearer of that point and the answer of the last search in the
+   same 2 cm cube of centroid offsets (:data:`SEED_CELL_M`; a real crop point as well, so
+   still exact). That cut the points scanned per search by 13 % on learn3 (307 -> 267; a
+   perfect seed, the answer itself, would give 162) and made the pruned kernel 1.1-1.3 times
+   faster on learn3 and kitchen5 (ad hoc, interleaved; ``validation/bench_prune.py`` gives
+   the speeds).
 3. **Bounded search (the only approximation).** Each cell is searched within
    ``B_c = max_e (1 + k sigma_e) |v_e|`` over its entries (``k`` = ``bound_sigmas``,
    ``sigma_e = alpha (1 + w_e)`` for the code's score, ``w_e`` for the paper's). If no crop point
@@ -76,8 +83,14 @@ __all__ = [
     "pruning_start",
     "score_cells_compiled",
     "score_cells_pruned",
+    "seed_cells",
     "start_alive",
 ]
+
+SEED_CELL_M = 0.02
+"""Edge of the cubes of centroid offsets that share a search seed in the pruned kernel, metres
+(item 2). Counted on learn3 (150 test points, the library at 0.7, points scanned per search):
+1 cm 292, 2 cm 267, 4 cm 268, against 307 with the previous search's answer alone."""
 
 NUMBA_REQUIREMENT = "numba>=0.68"
 """Tested with numba 0.68.1 and numpy 2.4."""
@@ -264,6 +277,34 @@ def start_alive(alive0: NDArray[np.bool_], n: int,
     return np.ascontiguousarray(alive0[None, :] & allowed)
 
 
+def seed_cells(offsets: Array, edge_m: float = SEED_CELL_M) -> tuple[NDArray[np.int64], int]:
+    """Return the seed cube of each cell centroid offset (item 2) and the number of cubes.
+
+    Parameters
+    ----------
+    offsets : (r, 3) float64
+        Cell centroids relative to the anchor, metres.
+    edge_m : float
+        Cube edge, metres.
+
+    Returns
+    -------
+    cube : (r,) int64
+        Compact index of each offset's cube, in [0, n_cubes).
+    n_cubes : int
+        Number of distinct cubes (0 for no offsets).
+    """
+    o = np.asarray(offsets, dtype=np.float64).reshape(-1, 3)
+    if len(o) == 0:
+        return np.zeros(0, dtype=np.int64), 0
+    q = np.floor((o - o.min(axis=0)) / float(edge_m)).astype(np.int64)
+    span = q.max(axis=0) + 1
+    linear = (q[:, 0] * span[1] + q[:, 1]) * span[2] + q[:, 2]
+    _, cube = np.unique(linear, return_inverse=True)
+    cube = cube.reshape(-1).astype(np.int64)
+    return cube, int(cube.max()) + 1
+
+
 def score_cells_pruned(
     grid: BucketGrid,
     test_points: Array,
@@ -308,9 +349,10 @@ def score_cells_pruned(
     out = np.zeros((len(tests), n_groups))
     alive = np.zeros((len(tests), n_groups), dtype=np.bool_)
     n_found = np.zeros(len(tests), dtype=np.int64)
+    cube, n_cubes = seed_cells(offsets)
     kernels["score_points_pruned"](
         tests, np.ascontiguousarray(offsets), np.asarray(bound_m, float) ** 2, cell_start,
         cell_count, vrot, inv_mag2, amp, rate, group, float(radius_m) ** 2, need, total, alive0,
-        *_grid_args(grid), out, alive, n_found,
+        cube, n_cubes, *_grid_args(grid), out, alive, n_found,
     )  # fmt: skip
     return out, alive, n_found

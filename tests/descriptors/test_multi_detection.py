@@ -671,3 +671,17 @@ def test_field_steps_must_match_the_config(desc: AgglomeratedDescriptor) -> None
     with pytest.raises(ConfigError, match="field_levels"):
         score_multi(scene, test_points, desc, MultiDetectionConfig(method="field"), grid=grid,
                     field=other)  # fmt: skip
+
+
+def test_seed_cells_group_offsets_by_cube() -> None:
+    from afford_sim.descriptors._multi_kernel import seed_cells
+
+    offsets = np.array([[0.001, 0.001, 0.001], [0.019, 0.015, 0.002],  # one 2 cm cube
+                        [0.021, 0.001, 0.001],  # the next along x
+                        [0.001, 0.001, 0.041], [0.0, 0.0, 0.0]])  # fmt: skip
+    cube, n = seed_cells(offsets, 0.02)
+    assert n == 3
+    assert cube[0] == cube[1] == cube[4]
+    assert len({int(cube[0]), int(cube[2]), int(cube[3])}) == 3
+    assert cube.min() == 0 and cube.max() == n - 1
+    assert seed_cells(np.zeros((0, 3)))[1] == 0
