@@ -30,7 +30,7 @@ import numpy as np
 from afford_sim.errors import AffordSimError, ConfigError, SimulationError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.mujoco_scene import OBJECT_PREFIX, PhysicsScene
+from afford_sim.validation.mujoco_scene import MEMORY_MB, OBJECT_PREFIX, PhysicsScene
 from afford_sim.validation.rigid_body import (
     collision_pieces,
     default_cache_dir,
@@ -38,15 +38,6 @@ from afford_sim.validation.rigid_body import (
     object_symmetry,
 )
 from afford_sim.validation.scan_patch import HeightPatch, ScanPatchConfig, patch_samples
-
-MEMORY_MB = 64
-"""Arena of a scan-patch model, MiB: enough for the library's objects on thinned captures. An
-object of hundreds of pieces on a rough patch can outgrow it (the hat's 339 pieces made 803
-contacts on learn3 at full density); :class:`~afford_sim.validation.scan_check.ScanChecker`
-then checks that pose again on a model with four times the arena (up to
-:data:`MAX_MEMORY_MB`)."""
-MAX_MEMORY_MB = 1024
-"""The largest arena a retry asks for, MiB (MuJoCo reserves it per model and thread)."""
 
 MODEL_CACHE = "scan-models"
 """Sub-folder of the collision cache that keeps compiled scan-patch models (``<key>.mjb``, and

@@ -15,6 +15,7 @@ imported inside functions only.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,12 +36,26 @@ if TYPE_CHECKING:
     from afford_sim.scenes.rooms.generate import Scene
 
 __all__ = [
+    "MAX_MEMORY_MB",
+    "MEMORY_MB",
     "OBJECT_PREFIX",
     "PhysicsScene",
     "build_mjcf",
     "build_physics_scene",
     "scene_pieces",
 ]
+
+_MEMORY_RE = re.compile(r'<size memory="\d+M"/>')
+MEMORY_MB = 64
+"""MuJoCo's arena for contacts and constraints of a validation model, MiB: objects refined to
+1 mm have up to a few hundred pieces, and their contacts can outgrow the automatic arena
+(13 MB). An object of hundreds of pieces on a rough surface can outgrow 64 MiB too (the hat's
+339 pieces made 803 contacts on learn3's scan at full density); a check whose arena overflows
+is run again on a model with four times the arena, up to :data:`MAX_MEMORY_MB` (rooms:
+:func:`~afford_sim.validation.settle.validate_pose_in`; scans:
+:class:`~afford_sim.validation.scan_check.ScanChecker`)."""
+MAX_MEMORY_MB = 1024
+"""The largest arena a retry asks for, MiB (MuJoCo reserves it per model and thread)."""
 
 OBJECT_PREFIX = "object/"
 """Name prefix of the query object's geoms."""
@@ -74,6 +89,7 @@ def build_mjcf(
     com_object: Array,
     inertia: Array,
     config: ValidationConfig | None = None,
+    memory_mb: int = MEMORY_MB,
 ) -> str:
     """Write the validation model as MJCF.
 
@@ -91,6 +107,8 @@ def build_mjcf(
         Inertia about the centre of mass, object axes, kg m^2.
     config : ValidationConfig, optional
         Timestep, cones, no-slip iterations and friction.
+    memory_mb : int
+        MuJoCo's arena for contacts and constraints, MiB (:data:`MEMORY_MB`).
 
     Returns
     -------
@@ -108,7 +126,7 @@ def build_mjcf(
         '  <compiler angle="radian"/>',
         # objects refined to 1 mm have up to a few hundred pieces; their contacts with a
         # table can outgrow the automatic arena (13 MB), which MuJoCo reports as a warning
-        '  <size memory="64M"/>',
+        f'  <size memory="{int(memory_mb)}M"/>',
         f'  <option timestep="{config.timestep_s!r}" cone="{cone}" '
         f'noslip_iterations="{config.noslip_iterations}" gravity="0 0 -9.81"/>',
         f'  <default><geom condim="6" friction="{_numbers(np.array(config.friction))}"/></default>',
@@ -161,6 +179,11 @@ class PhysicsScene:
     symmetry_axes : (k, 3) float64
         The object's axes of continuous rotational symmetry, object frame
         (:func:`~afford_sim.validation.rigid_body.object_symmetry`; k = 0, 1 or 3).
+    xml : str
+        The MJCF the model was compiled from (:func:`build_mjcf`); empty for models written
+        otherwise (a scan patch's), which :meth:`with_arena` cannot rebuild.
+    memory_mb : int
+        The model's arena, MiB.
     """
 
     model: Any
@@ -172,6 +195,8 @@ class PhysicsScene:
     pieces_world: Mapping[str, Points3] = field(default_factory=dict)
     surface_geoms: frozenset[int] = frozenset()
     symmetry_axes: Array = field(default_factory=lambda: np.zeros((0, 3)))
+    xml: str = field(default="", repr=False)
+    memory_mb: int = MEMORY_MB
     _hulls: SceneHulls | None = field(default=None, init=False, repr=False)
 
     @property
@@ -204,8 +229,38 @@ class PhysicsScene:
         view = PhysicsScene(model, mujoco.MjData(model), self.scene_geom_names,
                             self.n_scene_geoms, self.mass_kg, self.points_object,
                             self.pieces_world, self.surface_geoms,
-                            self.symmetry_axes)  # fmt: skip
+                            self.symmetry_axes, self.xml, self.memory_mb)  # fmt: skip
         view._hulls = self.hulls
+        return view
+
+    def with_arena(self, memory_mb: int) -> PhysicsScene:
+        """Return the same model compiled again with an arena of ``memory_mb`` MiB.
+
+        Raises
+        ------
+        SimulationError
+            If the model was not written by :func:`build_mjcf` (no ``xml`` to rebuild from),
+            or MuJoCo cannot compile it.
+        """
+        import mujoco
+
+        if not self.xml:
+            raise SimulationError(
+                "with_arena: this model was not written by build_mjcf (no MJCF kept), so it "
+                "cannot be rebuilt with another arena; build it with build_physics_scene"
+            )
+        xml, n = _MEMORY_RE.subn(f'<size memory="{int(memory_mb)}M"/>', self.xml, count=1)
+        if n != 1:
+            raise SimulationError("with_arena: the kept MJCF has no <size memory=...> element")
+        try:
+            model = mujoco.MjModel.from_xml_string(xml)
+        except ValueError as err:
+            raise SimulationError(f"MuJoCo could not compile the validation model: {err}") from err
+        view = PhysicsScene(model, mujoco.MjData(model), self.scene_geom_names,
+                            self.n_scene_geoms, self.mass_kg, self.points_object,
+                            self.pieces_world, self.surface_geoms, self.symmetry_axes, xml,
+                            int(memory_mb))  # fmt: skip
+        view._hulls = self._hulls
         return view
 
     def set_pose(self, T_world_object: Pose) -> None:
@@ -234,6 +289,7 @@ def build_physics_scene(
     density_kg_m3: float | None = None,
     cache_dir: str | Path | None = None,
     surface_pieces: Collection[str] = (),
+    memory_mb: int = MEMORY_MB,
 ) -> PhysicsScene:
     """Compile the validation model of a scene and a query object.
 
@@ -253,6 +309,9 @@ def build_physics_scene(
     surface_pieces : collection of str
         Names of pieces that approximate a scanned surface (no trustworthy inside): a pose
         starting in them is lifted out instead of being ``"penetrating"``.
+    memory_mb : int
+        MuJoCo's arena for contacts and constraints, MiB (:data:`MEMORY_MB`; a check whose
+        arena overflows is run again on a bigger one, see :data:`MEMORY_MB`).
 
     Returns
     -------
@@ -281,7 +340,7 @@ def build_physics_scene(
         )
     mass, com, inertia = mass_properties(object_mesh, density)
     object_pieces = collision_pieces(object_mesh, config, cache_dir)
-    xml = build_mjcf(pieces, object_pieces, mass, com, inertia, config)
+    xml = build_mjcf(pieces, object_pieces, mass, com, inertia, config, memory_mb)
     try:
         model = mujoco.MjModel.from_xml_string(xml)
     except ValueError as err:
@@ -295,4 +354,4 @@ def build_physics_scene(
     names = tuple(pieces)
     surface = frozenset(k for k, name in enumerate(names) if name in set(surface_pieces))
     return PhysicsScene(model, data, names, len(pieces), mass, points, pieces, surface,
-                        object_symmetry(object_mesh))
+                        object_symmetry(object_mesh), xml, int(memory_mb))

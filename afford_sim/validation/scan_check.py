@@ -35,13 +35,8 @@ from afford_sim.errors import ConfigError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.criteria import FillOpening
-from afford_sim.validation.hfield import (
-    MAX_MEMORY_MB,
-    MEMORY_MB,
-    SCAN_PART,
-    build_scan_physics,
-    object_radius,
-)
+from afford_sim.validation.hfield import SCAN_PART, build_scan_physics, object_radius
+from afford_sim.validation.mujoco_scene import MAX_MEMORY_MB, MEMORY_MB
 from afford_sim.validation.protocol import OVERFLOW
 from afford_sim.validation.protocol import check_pose as run_protocol
 from afford_sim.validation.result import PoseValidation
@@ -110,7 +105,7 @@ class ScanChecker:
     Call :meth:`close` (or use it as a context manager) to free a PyBullet client. With
     MuJoCo, a pose whose contacts overflow the model's arena (constraints dropped: the verdict
     would be ``"invalid"``) is checked again on a model with four times the arena, up to
-    :data:`~afford_sim.validation.hfield.MAX_MEMORY_MB`; the checker keeps the bigger arena
+    :data:`~afford_sim.validation.mujoco_scene.MAX_MEMORY_MB`; the checker keeps the bigger arena
     for its later poses.
     """
 

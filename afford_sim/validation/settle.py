@@ -51,7 +51,12 @@ from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.kinds import CHECKABLE_KINDS, checkable_kind
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.criteria import ContactForce, FillOpening
-from afford_sim.validation.mujoco_scene import PhysicsScene, build_physics_scene, scene_pieces
+from afford_sim.validation.mujoco_scene import (
+    MAX_MEMORY_MB,
+    PhysicsScene,
+    build_physics_scene,
+    scene_pieces,
+)
 from afford_sim.validation.protocol import OVERFLOW, AffordanceKind, resolve_support
 from afford_sim.validation.protocol import check_pose as run_protocol
 from afford_sim.validation.result import PoseValidation
@@ -192,9 +197,18 @@ def validate_pose_in(
     apply_options(physics.model, config)
     found, inferred = resolve_support(physics.hulls, physics.points_object, T, kind, support,
                                       config)  # fmt: skip
-    return run_protocol(_MujocoEngine(physics, config), T, kind, found, config, inferred=inferred,
-                        sources_world=sources, fill_opening=fill_opening,
-                        trajectory=trajectory)  # fmt: skip
+    while True:
+        result = run_protocol(_MujocoEngine(physics, config), T, kind, found, config,
+                              inferred=inferred, sources_world=sources,
+                              fill_opening=fill_opening, trajectory=trajectory)  # fmt: skip
+        if OVERFLOW not in result.reason or not physics.xml or physics.memory_mb >= MAX_MEMORY_MB:
+            return result
+        # the arena ran out (constraints were dropped): the same pose on a bigger arena, in a
+        # model of this check's own (the caller's, shared with other threads, is left as is)
+        memory_mb = min(4 * physics.memory_mb, MAX_MEMORY_MB)
+        log.info("validate_pose_in: MuJoCo's arena overflowed; again with %d MiB", memory_mb)
+        physics = physics.with_arena(memory_mb)
+        apply_options(physics.model, config)
 
 
 def check_sources(sources_world: object) -> Points3 | None:

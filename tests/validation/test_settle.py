@@ -269,6 +269,44 @@ def test_a_start_that_overflows_the_contact_buffers_is_penetrating_not_invalid(
     assert validate_pose_in(table_physics, on_table(), "Place").verdict == "invalid"
 
 
+def test_an_arena_overflow_is_checked_again_on_a_bigger_arena(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A board on a table of 100 tiles makes more contacts than a 1 MiB arena holds."""
+    import afford_sim.validation.settle as settle
+
+    # 5 cm tiles overlapping by 1 mm (no seams for the footprint's support probe to fall in)
+    tiles = {f"table_0/{i * 10 + j}": box_vertices([-0.25 + 0.05 * i, -0.25 + 0.05 * j, 0.7],
+                                                   [-0.199 + 0.05 * i, -0.199 + 0.05 * j,
+                                                    TABLE_TOP])
+             for i in range(10) for j in range(10)}  # fmt: skip
+    board = box_mesh([-0.15, -0.15, 0.0], [0.15, 0.15, 0.02])
+    T = on_table(0.01)
+    roomy = validate_pose_in(build_physics_scene(tiles, board), T, "Place", support="table_0")
+    assert roomy.verdict == "stable", roomy.reason
+    small = build_physics_scene(tiles, board, memory_mb=1)
+    assert small.memory_mb == 1 and 'memory="1M"' in small.xml
+    monkeypatch.setattr(settle, "MAX_MEMORY_MB", 1)  # no retry: what the overflow gives
+    overflowed = validate_pose_in(small, T, "Place", support="table_0")
+    assert overflowed.verdict == "invalid" and "overflowed" in overflowed.reason
+    monkeypatch.setattr(settle, "MAX_MEMORY_MB", 64)
+    again = validate_pose_in(small, T, "Place", support="table_0")
+    assert again.verdict == roomy.verdict, again.reason
+    assert small.memory_mb == 1  # the retry compiled a model of its own
+    bigger = small.with_arena(4)
+    assert bigger.memory_mb == 4 and bigger.model.narena == 4 * 2**20
+
+
+def test_a_model_not_written_by_build_mjcf_cannot_grow_its_arena(
+    table_physics: PhysicsScene,
+) -> None:
+    import dataclasses
+
+    bare = dataclasses.replace(table_physics, xml="")
+    with pytest.raises(SimulationError, match="not written by build_mjcf"):
+        bare.with_arena(128)
+
+
 # -- bad input raises typed errors ----------------------------------------------------------------
 
 
