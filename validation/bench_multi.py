@@ -1,28 +1,37 @@
-"""Benchmark of multi-affordance detection with an agglomerated descriptor on kitchen5.
+"""Benchmark of multi-affordance detection with an agglomerated descriptor, side by side.
 
 Measures, in one run and on the same test points: agglomeration (keypoint reduction), scene
 preprocessing (surface sampling, the KD-tree of the fast and reference paths, the bucket grid of
 the compiled path), throughput (test points/s for all affordances x 8 orientations) of the
 faithful reference path (crop + KD-tree per test point, like the original), the fast path
 (the same search in a thread pool), the compiled path (numba kernel over the bucket grid,
-bounded searches), the same pruned below the threshold (what the CLI runs; compared with the
-reference where either accepts, since its other scores are lower bounds) and the approximate
-field path, the speed-ups over the reference, each path's largest score difference from
-the reference and the agreement of the accepted (test point, affordance, orientation) sets, and
-peak memory. Both grid layouts of the agglomeration are measured by default, each against
-its own reference: ``blocks`` (orientation 0 gridded and rotated, the published layout) and
-``joint`` (all orientations in one grid, as ``agglo_clean.m``: half the cells, so half the
-nearest-neighbour queries). Ends with one JSON line.
+bounded searches), the same pruned below the threshold (compared with the reference where
+either accepts, since its other scores are lower bounds), the pruned path with the normal check
+before scoring (``pruned_normal``: what ``afford-sim detect`` and ``demo`` run; compared with
+the reference after the same check) and the approximate field path, the speed-ups over the
+reference, each path's score differences from the reference and the agreement of the accepted
+(test point, affordance, orientation) sets, and peak memory. Both grid layouts of the
+agglomeration are measured by default, each against its own reference: ``blocks``
+(orientation 0 gridded and rotated, the published layout) and ``joint`` (all orientations in
+one grid, as ``agglo_clean.m``: half the cells, so half the nearest-neighbour queries).
+
+The scenes: kitchen5 (the authors' kitchen mesh, ``--dense-points`` surface samples, its
+vertices as test points with the mesh's vertex normals) and every sensor capture of
+``../shared/data/real/sensor/`` (``--captures``), read as ``afford-sim demo --scene`` reads
+them; the field path runs on kitchen5 only. Ends with one JSON line: kitchen5's figures under
+``layouts``, each capture's under ``captures``.
 
 Usage::
 
     python validation/bench_multi.py [--library descriptors/library | --agglomerated M.npz]
         [--cell 0.01] [--layouts blocks joint] [--test-points 32]
         [--compiled-test-points 256] [--dense-points 2000000] [--seed 0] [--no-field]
+        [--captures [NAME ...]]
 
-Issue 4's target is >= 1,000 test points/s for 84+ affordances x 8 orientations with
-preprocessing <= 2 s per million points; this script reports where we stand. The machine may be
-shared: compare the ratios of one run, not absolute rates across runs.
+Issue 16's target is >= 1,000 test points/s for 85 affordances x 8 orientations at 1 cm on
+kitchen5 and on the captures, under its fidelity rule (accepted-set Jaccard >= 0.995, p99
+|score difference| <= 0.01, largest <= 0.05); this script reports where we stand. The machine
+may be shared: compare the ratios of one run, not absolute rates across runs.
 """
 
 from __future__ import annotations
@@ -42,9 +51,11 @@ from afford_sim.descriptors.agglomeration import (
     AgglomerationConfig,
     agglomerate,
 )
+from afford_sim.descriptors.multi_acceptance import normal_allowed
 from afford_sim.descriptors.multi_detection import MultiDetectionConfig, scene_grid, score_multi
 from afford_sim.descriptors.multi_field import field_for
 from afford_sim.geometry.bucket_grid import BucketGrid
+from afford_sim.geometry.mesh import vertex_normals
 from afford_sim.geometry.neighbours import SceneIndex
 from afford_sim.geometry.sampling import sample_surface
 from afford_sim.io import read_geometry
@@ -104,8 +115,16 @@ def _measure(
     threshold: float,
     device: str | None = None,
     with_field: bool = True,
+    normals: np.ndarray | None = None,
+    normals_extra: np.ndarray | None = None,
 ) -> dict[str, Any]:
-    """Rates, score differences and agreement of the five paths on one descriptor."""
+    """Rates, score differences and agreement of the paths on one descriptor.
+
+    ``normals`` / ``normals_extra`` ((n, 3), unit, world frame): the test points' surface
+    normals; with them the ``pruned_normal`` path (what ``afford-sim detect`` and ``demo`` run)
+    is measured too: pruned, and the triples the normal check rejects not scored (the time
+    of :func:`normal_allowed` included).
+    """
     m = desc.meta
     config_c = MultiDetectionConfig(method="compiled", threshold=threshold)
     config_p = MultiDetectionConfig(method="compiled", threshold=threshold, prune=True)
@@ -154,6 +173,25 @@ def _measure(
         dt = time.perf_counter() - t0
         rates["pruned_large"] = len(extra) / dt
         print(f"   pruned: {len(extra)} more test points = {rates['pruned_large']:.2f} points/s")
+    if normals is not None:
+        score_multi(scene, test_points[:1], desc, config_p, grid=grid,
+                    allowed=normal_allowed(desc, normals[:1]))  # fmt: skip
+        t0 = time.perf_counter()
+        allowed = normal_allowed(desc, normals)
+        scores["pruned_normal"] = score_multi(scene, test_points, desc, config_p, grid=grid,
+                                              allowed=allowed)  # fmt: skip
+        dt = time.perf_counter() - t0
+        rates["pruned_normal"] = len(test_points) / dt
+        print(f"pruned+normal: {len(test_points)} test points in {dt:.2f} s = "
+              f"{rates['pruned_normal']:.2f} test points/s")  # fmt: skip
+        if len(extra) and normals_extra is not None:
+            t0 = time.perf_counter()
+            score_multi(scene, extra, desc, config_p, grid=grid,
+                        allowed=normal_allowed(desc, normals_extra))  # fmt: skip
+            dt = time.perf_counter() - t0
+            rates["pruned_normal_large"] = len(extra) / dt
+            print(f"pruned+normal: {len(extra)} more test points = "
+                  f"{rates['pruned_normal_large']:.2f} points/s")  # fmt: skip
     if len(extra) and with_field:
         t0 = time.perf_counter()
         score_multi(scene, extra, desc, config_f, grid=grid, field=field)
@@ -181,6 +219,37 @@ def _measure(
         agree["field"] = float("nan")
     diff["pruned"] = float(pruned_diff.max()) if pruned_diff.size else 0.0
     p99["pruned"] = float(np.quantile(pruned_diff, 0.99)) if pruned_diff.size else 0.0
+    normal_row: dict[str, Any] = {}
+    if normals is not None:
+        # against the reference after the same normal check (single detection's rule): the
+        # triples the check rejects are never accepted by either
+        ref_n = np.where(allowed, ref, 0.0)
+        pn = scores["pruned_normal"]
+        either_n = (pn >= threshold) | (ref_n >= threshold)
+        d_n = np.abs(pn - ref_n)[either_n]
+        speed["pruned_normal"] = rates["pruned_normal"] / rates["reference"]
+        agree["pruned_normal"] = _agreement(pn, ref_n, threshold)
+        diff["pruned_normal"] = float(d_n.max()) if d_n.size else 0.0
+        p99["pruned_normal"] = float(np.quantile(d_n, 0.99)) if d_n.size else 0.0
+        print(
+            f"pruned+normal: {rates['pruned_normal']:.2f} test points/s "
+            f"({speed['pruned_normal']:.2f}x reference, "
+            f"{rates['pruned_normal'] / rates['compiled']:.2f}x compiled; "
+            f"{(1.0 - allowed.mean()) * 100:.0f} % of the triples skipped by the normal check); "
+            f"vs reference after the same check: accepted-set Jaccard "
+            f"{agree['pruned_normal']:.4f}, over the accepted triples p99 |score diff| "
+            f"{p99['pruned_normal']:.2e}, max {diff['pruned_normal']:.2e}"
+        )
+        normal_row = {
+            "pruned_normal_points_per_s": round(rates["pruned_normal"], 3),
+            "pruned_normal_points_per_s_large": round(
+                rates.get("pruned_normal_large", float("nan")), 3),
+            "speedup_pruned_normal": round(speed["pruned_normal"], 2),
+            "accepted_agreement_pruned_normal": round(agree["pruned_normal"], 4),
+            "p99_score_diff_pruned_normal": p99["pruned_normal"],
+            "max_score_diff_pruned_normal": diff["pruned_normal"],
+            "skipped_share_normal": round(float(1.0 - allowed.mean()), 4),
+        }  # fmt: skip
     print(
         f"side by side (test points/s): reference {rates['reference']:.2f} | fast "
         f"{rates['fast']:.2f} ({speed['fast']:.2f}x) | compiled {rates['compiled']:.2f} "
@@ -231,8 +300,35 @@ def _measure(
         "p99_score_diff_field": p99["field"], "max_score_diff_field": diff["field"],
         "p99_score_diff_compiled": p99["compiled"],
         "field_fidelity_met": bool(fidelity) if with_field else None,
+        **normal_row,
         **gpu,
     }  # fmt: skip
+
+
+def _measure_captures(args: argparse.Namespace, descs: dict[str, AgglomeratedDescriptor],
+                      n_all: int) -> dict[str, Any]:  # fmt: skip
+    """Every path but the field on each sensor capture ``--captures`` names, per layout."""
+    from bench_prune import load_bench_scene, sources
+
+    found = {k: v for k, v in sources().items() if v is not None and v.suffix == ".pcd"}
+    names = sorted(found) if args.captures is None else args.captures
+    missing = sorted(set(names) - set(found))
+    if missing:
+        raise SystemExit(f"--captures: {missing} not found; there are {sorted(found)}")
+    out: dict[str, Any] = {}
+    for name in names:
+        print(f"=== capture {name} ===")
+        index, points, grid, row, normals = load_bench_scene(name, found[name], n_all)
+        n = min(args.test_points, len(points))
+        row["layouts"] = {}
+        for layout, desc in descs.items():
+            print(f"--- {name}, layout {layout} ---")
+            row["layouts"][layout] = _measure(
+                desc, index, grid, points[:n], points[n:], args.threshold, None,
+                with_field=False, normals=normals[:n], normals_extra=normals[n:],
+            )  # fmt: skip
+        out[name] = row
+    return out
 
 
 def main() -> None:
@@ -263,6 +359,13 @@ def main() -> None:
     ap.add_argument("--dense-points", type=int, default=2_000_000)
     ap.add_argument("--threshold", type=float, default=0.7)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--captures", nargs="*", default=None, metavar="NAME",
+        help="sensor captures of ../shared/data/real/sensor/ (file stems) measured like kitchen5, "
+        "each read as `afford-sim demo --scene` reads it (--up auto, 2 mm thinning; test points "
+        "on their fitted planes); default: all there are; --captures alone: none. The field "
+        "path is skipped there (validation/bench_field.py measures it on the captures)",
+    )
     ap.add_argument("--no-field", action="store_true",
                     help="skip the approximate field path (its build takes minutes)")
     ap.add_argument(
@@ -318,11 +421,15 @@ def main() -> None:
     idx = rng.choice(len(kitchen.vertices), size=min(n_all, len(kitchen.vertices)), replace=False)
     test_points = kitchen.vertices[idx[: args.test_points]]
     extra = kitchen.vertices[idx[args.test_points :]]
+    normals = vertex_normals(kitchen.vertices, kitchen.faces)[idx]
     results = {}
     for layout, desc in descs.items():
         print(f"--- layout {layout} ---")
         results[layout] = _measure(desc, scene, grid, test_points, extra, args.threshold,
-                                   args.device, with_field=not args.no_field)  # fmt: skip
+                                   args.device, with_field=not args.no_field,
+                                   normals=normals[: args.test_points],
+                                   normals_extra=normals[args.test_points :])  # fmt: skip
+    captures = _measure_captures(args, descs, n_all)
     if {"blocks", "joint"} <= results.keys():
         ratio = {k: results["joint"][k] / results["blocks"][k]
                  for k in ("compiled_points_per_s", "compiled_points_per_s_large")}  # fmt: skip
@@ -342,7 +449,7 @@ def main() -> None:
         "prepare_s_per_million_compiled": round((t_sample + t_grid) / per_m, 3),
         "layouts": results, "peak_memory_mb": round(peak_mb, 1),
         "test_points": args.test_points, "compiled_test_points": len(extra),
-        "target_points_per_s": 1000,
+        "captures": captures, "target_points_per_s": 1000,
     }))  # fmt: skip
 
 
