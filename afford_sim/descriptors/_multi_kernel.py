@@ -317,6 +317,8 @@ def score_cells_pruned(
     threshold: float,
     radius_m: float,
     allowed: NDArray[np.bool_] | None = None,
+    *,
+    seed_cubes: tuple[NDArray[np.int64], int] | None = None,
 ) -> tuple[Array, NDArray[np.bool_], NDArray[np.int64]]:
     """:func:`score_cells_compiled` for groups that can still reach ``threshold`` (item 5).
 
@@ -329,6 +331,8 @@ def score_cells_pruned(
     allowed : (n, n_groups) bool, optional
         Groups each test point may accept at all (e.g. those whose anchor normal its surface
         faces); the others are not scored (their sums stay 0). All by default.
+    seed_cubes : tuple of ((r,) int64, int), optional
+        :func:`seed_cells` of ``offsets`` (computed here when not given).
 
     Returns
     -------
@@ -349,7 +353,12 @@ def score_cells_pruned(
     out = np.zeros((len(tests), n_groups))
     alive = np.zeros((len(tests), n_groups), dtype=np.bool_)
     n_found = np.zeros(len(tests), dtype=np.int64)
-    cube, n_cubes = seed_cells(offsets)
+    cube, n_cubes = seed_cells(offsets) if seed_cubes is None else seed_cubes
+    if len(cube) != len(offsets):
+        raise ShapeError(
+            f"seed_cubes: expected one cube per cell ({len(offsets)}), found {len(cube)}; "
+            "pass seed_cells(offsets) of these offsets"
+        )
     kernels["score_points_pruned"](
         tests, np.ascontiguousarray(offsets), np.asarray(bound_m, float) ** 2, cell_start,
         cell_count, vrot, inv_mag2, amp, rate, group, float(radius_m) ** 2, need, total, alive0,

@@ -26,7 +26,9 @@ threshold (our addition, not the authors'; the same accepted set, 1.1-3x faster:
 
 from __future__ import annotations
 
+import functools
 import time
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -354,6 +356,59 @@ def kernel_tables(
     return tables, bound, norm
 
 
+@dataclass(frozen=True)
+class _KernelPlan:
+    """What the compiled kernels read of one descriptor under one config, cells in visit order."""
+
+    tables: tuple[Array, Array, Array, Array, NDArray[np.int64]]
+    norm: Array
+    order: NDArray[np.int64]
+    offsets: Array
+    bound_m: Array
+    starts: NDArray[np.int64]
+    counts: NDArray[np.int64]
+    seed_cubes: tuple[NDArray[np.int64], int]
+
+
+_PLANS: dict[int, tuple[weakref.ref[AgglomeratedDescriptor], tuple[object, ...], _KernelPlan]]
+_PLANS = {}
+_MAX_PLANS = 8
+"""Descriptors whose kernel plans are kept (each about 15 MB for the 85-affordance library)."""
+
+
+def _kernel_plan(desc: AgglomeratedDescriptor, config: MultiDetectionConfig) -> _KernelPlan:
+    """Return the kernel tables of ``desc`` in visit order, built once per descriptor and config.
+
+    A descriptor is immutable (frozen, its arrays never written), so its plan is kept while it
+    lives (keyed by identity, checked through a weak reference) and shared by every later call:
+    a gym env or a robot asking many small queries pays for the tables once (about 20 ms for
+    the library). The cache holds at most :data:`_MAX_PLANS` descriptors.
+    """
+    from afford_sim.descriptors._multi_kernel import seed_cells
+
+    key = (config.score, config.alpha, config.bound_sigmas, config.prune)
+    hit = _PLANS.get(id(desc))
+    if hit is not None and hit[0]() is desc and hit[1] == key:
+        return hit[2]
+    tables, bound, norm = kernel_tables(desc, config)
+    order = pruning_order(desc, tables[2]) if config.prune else _morton_order(desc.centroids)
+    offsets = np.ascontiguousarray(desc.centroids[order])
+    plan = _KernelPlan(tables, norm, order, offsets, np.ascontiguousarray(bound[order]),
+                       np.ascontiguousarray(desc.starts[order]),
+                       np.ascontiguousarray(desc.counts[order]), seed_cells(offsets))  # fmt: skip
+    while len(_PLANS) >= _MAX_PLANS:
+        _PLANS.pop(next(iter(_PLANS)), None)
+    _PLANS[id(desc)] = (weakref.ref(desc, functools.partial(_forget_plan, id(desc))), key, plan)
+    return plan
+
+
+def _forget_plan(key: int, ref: weakref.ref[AgglomeratedDescriptor]) -> None:
+    """Drop the plan of a descriptor that is gone (its weak reference's callback)."""
+    entry = _PLANS.get(key)
+    if entry is not None and entry[0] is ref:
+        del _PLANS[key]
+
+
 def _score_compiled(
     scene: SceneIndex,
     pts: Points3,
@@ -380,8 +435,8 @@ def _score_compiled(
 
     load_kernels()  # fail early, before building anything, when numba is missing
     grid = scene_grid(scene, config) if grid is None else grid
-    tables, bound, norm = kernel_tables(desc, config)
-    order = pruning_order(desc, tables[2]) if config.prune else _morton_order(desc.centroids)
+    plan = _kernel_plan(desc, config)
+    tables, norm, order = plan.tables, plan.norm, plan.order
     if config.method == "field":
         if field is None:
             field = multi_field.field_for(grid, desc, config.field_levels)
@@ -402,21 +457,22 @@ def _score_compiled(
         if config.method == "field":
             assert field is not None
             sums, _, _ = multi_field.score_field(
-                grid, field, pts[start : start + step], desc.centroids[order], bound[order],
-                level, desc.starts[order], desc.counts[order], tables, norm,
+                grid, field, pts[start : start + step], plan.offsets, plan.bound_m,
+                level, plan.starts, plan.counts, tables, norm,
                 desc.crop_radius_m, threshold=config.threshold if config.prune else None,
                 allowed=None if allowed is None else allowed[start : start + step],
             )  # fmt: skip
         elif config.prune:
             sums, _, _ = score_cells_pruned(
-                grid, pts[start : start + step], desc.centroids[order], bound[order],
-                desc.starts[order], desc.counts[order], tables, norm, config.threshold,
-                desc.crop_radius_m, None if allowed is None else allowed[start : start + step],
+                grid, pts[start : start + step], plan.offsets, plan.bound_m, plan.starts,
+                plan.counts, tables, norm, config.threshold, desc.crop_radius_m,
+                None if allowed is None else allowed[start : start + step],
+                seed_cubes=plan.seed_cubes,
             )  # fmt: skip
         else:
             sums, _ = score_cells_compiled(
-                grid, pts[start : start + step], desc.centroids[order], bound[order],
-                desc.starts[order], desc.counts[order], tables, n_groups, desc.crop_radius_m,
+                grid, pts[start : start + step], plan.offsets, plan.bound_m, plan.starts,
+                plan.counts, tables, n_groups, desc.crop_radius_m,
             )  # fmt: skip
         scores[start : start + step] = np.where(norm > 0, sums / safe_norm, 0.0)
         if progress is not None:

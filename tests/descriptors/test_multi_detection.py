@@ -685,3 +685,29 @@ def test_seed_cells_group_offsets_by_cube() -> None:
     assert len({int(cube[0]), int(cube[2]), int(cube[3])}) == 3
     assert cube.min() == 0 and cube.max() == n - 1
     assert seed_cells(np.zeros((0, 3)))[1] == 0
+
+
+def test_kernel_plans_are_built_once_per_descriptor_and_dropped_with_it(
+    desc: AgglomeratedDescriptor,
+) -> None:
+    import dataclasses
+    import gc
+
+    from afford_sim.descriptors import multi_detection as md
+
+    config = MultiDetectionConfig(0.3, method="compiled", prune=True)
+    first = md._kernel_plan(desc, config)
+    assert md._kernel_plan(desc, config) is first  # reused
+    other = md._kernel_plan(desc, dataclasses.replace(config, prune=False))
+    assert other is not first and not np.array_equal(other.order, first.order)
+    copy = dataclasses.replace(desc)  # equal, but another object: a plan of its own
+    assert md._kernel_plan(copy, config) is not md._kernel_plan(desc, config)
+    key = id(copy)
+    del copy
+    gc.collect()
+    assert key not in md._PLANS
+    # what a plan holds is what the kernels read, in visit order
+    plan = md._kernel_plan(desc, config)
+    assert np.array_equal(plan.offsets, desc.centroids[plan.order])
+    assert np.array_equal(plan.counts, desc.counts[plan.order])
+    assert len(plan.seed_cubes[0]) == len(plan.order)
