@@ -30,7 +30,12 @@ import numpy as np
 from afford_sim.errors import AffordSimError, ConfigError, SimulationError
 from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
-from afford_sim.validation.mujoco_scene import MEMORY_MB, OBJECT_PREFIX, PhysicsScene
+from afford_sim.validation.mujoco_scene import (
+    MEMORY_MB,
+    OBJECT_PREFIX,
+    PhysicsScene,
+    route_mujoco_warnings,
+)
 from afford_sim.validation.rigid_body import (
     collision_pieces,
     default_cache_dir,
@@ -179,6 +184,7 @@ def build_scan_physics(
     """
     import mujoco
 
+    route_mujoco_warnings()
     config = config or ValidationConfig()
     patch_config = patch_config or ScanPatchConfig()
     density = config.density_kg_m3 if density_kg_m3 is None else float(density_kg_m3)

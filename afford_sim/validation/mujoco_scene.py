@@ -15,6 +15,8 @@ imported inside functions only.
 
 from __future__ import annotations
 
+import functools
+import logging
 import re
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -42,6 +44,7 @@ __all__ = [
     "PhysicsScene",
     "build_mjcf",
     "build_physics_scene",
+    "route_mujoco_warnings",
     "scene_pieces",
 ]
 
@@ -80,6 +83,34 @@ def scene_pieces(scene: Scene) -> dict[str, Points3]:
 
 def _numbers(values: Array) -> str:
     return " ".join(f"{v:.9g}" for v in np.asarray(values, dtype=np.float64).ravel())
+
+
+@functools.cache
+def route_mujoco_warnings() -> bool:
+    """Send MuJoCo's warning messages to ``logging`` instead of stdout and ``MUJOCO_LOG.TXT``.
+
+    MuJoCo's default handler prints each first warning of a kind and appends it to
+    ``MUJOCO_LOG.TXT`` in the current folder: a user running ``afford-sim demo`` found the log
+    file left where they stood, with arena overflows that the checks had already handled (a
+    retry on a bigger arena, or an ``"invalid"`` verdict from the warning counters, which this
+    does not change). Installed once per process, and only where nobody has installed a
+    handler of their own; the messages go to the ``afford_sim.mujoco`` logger at INFO.
+
+    Returns
+    -------
+    installed : bool
+        Whether this call installed the handler (False: another one was there).
+    """
+    import mujoco
+
+    if mujoco.get_mju_user_warning() is not None:
+        return False
+    mujoco.set_mju_user_warning(_log_mujoco_warning)
+    return True
+
+
+def _log_mujoco_warning(message: str) -> None:
+    logging.getLogger("afford_sim.mujoco").info("MuJoCo: %s", message.strip())
 
 
 def build_mjcf(
@@ -329,6 +360,7 @@ def build_physics_scene(
     """
     import mujoco
 
+    route_mujoco_warnings()
     config = config or ValidationConfig()
     pieces = {str(n): check_points(p, f"pieces_world[{n!r}]", min_count=4)
               for n, p in pieces_world.items()}  # fmt: skip

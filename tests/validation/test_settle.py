@@ -212,7 +212,7 @@ def test_nan_in_the_state_is_invalid(
 ) -> None:
     import mujoco
 
-    monkeypatch.chdir(tmp_path)  # MuJoCo logs the bad qpos to ./MUJOCO_LOG.TXT
+    monkeypatch.chdir(tmp_path)  # MuJoCo's own handler would log the bad qpos to ./MUJOCO_LOG.TXT
 
     step = mujoco.mj_step
 
@@ -358,3 +358,25 @@ def test_bad_scene_piece_raises_shape_error(box: TriangleMesh) -> None:
 def test_pose_validation_rejects_unknown_verdict() -> None:
     with pytest.raises(ValueError, match="verdict"):
         PoseValidation("maybe", "")  # type: ignore[arg-type]
+
+
+def test_mujoco_warnings_go_to_logging_not_to_a_log_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """MuJoCo's own handler appends its warnings to MUJOCO_LOG.TXT in the current folder."""
+    import logging
+
+    import mujoco
+
+    from afford_sim.validation.mujoco_scene import route_mujoco_warnings
+
+    monkeypatch.chdir(tmp_path)
+    physics = build_physics_scene(TABLE, box_mesh([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1]))
+    assert mujoco.get_mju_user_warning() is not None  # installed by building a model
+    route_mujoco_warnings.cache_clear()
+    assert route_mujoco_warnings() is False  # a handler is there: left as it is
+    physics.data.qpos[0] = np.nan  # MuJoCo warns (bad qpos) and resets the state
+    with caplog.at_level(logging.INFO, logger="afford_sim.mujoco"):
+        mujoco.mj_step(physics.model, physics.data)
+    assert "QPOS" in caplog.text, caplog.text
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
