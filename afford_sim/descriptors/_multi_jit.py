@@ -136,17 +136,22 @@ def nearest_many(
         out_d2[i] = d2
 
 @njit(inline="always", cache=True)
-def seeded(seed, yx, yy, yz, best2, pts):
-    # the search's start: point `seed` (a real point, so a valid upper bound) when it is nearer
-    # to y than best2, else nothing found yet within best2
-    if seed >= 0:
+def closer_seed(seed, yx, yy, yz, best2, best_k, pts):
+    # point `seed` replaces the start when it is strictly nearer to y (a real point: exact)
+    if seed >= 0 and seed != best_k:
         dx = pts[seed, 0] - yx
         dy = pts[seed, 1] - yy
         dz = pts[seed, 2] - yz
         s2 = dx * dx + dy * dy + dz * dz
         if s2 < best2:
             return s2, seed
-    return best2, -1
+    return best2, best_k
+
+@njit(inline="always", cache=True)
+def seeded(seed, yx, yy, yz, best2, pts):
+    # the search's start: point `seed` (a real point, so a valid upper bound) when it is nearer
+    # to y than best2, else nothing found yet within best2
+    return closer_seed(seed, yx, yy, yz, best2, -1, pts)
 
 @njit(inline="always", cache=True)
 def cell_nearest(
@@ -237,18 +242,6 @@ def add_terms_pruned(
             alive[g] = False
             n_alive -= 1
     return n_alive
-
-@njit(inline="always", cache=True)
-def closer_seed(seed, yx, yy, yz, best2, best_k, pts):
-    # point `seed` replaces the start when it is strictly nearer to y (a real point: exact)
-    if seed >= 0 and seed != best_k:
-        dx = pts[seed, 0] - yx
-        dy = pts[seed, 1] - yy
-        dz = pts[seed, 2] - yz
-        s2 = dx * dx + dy * dy + dz * dz
-        if s2 < best2:
-            return s2, seed
-    return best2, best_k
 
 @njit(parallel=True, nogil=True, cache=True)
 def score_points_pruned(
