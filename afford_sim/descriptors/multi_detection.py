@@ -27,6 +27,7 @@ threshold (our addition, not the authors'; the same accepted set, 1.1-3x faster:
 from __future__ import annotations
 
 import functools
+import threading
 import time
 import weakref
 from collections.abc import Callable
@@ -372,8 +373,9 @@ class _KernelPlan:
 
 _PLANS: dict[int, tuple[weakref.ref[AgglomeratedDescriptor], tuple[object, ...], _KernelPlan]]
 _PLANS = {}
+_PLANS_LOCK = threading.RLock()  # re-entrant: a dropped descriptor's callback may run inside
 _MAX_PLANS = 8
-"""Descriptors whose kernel plans are kept (each about 15 MB for the 85-affordance library)."""
+"""Descriptors whose kernel plans are kept (each about 13 MB for the 85-affordance library)."""
 
 
 def _kernel_plan(desc: AgglomeratedDescriptor, config: MultiDetectionConfig) -> _KernelPlan:
@@ -381,13 +383,14 @@ def _kernel_plan(desc: AgglomeratedDescriptor, config: MultiDetectionConfig) -> 
 
     A descriptor is immutable (frozen, its arrays never written), so its plan is kept while it
     lives (keyed by identity, checked through a weak reference) and shared by every later call:
-    a gym env or a robot asking many small queries pays for the tables once (about 20 ms for
-    the library). The cache holds at most :data:`_MAX_PLANS` descriptors.
+    a gym env or a robot asking many small queries pays for the tables once (38 ms for the
+    library). The cache holds at most :data:`_MAX_PLANS` descriptors; threads may share it.
     """
     from afford_sim.descriptors._multi_kernel import seed_cells
 
     key = (config.score, config.alpha, config.bound_sigmas, config.prune)
-    hit = _PLANS.get(id(desc))
+    with _PLANS_LOCK:
+        hit = _PLANS.get(id(desc))
     if hit is not None and hit[0]() is desc and hit[1] == key:
         return hit[2]
     tables, bound, norm = kernel_tables(desc, config)
@@ -396,17 +399,20 @@ def _kernel_plan(desc: AgglomeratedDescriptor, config: MultiDetectionConfig) -> 
     plan = _KernelPlan(tables, norm, order, offsets, np.ascontiguousarray(bound[order]),
                        np.ascontiguousarray(desc.starts[order]),
                        np.ascontiguousarray(desc.counts[order]), seed_cells(offsets))  # fmt: skip
-    while len(_PLANS) >= _MAX_PLANS:
-        _PLANS.pop(next(iter(_PLANS)), None)
-    _PLANS[id(desc)] = (weakref.ref(desc, functools.partial(_forget_plan, id(desc))), key, plan)
+    with _PLANS_LOCK:
+        while len(_PLANS) >= _MAX_PLANS:
+            _PLANS.pop(next(iter(_PLANS)), None)
+        _PLANS[id(desc)] = (weakref.ref(desc, functools.partial(_forget_plan, id(desc))), key,
+                            plan)  # fmt: skip
     return plan
 
 
 def _forget_plan(key: int, ref: weakref.ref[AgglomeratedDescriptor]) -> None:
     """Drop the plan of a descriptor that is gone (its weak reference's callback)."""
-    entry = _PLANS.get(key)
-    if entry is not None and entry[0] is ref:
-        del _PLANS[key]
+    with _PLANS_LOCK:
+        entry = _PLANS.get(key)
+        if entry is not None and entry[0] is ref:
+            del _PLANS[key]
 
 
 def _score_compiled(

@@ -711,3 +711,21 @@ def test_kernel_plans_are_built_once_per_descriptor_and_dropped_with_it(
     assert np.array_equal(plan.offsets, desc.centroids[plan.order])
     assert np.array_equal(plan.counts, desc.counts[plan.order])
     assert len(plan.seed_cubes[0]) == len(plan.order)
+
+
+def test_kernel_plans_can_be_shared_by_threads(desc: AgglomeratedDescriptor) -> None:
+    import dataclasses
+    from concurrent.futures import ThreadPoolExecutor
+
+    from afford_sim.descriptors import multi_detection as md
+
+    config = MultiDetectionConfig(0.3, method="compiled", prune=True)
+    copies = [dataclasses.replace(desc) for _ in range(3 * md._MAX_PLANS)]
+
+    def plan_of(k: int) -> np.ndarray:
+        return md._kernel_plan(copies[k % len(copies)], config).order
+
+    with ThreadPoolExecutor(max_workers=4) as pool:  # more descriptors than the cache keeps
+        orders = list(pool.map(plan_of, range(6 * len(copies))))
+    assert all(np.array_equal(o, orders[0]) for o in orders)
+    assert len(md._PLANS) <= md._MAX_PLANS
