@@ -89,8 +89,9 @@ __all__ = [
 
 SEED_CELL_M = 0.02
 """Edge of the cubes of centroid offsets that share a search seed in the pruned kernel, metres
-(item 2). Counted on learn3 (150 test points, the library at 0.7, points scanned per search):
-1 cm 292, 2 cm 267, 4 cm 268, against 307 with the previous search's answer alone."""
+(item 2). Counted on learn3 with an instrumented copy of the kernel (ad hoc, not kept; 150
+test points, the library at 0.7, points scanned per search): 1 cm 292, 2 cm 267, 4 cm 268,
+against 307 with the previous search's answer alone."""
 
 NUMBA_REQUIREMENT = "numba>=0.68"
 """Tested with numba 0.68.1 and numpy 2.4."""
