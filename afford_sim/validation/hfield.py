@@ -34,6 +34,7 @@ from afford_sim.validation.mujoco_scene import (
     MEMORY_MB,
     OBJECT_PREFIX,
     PhysicsScene,
+    check_memory_mb,
     route_mujoco_warnings,
 )
 from afford_sim.validation.rigid_body import (
@@ -199,8 +200,7 @@ def build_scan_physics(
     tiles = (n - 1) // tc
     span = patch_config.depth_below_m + 2.0 * radius + patch_config.clear_above_m
     folder = (Path(cache_dir) if cache_dir is not None else default_cache_dir()) / MODEL_CACHE
-    if isinstance(memory_mb, bool) or not isinstance(memory_mb, int) or memory_mb < 1:
-        raise ConfigError(f"memory_mb: expected a whole number of MiB >= 1, found {memory_mb!r}")
+    memory_mb = check_memory_mb(memory_mb)
     mass, com, inertia = mass_properties(object_mesh, density)
     key = _model_key(object_mesh, config, patch_config, density, memory_mb)
     cached = _load_model(folder, key)

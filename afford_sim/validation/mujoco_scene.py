@@ -42,8 +42,10 @@ __all__ = [
     "MEMORY_MB",
     "OBJECT_PREFIX",
     "PhysicsScene",
+    "bigger_arena",
     "build_mjcf",
     "build_physics_scene",
+    "check_memory_mb",
     "route_mujoco_warnings",
     "scene_pieces",
 ]
@@ -59,6 +61,30 @@ is run again on a model with four times the arena, up to :data:`MAX_MEMORY_MB` (
 :class:`~afford_sim.validation.scan_check.ScanChecker`)."""
 MAX_MEMORY_MB = 1024
 """The largest arena a retry asks for, MiB (MuJoCo reserves it per model and thread)."""
+
+
+def check_memory_mb(memory_mb: object) -> int:
+    """Return ``memory_mb`` if it is a whole number of MiB >= 1, else raise ConfigError."""
+    if isinstance(memory_mb, bool) or not isinstance(memory_mb, int) or memory_mb < 1:
+        raise ConfigError(
+            f"memory_mb: expected a whole number of MiB >= 1 for MuJoCo's arena, found "
+            f"{memory_mb!r}; leave it at the default ({MEMORY_MB})"
+        )
+    return memory_mb
+
+
+def bigger_arena(reason: str, memory_mb: int) -> int | None:
+    """Return the arena to check a pose again on, MiB, or None (both check paths' rule).
+
+    A verdict whose ``reason`` says MuJoCo's contact buffers overflowed (``OVERFLOW``: the
+    constraints that did not fit were dropped) came from an arena too small for the pose; it
+    is checked again on four times ``memory_mb``, up to :data:`MAX_MEMORY_MB`.
+    """
+    from afford_sim.validation.protocol import OVERFLOW
+
+    if OVERFLOW not in reason or memory_mb >= MAX_MEMORY_MB:
+        return None
+    return min(4 * memory_mb, MAX_MEMORY_MB)
 
 OBJECT_PREFIX = "object/"
 """Name prefix of the query object's geoms."""
@@ -275,6 +301,7 @@ class PhysicsScene:
         """
         import mujoco
 
+        memory_mb = check_memory_mb(memory_mb)
         if not self.xml:
             raise SimulationError(
                 "with_arena: this model was not written by build_mjcf (no MJCF kept), so it "
@@ -286,11 +313,14 @@ class PhysicsScene:
         try:
             model = mujoco.MjModel.from_xml_string(xml)
         except ValueError as err:
-            raise SimulationError(f"MuJoCo could not compile the validation model: {err}") from err
+            raise SimulationError(
+                f"MuJoCo could not compile the validation model with a {memory_mb} MiB arena: "
+                f"{err}; ask for a smaller arena (it is reserved per model and thread)"
+            ) from err
         view = PhysicsScene(model, mujoco.MjData(model), self.scene_geom_names,
                             self.n_scene_geoms, self.mass_kg, self.points_object,
                             self.pieces_world, self.surface_geoms, self.symmetry_axes, xml,
-                            int(memory_mb))  # fmt: skip
+                            memory_mb)  # fmt: skip
         view._hulls = self._hulls
         return view
 
@@ -361,6 +391,7 @@ def build_physics_scene(
     import mujoco
 
     route_mujoco_warnings()
+    memory_mb = check_memory_mb(memory_mb)
     config = config or ValidationConfig()
     pieces = {str(n): check_points(p, f"pieces_world[{n!r}]", min_count=4)
               for n, p in pieces_world.items()}  # fmt: skip
@@ -386,4 +417,4 @@ def build_physics_scene(
     names = tuple(pieces)
     surface = frozenset(k for k, name in enumerate(names) if name in set(surface_pieces))
     return PhysicsScene(model, data, names, len(pieces), mass, points, pieces, surface,
-                        object_symmetry(object_mesh), xml, int(memory_mb))
+                        object_symmetry(object_mesh), xml, memory_mb)

@@ -36,8 +36,7 @@ from afford_sim.geometry.mesh import TriangleMesh
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.criteria import FillOpening
 from afford_sim.validation.hfield import SCAN_PART, build_scan_physics, object_radius
-from afford_sim.validation.mujoco_scene import MAX_MEMORY_MB, MEMORY_MB
-from afford_sim.validation.protocol import OVERFLOW
+from afford_sim.validation.mujoco_scene import MEMORY_MB, bigger_arena
 from afford_sim.validation.protocol import check_pose as run_protocol
 from afford_sim.validation.result import PoseValidation
 from afford_sim.validation.scan_patch import (
@@ -250,10 +249,11 @@ class ScanChecker:
                                 trajectory=trajectory)  # fmt: skip
         while True:
             result = self._check_mujoco(patch, T, kind, sources, fill_opening, trajectory)
-            if OVERFLOW not in result.reason or self._memory_mb >= MAX_MEMORY_MB:
+            bigger = bigger_arena(result.reason, self._memory_mb)
+            if bigger is None:
                 return result
             # the arena ran out (constraints were dropped): the same pose on a bigger arena
-            self._memory_mb = min(4 * self._memory_mb, MAX_MEMORY_MB)
+            self._memory_mb = bigger
             mesh, density, cache_dir = self._build
             log.info("scan check: MuJoCo's arena overflowed; again with %d MiB", self._memory_mb)
             self._mujoco = build_scan_physics(mesh, self.config, self.patch_config,

@@ -52,8 +52,8 @@ from afford_sim.kinds import CHECKABLE_KINDS, checkable_kind
 from afford_sim.validation.config import ValidationConfig
 from afford_sim.validation.criteria import ContactForce, FillOpening
 from afford_sim.validation.mujoco_scene import (
-    MAX_MEMORY_MB,
     PhysicsScene,
+    bigger_arena,
     build_physics_scene,
     scene_pieces,
 )
@@ -201,11 +201,11 @@ def validate_pose_in(
         result = run_protocol(_MujocoEngine(physics, config), T, kind, found, config,
                               inferred=inferred, sources_world=sources,
                               fill_opening=fill_opening, trajectory=trajectory)  # fmt: skip
-        if OVERFLOW not in result.reason or not physics.xml or physics.memory_mb >= MAX_MEMORY_MB:
+        memory_mb = bigger_arena(result.reason, physics.memory_mb)
+        if memory_mb is None or not physics.xml:
             return result
         # the arena ran out (constraints were dropped): the same pose on a bigger arena, in a
         # model of this check's own (the caller's, shared with other threads, is left as is)
-        memory_mb = min(4 * physics.memory_mb, MAX_MEMORY_MB)
         log.info("validate_pose_in: MuJoCo's arena overflowed; again with %d MiB", memory_mb)
         physics = physics.with_arena(memory_mb)
         apply_options(physics.model, config)

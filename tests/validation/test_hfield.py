@@ -220,17 +220,18 @@ def test_a_cache_that_cannot_be_written_still_builds(tmp_path, monkeypatch) -> N
 def test_an_arena_overflow_is_checked_again_on_a_bigger_arena(tmp_path, monkeypatch) -> None:
     # A 1 MiB arena cannot hold a book's contacts on a flat scan: the check overflows, and the
     # checker runs the same pose again on 4, then 16 MiB instead of reporting "invalid".
+    import afford_sim.validation.mujoco_scene as mujoco_scene
     import afford_sim.validation.scan_check as scan_check
 
     rng = np.random.default_rng(2)
     flat = np.c_[rng.uniform(-0.35, 0.35, (30_000, 2)), np.zeros(30_000)]
     T = make_pose(yaw_matrix(0.3), np.zeros(3))
-    monkeypatch.setattr(scan_check, "MAX_MEMORY_MB", 1)  # no retry: what the overflow gives
+    monkeypatch.setattr(mujoco_scene, "MAX_MEMORY_MB", 1)  # no retry: what the overflow gives
     monkeypatch.setattr(scan_check, "MEMORY_MB", 1)
     with ScanChecker(flat, BOOK, cache_dir=tmp_path) as small:
         overflowed = small.check(T, "Place")
     assert overflowed.verdict == "invalid" and "overflowed" in overflowed.reason
-    monkeypatch.setattr(scan_check, "MAX_MEMORY_MB", 64)
+    monkeypatch.setattr(mujoco_scene, "MAX_MEMORY_MB", 64)
     with ScanChecker(flat, BOOK, cache_dir=tmp_path) as growing:
         again = growing.check(T, "Place")
         assert growing._memory_mb > 1

@@ -273,7 +273,7 @@ def test_an_arena_overflow_is_checked_again_on_a_bigger_arena(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """A board on a table of 100 tiles makes more contacts than a 1 MiB arena holds."""
-    import afford_sim.validation.settle as settle
+    import afford_sim.validation.mujoco_scene as mujoco_scene
 
     # 5 cm tiles overlapping by 1 mm (no seams for the footprint's support probe to fall in)
     tiles = {f"table_0/{i * 10 + j}": box_vertices([-0.25 + 0.05 * i, -0.25 + 0.05 * j, 0.7],
@@ -286,10 +286,10 @@ def test_an_arena_overflow_is_checked_again_on_a_bigger_arena(
     assert roomy.verdict == "stable", roomy.reason
     small = build_physics_scene(tiles, board, memory_mb=1)
     assert small.memory_mb == 1 and 'memory="1M"' in small.xml
-    monkeypatch.setattr(settle, "MAX_MEMORY_MB", 1)  # no retry: what the overflow gives
+    monkeypatch.setattr(mujoco_scene, "MAX_MEMORY_MB", 1)  # no retry: what the overflow gives
     overflowed = validate_pose_in(small, T, "Place", support="table_0")
     assert overflowed.verdict == "invalid" and "overflowed" in overflowed.reason
-    monkeypatch.setattr(settle, "MAX_MEMORY_MB", 64)
+    monkeypatch.setattr(mujoco_scene, "MAX_MEMORY_MB", 64)
     again = validate_pose_in(small, T, "Place", support="table_0")
     assert again.verdict == roomy.verdict, again.reason
     assert small.memory_mb == 1  # the retry compiled a model of its own
@@ -380,3 +380,20 @@ def test_mujoco_warnings_go_to_logging_not_to_a_log_file(
         mujoco.mj_step(physics.model, physics.data)
     assert "QPOS" in caplog.text, caplog.text
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+@pytest.mark.parametrize("bad", [0, -4, 2.5, True, "64"])
+def test_an_arena_that_is_not_a_whole_number_of_mib_is_refused(bad: object) -> None:
+    with pytest.raises(ConfigError, match="memory_mb"):
+        build_physics_scene(TABLE, box_mesh([-0.05, -0.05, 0.0], [0.05, 0.05, 0.1]),
+                            memory_mb=bad)  # type: ignore[arg-type]  # fmt: skip
+
+
+def test_the_arena_retry_rule() -> None:
+    from afford_sim.validation.mujoco_scene import MAX_MEMORY_MB, bigger_arena
+    from afford_sim.validation.protocol import OVERFLOW
+
+    assert bigger_arena(f"MuJoCo raised mjWARN_CNSTRFULL: its {OVERFLOW}", 64) == 256
+    assert bigger_arena(f"... {OVERFLOW}", 512) == MAX_MEMORY_MB  # capped
+    assert bigger_arena(f"... {OVERFLOW}", MAX_MEMORY_MB) is None
+    assert bigger_arena("place: at rest and held as predicted", 64) is None
