@@ -15,6 +15,7 @@ imported inside functions only.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 import re
@@ -283,10 +284,7 @@ class PhysicsScene:
         import mujoco
 
         model = copy.copy(self.model)  # a deep copy (mj_copyModel)
-        view = PhysicsScene(model, mujoco.MjData(model), self.scene_geom_names,
-                            self.n_scene_geoms, self.mass_kg, self.points_object,
-                            self.pieces_world, self.surface_geoms,
-                            self.symmetry_axes, self.xml, self.memory_mb)  # fmt: skip
+        view = dataclasses.replace(self, model=model, data=mujoco.MjData(model))
         view._hulls = self.hulls
         return view
 
@@ -310,17 +308,10 @@ class PhysicsScene:
         xml, n = _MEMORY_RE.subn(f'<size memory="{int(memory_mb)}M"/>', self.xml, count=1)
         if n != 1:
             raise SimulationError("with_arena: the kept MJCF has no <size memory=...> element")
-        try:
-            model = mujoco.MjModel.from_xml_string(xml)
-        except ValueError as err:
-            raise SimulationError(
-                f"MuJoCo could not compile the validation model with a {memory_mb} MiB arena: "
-                f"{err}; ask for a smaller arena (it is reserved per model and thread)"
-            ) from err
-        view = PhysicsScene(model, mujoco.MjData(model), self.scene_geom_names,
-                            self.n_scene_geoms, self.mass_kg, self.points_object,
-                            self.pieces_world, self.surface_geoms, self.symmetry_axes, xml,
-                            memory_mb)  # fmt: skip
+        model = _compile_mjcf(xml, f"with a {memory_mb} MiB arena",
+                              "ask for a smaller arena (it is reserved per model and thread)")
+        view = dataclasses.replace(self, model=model, data=mujoco.MjData(model), xml=xml,
+                                   memory_mb=memory_mb)  # fmt: skip
         view._hulls = self._hulls
         return view
 
@@ -340,6 +331,18 @@ class PhysicsScene:
         pose[:3, :3] = quat_to_matrix(quat / norm) if norm > 0 else np.full((3, 3), np.nan)
         pose[:3, 3] = self.data.qpos[:3]
         return pose
+
+
+def _compile_mjcf(xml: str, what: str, remedy: str) -> Any:
+    """Compile a validation model; SimulationError naming ``what`` and the ``remedy``."""
+    import mujoco
+
+    try:
+        return mujoco.MjModel.from_xml_string(xml)
+    except ValueError as err:
+        raise SimulationError(
+            f"MuJoCo could not compile the validation model {what}: {err}; {remedy}"
+        ) from err
 
 
 def build_physics_scene(
@@ -404,14 +407,9 @@ def build_physics_scene(
     mass, com, inertia = mass_properties(object_mesh, density)
     object_pieces = collision_pieces(object_mesh, config, cache_dir)
     xml = build_mjcf(pieces, object_pieces, mass, com, inertia, config, memory_mb)
-    try:
-        model = mujoco.MjModel.from_xml_string(xml)
-    except ValueError as err:
-        raise SimulationError(
-            f"MuJoCo could not compile the validation model ({len(pieces)} scene pieces, "
-            f"{len(object_pieces)} object pieces): {err}; check that every piece spans a "
-            "volume (no flat or repeated-point pieces)"
-        ) from err
+    model = _compile_mjcf(xml, f"({len(pieces)} scene pieces, {len(object_pieces)} object pieces)",
+                          "check that every piece spans a volume (no flat or repeated-point "
+                          "pieces)")  # fmt: skip
     data = mujoco.MjData(model)
     points = np.concatenate(object_pieces)
     names = tuple(pieces)
